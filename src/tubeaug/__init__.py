@@ -1,0 +1,7 @@
+"""tubeaug: robust visuomotor quadrotor policies from output-feedback robust tube MPC demonstrations.
+
+Implements Tagliabue & How, "Output Feedback Tube MPC-Guided Data Augmentation for Robust,
+Efficient Sensorimotor Policy Learning" (IROS 2022).
+"""
+
+__version__ = "0.1.0"

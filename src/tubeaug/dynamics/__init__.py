@@ -1,0 +1,1 @@
+"""Vehicle dynamics: the nonlinear multirotor (batched) and the expert's linear model."""

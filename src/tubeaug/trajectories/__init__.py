@@ -1,0 +1,1 @@
+"""Reference trajectories and the MPC's reference windows X_des_t."""
