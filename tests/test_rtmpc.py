@@ -88,9 +88,9 @@ def test_fast_qp_equals_cvxpy_reference(expert: RTMPCExpert, reference: Referenc
     """Random feasible instances along the figure-eight, some with active constraints."""
     wins = reference_windows(Lemniscate(), 0.1, expert.config.horizon, 300)
     rng = np.random.default_rng(0)
-    spread = np.array([0.8, 0.8, 0.5, 1.0, 1.0, 0.5, 0.2, 0.2])
+    spread = np.array([1.2, 1.2, 0.5, 1.5, 1.5, 0.5, 0.3, 0.3])
     n_active = 0
-    for t in rng.choice(300, 12, replace=False):
+    for t in rng.choice(300, 16, replace=False):
         x_hat = wins[t, 0] + rng.uniform(-1, 1, 8) * spread
         sol = expert.qp.solve(x_hat, wins[t])
         ref = reference.solve(x_hat, wins[t])
@@ -100,8 +100,11 @@ def test_fast_qp_equals_cvxpy_reference(expert: RTMPCExpert, reference: Referenc
         assert np.abs(u_plan - ref.u_bar).max() < 1e-6
         assert expert.qp.cost(sol.z, wins[t]) == pytest.approx(ref.cost, rel=1e-7, abs=1e-7)
         d = expert.design
-        n_active += int(np.any(np.isclose(np.abs(u_plan), d.U_bar.upper, atol=1e-7)))
-    assert n_active > 0  # the comparison covered active input constraints
+        n_active += int(np.any(np.isclose(u_plan, d.U_bar.upper, atol=1e-7))
+                        | np.any(np.isclose(u_plan, d.U_bar.lower, atol=1e-7))
+                        | np.any(np.isclose(x_plan[1:], d.X_bar.upper, atol=1e-7))
+                        | np.any(np.isclose(x_plan[1:], d.X_bar.lower, atol=1e-7)))
+    assert n_active >= 3  # the comparison covered active input or state constraints
 
 
 def test_infeasible_step_falls_back_to_shifted_plan() -> None:

@@ -1,4 +1,4 @@
-"""tubeaug: robust visuomotor quadrotor policies from output-feedback robust tube MPC demonstrations.
+"""tubeaug: robust visuomotor quadrotor policies imitating an output-feedback robust tube MPC.
 
 Implements Tagliabue & How, "Output Feedback Tube MPC-Guided Data Augmentation for Robust,
 Efficient Sensorimotor Policy Learning" (IROS 2022).

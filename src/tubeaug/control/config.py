@@ -10,9 +10,12 @@ from tubeaug.control.observer import OBSERVER_FORMS
 from tubeaug.control.tube import TUBE_METHODS
 from tubeaug.dynamics.params import VehicleParams
 from tubeaug.dynamics.state import NU, NX
+from tubeaug.envs.outcome import InputConstraints, StateConstraints
 from tubeaug.errors import require
 
-_G = 9.81
+# The calibrated constraint sets (docs/calibration.md); the environment checks the same ones.
+_X_LOWER, _X_UPPER = (tuple(map(float, b)) for b in StateConstraints().as_box())
+_U_LOWER, _U_UPPER = (tuple(map(float, b)) for b in InputConstraints().as_box(VehicleParams()))
 
 
 @dataclass(frozen=True)
@@ -56,10 +59,10 @@ class ExpertConfig:
     observer_form: str = "filter"
     w_fraction: float = 0.25
     v_bound: tuple[float, ...] = (0.2, 0.2, 0.4, 0.2, 0.2, 0.2, 0.05, 0.05)
-    state_lower: tuple[float, ...] = (-4.75, -2.75, 0.5, -4.5, -4.5, -4.5, -0.6, -0.6)
-    state_upper: tuple[float, ...] = (4.75, 2.75, 3.0, 4.5, 4.5, 4.5, 0.6, 0.6)
-    input_lower: tuple[float, ...] = (-0.6, -0.6, (0.3 - 1.0) * _G)
-    input_upper: tuple[float, ...] = (0.6, 0.6, (2.0 - 1.0) * _G)
+    state_lower: tuple[float, ...] = _X_LOWER
+    state_upper: tuple[float, ...] = _X_UPPER
+    input_lower: tuple[float, ...] = _U_LOWER
+    input_upper: tuple[float, ...] = _U_UPPER
     tube_method: str = "monte_carlo"
     mc_trajectories: int = 1000
     mc_steps: int = 150

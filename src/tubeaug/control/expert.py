@@ -191,6 +191,12 @@ class RTMPCExpert:
         log["action_time_s"].append(time.perf_counter() - t0)
         return u.copy()
 
+    def observe_applied(self, u: np.ndarray) -> None:
+        """Record the command actually applied after the last ``act`` (e.g. the learner's, when
+        the expert only labels the steps in DAgger), so the observer predicts with it."""
+        u = np.clip(np.asarray(u, dtype=float).reshape(NU), self._u_lo, self._u_hi)
+        self._u_prev = u
+
     def _fallback_plan(self, x_des: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Previous plan shifted by one step (tail extended with LQR towards x_des[N]); with no
         previous plan, the reference itself with its least-squares feed-forward input."""

@@ -39,7 +39,8 @@ INPUT_NAMES = ("roll_cmd", "pitch_cmd", "thrust_cmd")
 OTHER_INDEX = np.array([3, 4, 5, 6, 7])
 
 
-def quat_from_euler(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray | float = 0.0) -> np.ndarray:
+def quat_from_euler(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray | float = 0.0
+                    ) -> np.ndarray:
     """Unit quaternions [w, x, y, z] (..., 4) of R = Rz(yaw) Ry(pitch) Rx(roll)."""
     roll = np.asarray(roll, dtype=float)
     pitch = np.asarray(pitch, dtype=float)
@@ -84,7 +85,8 @@ def euler_from_rotmat(r: np.ndarray) -> np.ndarray:
     return np.stack([roll, pitch, yaw], axis=-1)
 
 
-def rotmat_from_euler(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray | float = 0.0) -> np.ndarray:
+def rotmat_from_euler(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray | float = 0.0
+                      ) -> np.ndarray:
     """R = Rz(yaw) Ry(pitch) Rx(roll), shape (..., 3, 3)."""
     return quat_to_rotmat(quat_from_euler(roll, pitch, yaw))
 

@@ -1,0 +1,1 @@
+"""Benchmarks: each module exposes ``run(**opts) -> dict`` of JSON-serialisable numbers."""
