@@ -7,8 +7,12 @@ reason, before any work starts; the CLI prints its message and exits non-zero wi
 from __future__ import annotations
 
 
-class ConfigError(ValueError):
-    """Invalid configuration value or input, with a message naming the field and the reason."""
+class ConfigError(Exception):
+    """Invalid configuration value or input, with a message naming the field and the reason.
+
+    Deliberately not a ValueError: the command-line parser would catch and reformat those,
+    while this error must reach the CLI's handler and print as one line.
+    """
 
     def __init__(self, field: str, reason: str) -> None:
         self.field = field

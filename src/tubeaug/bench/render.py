@@ -1,0 +1,211 @@
+"""Renderer throughput: our moderngl/EGL renderer against pybullet's camera, in one process.
+
+Measured on the same views of the default room (poses drawn like tube-augmented samples: inside
+the flight box, tilts up to 0.6 rad, so walls come into view), at 64 x 64 and 128 x 128:
+
+- ``images_per_s_<size>_single``: one view per ``render`` call (a closed loop);
+- ``images_per_s_<size>_batched``: all views in one call, one process (layered layout), and
+  ``images_per_s_<size>_batched_tiles`` with the tiled-viewport layout;
+- ``images_per_s_<size>_pooled``: all views through a ``RendererPool`` of ``workers`` processes;
+- ``pybullet_images_per_s_<size>``: the same poses through ``pybullet.getCameraImage``
+  (DIRECT mode, TinyRenderer, the room exported as textured OBJs, same view and projection
+  matrices, texture-only lighting, no segmentation mask, RGB converted to grey);
+- ``speedup_vs_pybullet``: pooled / pybullet at 64 x 64 (``speedup_batched_vs_pybullet``: one
+  process); ``ncc_vs_pybullet_64``: mean normalised cross-correlation of the two renderers'
+  images (a check that both drew the same scene; pybullet does not mipmap, so it aliases).
+
+Rates are medians over ``repeats`` runs, interleaved so that a load change on a shared machine
+hits every method alike; ``load_avg_1min_start``/``_end`` record the machine's load and
+``available_cores_start``/``_end`` the CPU time two busy processes actually got per second of
+wall time (2.0 on an idle 2-core machine): a pool cannot beat one process when it is ~1.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from tubeaug.vision.camera import CameraConfig, camera_poses, opengl_matrices
+from tubeaug.vision.meshfile import export_obj
+from tubeaug.vision.pool import RendererPool
+from tubeaug.vision.renderer import Renderer
+from tubeaug.vision.world import World, WorldConfig, build_world
+
+SIZES = (64, 128)
+
+
+def sample_states(n: int, seed: int = 0) -> np.ndarray:
+    """n linear states (n, 8) in the flight box, tilts uniform in +-0.6 rad."""
+    rng = np.random.default_rng(seed)
+    x = np.zeros((n, 8))
+    x[:, 0] = rng.uniform(-4.5, 4.5, n)
+    x[:, 1] = rng.uniform(-2.5, 2.5, n)
+    x[:, 2] = rng.uniform(0.5, 3.0, n)
+    x[:, 6:] = rng.uniform(-0.6, 0.6, (n, 2))
+    return x
+
+
+def _burn(seconds: float, queue: object) -> None:
+    t0, c0 = time.perf_counter(), time.process_time()
+    while time.perf_counter() - t0 < seconds:
+        pass
+    queue.put(time.process_time() - c0)
+
+
+def available_cores(n: int | None = None, seconds: float = 0.5) -> float:
+    """CPU seconds that n busy processes get per wall second (n = the core count)."""
+    import multiprocessing as mp
+
+    n = n or os.cpu_count() or 1
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    procs = [ctx.Process(target=_burn, args=(seconds, queue)) for _ in range(n)]
+    for p in procs:
+        p.start()
+    used = sum(queue.get() for _ in procs)
+    for p in procs:
+        p.join()
+    return used / seconds
+
+
+def _rate(fn: Callable[[np.ndarray], object], poses: np.ndarray) -> float:
+    """Views per second of fn(poses)."""
+    t0 = time.perf_counter()
+    fn(poses)
+    return len(poses) / (time.perf_counter() - t0)
+
+
+def _one_by_one(renderer: Renderer) -> Callable[[np.ndarray], None]:
+    def render(poses: np.ndarray) -> None:
+        for i in range(len(poses)):
+            renderer.render(poses[i:i + 1])
+
+    return render
+
+
+class PybulletCamera:
+    """The world in a pybullet DIRECT client, one textured body per texture."""
+
+    def __init__(self, world: World, camera: CameraConfig, directory: Path) -> None:
+        import pybullet as p
+        from PIL import Image
+
+        self.p = p
+        self.camera = camera
+        self.client = p.connect(p.DIRECT)
+        for g in sorted(set(world.layer.tolist())):
+            faces = world.faces[world.layer[world.faces[:, 0]] == g]
+            used = np.unique(faces)
+            remap = np.full(len(world.vertices), -1, np.int32)
+            remap[used] = np.arange(len(used))
+            tex = world.textures[g] if g >= 0 else np.full((4, 4), 255, np.uint8)
+            part = World(world.vertices[used], remap[faces], world.uv[used],
+                         np.zeros(len(used), np.int32), world.shade[used], (tex,))
+            obj = export_obj(part, directory / f"part{g + 1}", "part")
+            png = obj.parent / "part_1.png"
+            Image.open(png).convert("RGB").save(png)  # pybullet's loader wants colour
+            shape = p.createVisualShape(p.GEOM_MESH, fileName=str(obj),
+                                        physicsClientId=self.client)
+            body = p.createMultiBody(baseMass=0, baseVisualShapeIndex=shape,
+                                     physicsClientId=self.client)
+            p.changeVisualShape(body, -1, rgbaColor=[1, 1, 1, 1],
+                                textureUniqueId=p.loadTexture(str(png),
+                                                              physicsClientId=self.client),
+                                physicsClientId=self.client)
+
+    def render(self, poses: np.ndarray) -> np.ndarray:
+        """Grey images (B, H, W) uint8 of poses T_IC (B, 4, 4), same matrices as ours."""
+        p, cam = self.p, self.camera
+        flip = np.diag([1.0, -1.0, 1.0, 1.0])  # pybullet returns row 0 at the top itself
+        out = np.empty((len(poses), cam.height, cam.width), np.uint8)
+        weights = np.array([0.299, 0.587, 0.114])
+        for i, pose in enumerate(poses):
+            view, proj = opengl_matrices(pose, cam)
+            _, _, rgba, _, _ = p.getCameraImage(
+                cam.width, cam.height, viewMatrix=view.T.reshape(-1).tolist(),
+                projectionMatrix=(flip @ proj).T.reshape(-1).tolist(),
+                renderer=p.ER_TINY_RENDERER, flags=p.ER_NO_SEGMENTATION_MASK,
+                lightAmbientCoeff=1.0, lightDiffuseCoeff=0.0, lightSpecularCoeff=0.0,
+                shadow=0, physicsClientId=self.client)
+            rgb = np.asarray(rgba, np.uint8).reshape(cam.height, cam.width, 4)[..., :3]
+            out[i] = np.round(rgb @ weights).astype(np.uint8)
+        return out
+
+    def close(self) -> None:
+        self.p.disconnect(physicsClientId=self.client)
+
+
+def _ncc(a: np.ndarray, b: np.ndarray) -> float:
+    a = a.reshape(len(a), -1).astype(float)
+    b = b.reshape(len(b), -1).astype(float)
+    a = (a - a.mean(1, keepdims=True)) / (a.std(1, keepdims=True) + 1e-9)
+    b = (b - b.mean(1, keepdims=True)) / (b.std(1, keepdims=True) + 1e-9)
+    return float(np.mean(np.mean(a * b, axis=1)))
+
+
+def run(n_views: int = 4096, workers: int = 2, repeats: int = 5, n_single: int = 500,
+        n_pybullet: int = 200, threads_per_worker: int | None = 1, seed: int = 0) -> dict:
+    """Images per second of each way of rendering, and the speed-up over pybullet.
+
+    Args:
+        n_views: views per batched/pooled measurement.
+        workers: processes of the pool.
+        repeats: measurements per method (the median is reported).
+        n_single: views rendered one per call.
+        n_pybullet: views rendered through pybullet per repeat.
+        threads_per_worker: llvmpipe threads per pool worker (None: Mesa's default).
+        seed: seed of the sampled states.
+    """
+    result: dict[str, float] = {"load_avg_1min_start": os.getloadavg()[0],
+                                "available_cores_start": available_cores(),
+                                "cpu_count": float(os.cpu_count() or 0),
+                                "n_views": float(n_views), "workers": float(workers)}
+    world = build_world(WorldConfig())
+    x = sample_states(n_views, seed)
+    for size in SIZES:
+        cam = CameraConfig().with_size(size)
+        poses = camera_poses(x, cam)
+        rates: dict[str, list[float]] = {k: [] for k in ("single", "batched", "tiles", "pooled",
+                                                          "pybullet")}
+        with Renderer(world, cam) as rend, Renderer(world, cam, layout="tiles") as tiles, \
+                RendererPool(world, cam, workers, threads_per_worker=threads_per_worker) as pool, \
+                tempfile.TemporaryDirectory() as tmp:
+            pyb = PybulletCamera(world, cam, Path(tmp))
+            ours = rend.render(poses)  # warm-up (shader compilation, first allocations)
+            tiles.render(poses[:256])
+            pool.render(poses)
+            theirs = pyb.render(poses[:n_pybullet])
+            if size == 64:
+                result["ncc_vs_pybullet_64"] = _ncc(ours[:n_pybullet], theirs)
+            single = _one_by_one(rend)
+            for _ in range(repeats):
+                rates["batched"].append(_rate(rend.render, poses))
+                rates["tiles"].append(_rate(tiles.render, poses))
+                rates["pooled"].append(_rate(pool.render, poses))
+                rates["single"].append(_rate(single, poses[:n_single]))
+                rates["pybullet"].append(_rate(pyb.render, poses[:n_pybullet]))
+            pyb.close()
+        med = {k: float(np.median(v)) for k, v in rates.items()}
+        result[f"images_per_s_{size}_single"] = med["single"]
+        result[f"images_per_s_{size}_batched"] = med["batched"]
+        result[f"images_per_s_{size}_batched_tiles"] = med["tiles"]
+        result[f"images_per_s_{size}_pooled"] = med["pooled"]
+        result[f"pybullet_images_per_s_{size}"] = med["pybullet"]
+        result[f"speedup_vs_pybullet_{size}"] = med["pooled"] / med["pybullet"]
+        if size == 64:
+            result["speedup_vs_pybullet"] = med["pooled"] / med["pybullet"]
+            result["speedup_batched_vs_pybullet"] = med["batched"] / med["pybullet"]
+    result["load_avg_1min_end"] = os.getloadavg()[0]
+    result["available_cores_end"] = available_cores()
+    return result
+
+
+if __name__ == "__main__":  # pragma: no cover - manual runs
+    import json
+
+    print(json.dumps(run(), indent=2))

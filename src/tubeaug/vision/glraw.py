@@ -1,0 +1,88 @@
+"""The few raw OpenGL calls moderngl does not wrap: a layered framebuffer with a depth array.
+
+moderngl has no depth texture arrays, and a layered framebuffer needs every attachment layered;
+so the depth array and the framebuffer object are made here through ``eglGetProcAddress`` (the
+context is current on this thread, as moderngl leaves it) and handed back to moderngl with
+``Context.detect_framebuffer``. Works the same on Mesa and on NVIDIA's EGL.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import functools
+from dataclasses import dataclass
+
+GL_TEXTURE_2D_ARRAY = 0x8C1A
+GL_DEPTH_COMPONENT24 = 0x81A6
+GL_DEPTH_COMPONENT = 0x1902
+GL_UNSIGNED_INT = 0x1405
+GL_TEXTURE_MIN_FILTER = 0x2801
+GL_TEXTURE_MAG_FILTER = 0x2800
+GL_NEAREST = 0x2600
+GL_FRAMEBUFFER = 0x8D40
+GL_COLOR_ATTACHMENT0 = 0x8CE0
+GL_DEPTH_ATTACHMENT = 0x8D00
+GL_FRAMEBUFFER_COMPLETE = 0x8CD5
+
+_U = ctypes.c_uint
+_I = ctypes.c_int
+
+
+@functools.lru_cache(maxsize=1)
+def _egl() -> ctypes.CDLL:
+    name = ctypes.util.find_library("EGL") or "libEGL.so.1"
+    lib = ctypes.CDLL(name)
+    lib.eglGetProcAddress.restype = ctypes.c_void_p
+    lib.eglGetProcAddress.argtypes = [ctypes.c_char_p]
+    return lib
+
+
+@functools.cache
+def _fn(name: str, restype: object, *argtypes: object) -> ctypes._CFuncPtr:
+    address = _egl().eglGetProcAddress(name.encode())
+    if not address:
+        raise RuntimeError(f"OpenGL function {name} is unavailable")
+    return ctypes.CFUNCTYPE(restype, *argtypes)(address)
+
+
+@dataclass
+class LayeredTarget:
+    """A framebuffer whose colour (R8) and depth attachments are arrays of ``layers`` images.
+
+    Attributes:
+        fbo: the moderngl wrapper of the framebuffer (use, clear, viewport).
+        color: the moderngl TextureArray (width, height, layers) the views are drawn into.
+        layers: number of layers.
+    """
+
+    fbo: object
+    color: object
+    layers: int
+
+
+def layered_target(ctx: object, width: int, height: int, layers: int) -> LayeredTarget:
+    """Create a layered framebuffer of ``layers`` (width x height) R8 images with depth.
+
+    The texture binding of the active unit is changed: rebind textures afterwards.
+    """
+    color = ctx.texture_array((width, height, layers), 1)
+    depth = _U()
+    _fn("glGenTextures", None, _I, ctypes.POINTER(_U))(1, ctypes.byref(depth))
+    _fn("glBindTexture", None, _U, _U)(GL_TEXTURE_2D_ARRAY, depth.value)
+    _fn("glTexImage3D", None, _U, _I, _I, _I, _I, _I, _I, _U, _U, ctypes.c_void_p)(
+        GL_TEXTURE_2D_ARRAY, 0, GL_DEPTH_COMPONENT24, width, height, layers, 0,
+        GL_DEPTH_COMPONENT, GL_UNSIGNED_INT, None)
+    tex_parameter = _fn("glTexParameteri", None, _U, _U, _I)
+    tex_parameter(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_MIN_FILTER, GL_NEAREST)
+    tex_parameter(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_MAG_FILTER, GL_NEAREST)
+    fbo = _U()
+    _fn("glGenFramebuffers", None, _I, ctypes.POINTER(_U))(1, ctypes.byref(fbo))
+    _fn("glBindFramebuffer", None, _U, _U)(GL_FRAMEBUFFER, fbo.value)
+    attach = _fn("glFramebufferTexture", None, _U, _U, _U, _I)
+    attach(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, color.glo, 0)
+    attach(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, depth.value, 0)
+    status = _fn("glCheckFramebufferStatus", _U, _U)(GL_FRAMEBUFFER)
+    if status != GL_FRAMEBUFFER_COMPLETE:
+        raise RuntimeError(f"layered framebuffer incomplete (status 0x{status:x})")
+    return LayeredTarget(ctx.detect_framebuffer(fbo.value), color, layers)

@@ -1,0 +1,340 @@
+"""Headless batched grayscale renderer: moderngl on an EGL context (Mesa llvmpipe or a GPU).
+
+Design. The world is uploaded once: one vertex buffer (position, uv, texture layer, luminance),
+one index buffer and one mipmapped single-channel texture array (all textures resized to one
+common size; UVs are normalised, so that changes nothing). The fragment shader writes luminance
+into a single-channel (R8) target, so one byte per pixel crosses back. The clear colour is white:
+where the world has no surface the image is white (255). A batch of B poses is drawn in one of
+two layouts, then read back with one call:
+
+* ``"layers"`` (default where ``GL_ARB_shader_viewport_layer_array`` exists, as on Mesa and
+  NVIDIA): a layered framebuffer of B images; one instanced draw call, each instance with its
+  own clip matrix (P_cv T_CI, see :mod:`tubeaug.vision.camera`) writing ``gl_Layer``. Every view
+  is rasterised at the same window position, so the bytes of a view do not depend on the batch
+  it was drawn in (bit-identical across batch sizes).
+* ``"tiles"``: one large framebuffer cut into a grid of W x H tiles; per view the viewport moves
+  to the view's tile and the world is drawn. Equal speed on llvmpipe, but the window offset
+  changes floating-point rounding, so a view may differ by a grey level (and, at a few pixels on
+  the edge between two surfaces, by more) between batch sizes.
+
+On Mesa llvmpipe the rasteriser runs on worker threads while vertex processing and the driver's
+set-up run on the calling thread, so several processes (:class:`tubeaug.vision.pool.RendererPool`)
+scale better than one; on a GPU (NVIDIA EGL) the same code runs unchanged (``device_index``).
+
+Large meshes: above ``cull_min_triangles`` triangles, faces are sorted into cubic cells and each
+view draws only the cells whose bounding boxes meet its view frustum
+(:mod:`tubeaug.vision.culling`); a downward camera sees a few square metres of a room.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tubeaug.errors import ConfigError, require
+from tubeaug.vision.camera import CameraConfig, camera_poses, clip_from_world
+from tubeaug.vision.culling import Cells
+from tubeaug.vision.world import World, WorldConfig, build_world
+
+DEBIAN_PACKAGES = ("libegl1", "libegl-mesa0", "libgl1-mesa-dri")
+#: Most pixels of one pass (2048 x 2048): larger batches are drawn in several passes.
+MAX_PASS_PIXELS = 2048 * 2048
+LAYOUTS = ("auto", "layers", "tiles")
+_LAYER_EXTENSION = "GL_ARB_shader_viewport_layer_array"
+
+_VERTEX_SHADER = """
+in vec3 in_pos;
+in vec2 in_uv;
+in int in_layer;
+in float in_shade;
+#ifdef INSTANCED
+in mat4 in_mvp;
+#define MVP in_mvp
+#else
+uniform mat4 mvp;
+uniform int layer;
+#define MVP mvp
+#endif
+out vec2 v_uv;
+flat out int v_layer;
+out float v_shade;
+void main() {
+    gl_Position = MVP * vec4(in_pos, 1.0);
+#ifdef LAYERED
+#ifdef INSTANCED
+    gl_Layer = gl_InstanceID;
+#else
+    gl_Layer = layer;
+#endif
+#endif
+    v_uv = in_uv;
+    v_layer = in_layer;
+    v_shade = in_shade;
+}
+"""
+
+_FRAGMENT_SHADER = """
+#version 330
+uniform sampler2DArray tex;
+in vec2 v_uv;
+flat in int v_layer;
+in float v_shade;
+out float f_lum;
+void main() {
+    // Sampled outside the branch so that the mipmap level's derivatives are defined.
+    float t = texture(tex, vec3(v_uv, float(max(v_layer, 0)))).r;
+    f_lum = (v_layer < 0 ? 1.0 : t) * v_shade;
+}
+"""
+
+
+class EGLUnavailableError(ConfigError):
+    """No headless EGL device could be opened (a missing system library or driver)."""
+
+
+def create_egl_context(device_index: int = 0) -> object:
+    """A standalone moderngl context (GL >= 3.3) on EGL device ``device_index``.
+
+    Raises:
+        EGLUnavailableError: naming the Debian packages that provide EGL and Mesa's drivers.
+    """
+    import moderngl
+
+    try:
+        ctx = moderngl.create_standalone_context(backend="egl", device_index=device_index,
+                                                 require=330)
+    except Exception as e:  # glcontext raises plain Exceptions / OSErrors
+        if "requested device index" in str(e):
+            raise EGLUnavailableError("renderer.device_index",
+                                      f"EGL device {device_index} does not exist ({e})") from None
+        raise EGLUnavailableError(
+            "renderer.egl",
+            f"no EGL device {device_index} could be opened for headless rendering ({e}); "
+            f"install the Debian packages {' '.join(DEBIAN_PACKAGES)} "
+            f"(sudo apt-get install {' '.join(DEBIAN_PACKAGES)}), or the NVIDIA driver's EGL "
+            "library on a GPU machine",
+        ) from None
+    return ctx
+
+
+def _texture_stack(world: World, max_side: int) -> np.ndarray:
+    """All textures resized to one common (H, W), flipped for GL: (L, H, W) uint8."""
+    from PIL import Image
+
+    if not world.textures:
+        return np.full((1, 1, 1), 255, np.uint8)
+    h = min(max(t.shape[0] for t in world.textures), max_side)
+    w = min(max(t.shape[1] for t in world.textures), max_side)
+    layers = []
+    for t in world.textures:
+        if t.shape != (h, w):
+            t = np.asarray(Image.fromarray(t).resize((w, h), Image.Resampling.LANCZOS))
+        layers.append(np.flipud(t))  # GL texture row 0 is the first row uploaded: v = 0
+    return np.ascontiguousarray(np.stack(layers))
+
+
+class Renderer:
+    """Renders grayscale views of a World through a pinhole camera, many per call.
+
+    Args:
+        world: a World, or a WorldConfig to build one (default: the procedural room).
+        camera: intrinsics, resolution and mounting.
+        max_batch: most views drawn per pass (also capped at ``MAX_PASS_PIXELS`` pixels).
+        device_index: EGL device to open (0: the first; llvmpipe on a CPU-only machine).
+        layout: ``"layers"``, ``"tiles"`` or ``"auto"`` (layers where supported).
+        anisotropy: anisotropic texture filtering level (1 = off; 4 costs ~3x on llvmpipe).
+        cull_cell_m: cell size of the CPU frustum culling of large meshes [m]; 0 disables it.
+        cull_min_triangles: worlds with more triangles than this are culled.
+
+    Raises:
+        EGLUnavailableError: when no EGL device can be opened.
+        ConfigError: bad arguments.
+    """
+
+    def __init__(self, world: World | WorldConfig | None = None,
+                 camera: CameraConfig | None = None, *, max_batch: int = 1024,
+                 device_index: int = 0, layout: str = "auto", anisotropy: float = 1.0,
+                 cull_cell_m: float = 1.0, cull_min_triangles: int = 5000) -> None:
+        import moderngl
+
+        require(max_batch > 0, "renderer.max_batch", f"must be positive, got {max_batch}")
+        require(layout in LAYOUTS, "renderer.layout", f"must be one of {LAYOUTS}, got {layout!r}")
+        require(anisotropy >= 1.0, "renderer.anisotropy", "must be >= 1 (1 disables it)")
+        require(cull_cell_m >= 0, "renderer.cull_cell_m", "must be >= 0 (0 disables culling)")
+        self.world = world if isinstance(world, World) else build_world(world or WorldConfig())
+        self.camera = camera if camera is not None else CameraConfig()
+        w, h = self.camera.width, self.camera.height
+        self.max_batch = int(max(1, min(max_batch, MAX_PASS_PIXELS // (w * h))))
+        self.ctx = create_egl_context(device_index)
+        ctx = self.ctx
+        self.gl_renderer = str(ctx.info.get("GL_RENDERER", "unknown"))
+        has_layers = _LAYER_EXTENSION in ctx.extensions
+        if layout == "layers" and not has_layers:
+            self.close()
+            raise ConfigError("renderer.layout", f"'layers' needs {_LAYER_EXTENSION}, which "
+                                                 f"{self.gl_renderer} lacks; use 'tiles'")
+        self.layout = "layers" if layout == "auto" and has_layers else layout
+        self.layout = "tiles" if self.layout == "auto" else self.layout
+        if self.layout == "layers":
+            layers = int(ctx.info.get("GL_MAX_ARRAY_TEXTURE_LAYERS", 256))
+            self.max_batch = min(self.max_batch, layers)
+        wd = self.world
+        self._cells = Cells(wd, cull_cell_m) if (wd.n_triangles > cull_min_triangles
+                                                 and cull_cell_m > 0) else None
+        faces = wd.faces if self._cells is None else wd.faces[self._cells.order]
+        vdata = np.zeros(len(wd.vertices), dtype=[("p", "f4", 3), ("uv", "f4", 2),
+                                                   ("layer", "i4"), ("shade", "f4")])
+        vdata["p"], vdata["uv"], vdata["layer"], vdata["shade"] = (wd.vertices, wd.uv, wd.layer,
+                                                                   wd.shade)
+        vbo = ctx.buffer(vdata.tobytes())
+        ibo = ctx.buffer(np.ascontiguousarray(faces, dtype=np.int32).tobytes())
+        attrs = (vbo, "3f 2f 1i 1f", "in_pos", "in_uv", "in_layer", "in_shade")
+        # Plain program (uniform clip matrix): tiles, and single views in either layout.
+        self._prog = self._program([])
+        self._vao = ctx.vertex_array(self._prog, [attrs], ibo, index_element_size=4)
+        if self.layout == "layers" and self._cells is not None:  # one draw per view and cell
+            self._prog_layer = self._program(["LAYERED"])
+            self._vao_layer = ctx.vertex_array(self._prog_layer, [attrs], ibo,
+                                               index_element_size=4)
+        elif self.layout == "layers":  # one instanced draw per pass
+            self._inst = ctx.buffer(reserve=self.max_batch * 64)
+            self._prog_inst = self._program(["LAYERED", "INSTANCED"])
+            self._vao_inst = ctx.vertex_array(self._prog_inst,
+                                              [attrs, (self._inst, "16f/i", "in_mvp")], ibo,
+                                              index_element_size=4)
+        stack = _texture_stack(wd, int(ctx.info["GL_MAX_TEXTURE_SIZE"]))
+        self._tex = ctx.texture_array((stack.shape[2], stack.shape[1], stack.shape[0]), 1,
+                                      stack.tobytes(), alignment=1)
+        self._tex.build_mipmaps()
+        self._tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        self._tex.anisotropy = anisotropy
+        self._targets: dict[int, object] = {}
+        # One view per call (a closed loop) is fastest in a plain framebuffer of its own size;
+        # rasterised at the same window position, its bytes equal those of a layer.
+        self._fbo_one = ctx.framebuffer(color_attachments=[ctx.renderbuffer((w, h), 1)],
+                                        depth_attachment=ctx.depth_renderbuffer((w, h)))
+        if self.layout == "tiles":
+            self._gx = max(1, min(self.max_batch, 2048 // w))
+            gy = -(-self.max_batch // self._gx)
+            size = (self._gx * w, gy * h)
+            self._fbo = ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 1)],
+                                        depth_attachment=ctx.depth_renderbuffer(size))
+            self._readback = bytearray(size[0] * size[1])
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.disable(moderngl.CULL_FACE)
+
+    def _program(self, defines: list[str]) -> object:
+        head = "#version 330\n"
+        if "LAYERED" in defines:
+            head += f"#extension {_LAYER_EXTENSION} : require\n"
+        head += "".join(f"#define {d}\n" for d in defines)
+        prog = self.ctx.program(vertex_shader=head + _VERTEX_SHADER,
+                                fragment_shader=_FRAGMENT_SHADER)
+        prog["tex"].value = 0
+        return prog
+
+    def __enter__(self) -> Renderer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Release the GL context and its objects."""
+        ctx = getattr(self, "ctx", None)
+        if ctx is not None:
+            ctx.release()
+            self.ctx = None
+
+    def render_states(self, x: np.ndarray) -> np.ndarray:
+        """Images (B, H, W) uint8 seen from linear states x (B, 8) [p, v, roll, pitch]."""
+        x = np.asarray(x, dtype=float)
+        require(x.ndim == 2 and x.shape[1] == 8, "states", f"must have shape (B, 8), got {x.shape}")
+        return self.render(camera_poses(x, self.camera))
+
+    def render(self, poses: np.ndarray) -> np.ndarray:
+        """Images (B, H, W) uint8 of camera poses T_IC (B, 4, 4), row 0 at the top; 255 = empty."""
+        poses = np.asarray(poses, dtype=float)
+        require(poses.ndim == 3 and poses.shape[1:] == (4, 4), "poses",
+                f"must have shape (B, 4, 4), got {poses.shape}")
+        require(bool(np.all(np.isfinite(poses))), "poses", "must be finite")
+        require(self.ctx is not None, "renderer", "is closed")
+        cam = self.camera
+        out = np.empty((len(poses), cam.height, cam.width), np.uint8)
+        mvp = clip_from_world(poses, cam)
+        draw = self._draw_layers if self.layout == "layers" else self._draw_tiles
+        if len(poses) == 1:
+            draw = self._draw_tiles
+        with self.ctx:  # make this renderer's context current (several may share a thread)
+            self._tex.use(0)
+            for s in range(0, len(poses), self.max_batch):
+                draw(mvp[s:s + self.max_batch], out[s:s + self.max_batch])
+        return out
+
+    def _draw_cells(self, vao: object, mvp: np.ndarray) -> None:
+        """Draw with ``vao`` only the cells a view (clip matrix (4, 4)) can see."""
+        for first, count in self._cells.visible_ranges(mvp):
+            vao.render(first=3 * first, vertices=3 * count)
+
+    def _target(self, n: int) -> object:
+        """The layered target for a pass of n views: capacity the next power of two."""
+        from tubeaug.vision.glraw import layered_target
+
+        cap = min(self.max_batch, 1 << max(0, n - 1).bit_length())
+        if cap not in self._targets:
+            self._targets[cap] = layered_target(self.ctx, self.camera.width,
+                                                self.camera.height, cap)
+            self._tex.use(0)  # creating the depth array changed the active unit's binding
+        return self._targets[cap]
+
+    def _draw_layers(self, mvp: np.ndarray, out: np.ndarray) -> None:
+        """Draw len(mvp) <= max_batch views into the layers of one target, read them back."""
+        w, h = self.camera.width, self.camera.height
+        n = len(mvp)
+        target = self._target(n)
+        target.fbo.use()
+        target.fbo.viewport = (0, 0, w, h)
+        target.fbo.clear(1.0, 1.0, 1.0, 1.0, depth=1.0)
+        mats = np.ascontiguousarray(mvp.transpose(0, 2, 1), dtype=np.float32)
+        if self._cells is None:
+            self._inst.write(mats.tobytes())
+            self._vao_inst.render(instances=n)
+        else:
+            uniform, layer = self._prog_layer["mvp"], self._prog_layer["layer"]
+            for i in range(n):
+                uniform.write(mats[i].tobytes())
+                layer.value = i
+                self._draw_cells(self._vao_layer, mvp[i])
+        images = np.empty((target.layers, h, w), np.uint8)
+        target.color.read_into(images, alignment=1)
+        out[:] = images[:n]
+
+    def _draw_tiles(self, mvp: np.ndarray, out: np.ndarray) -> None:
+        """Draw len(mvp) <= max_batch views into their tiles and read them back into ``out``."""
+        w, h = self.camera.width, self.camera.height
+        n = len(mvp)
+        gx = self._gx if n > 1 else 1
+        rows = -(-n // gx)
+        cols = gx if rows > 1 else n
+        region = (0, 0, cols * w, rows * h)
+        fbo = self._fbo if n > 1 else self._fbo_one
+        fbo.use()
+        fbo.viewport = region
+        fbo.clear(1.0, 1.0, 1.0, 1.0, depth=1.0, viewport=region)
+        mats = np.ascontiguousarray(mvp.transpose(0, 2, 1), dtype=np.float32)
+        uniform = self._prog["mvp"]
+        for i in range(n):
+            # Clipping to the clip volume keeps every fragment inside the viewport (GL spec), so
+            # no scissor is needed (it costs ~25 % on llvmpipe); tests check tiles never bleed.
+            fbo.viewport = ((i % gx) * w, (i // gx) * h, w, h)
+            uniform.write(mats[i].tobytes())
+            if self._cells is None:
+                self._vao.render()
+            else:
+                self._draw_cells(self._vao, mvp[i])
+        if n == 1:
+            fbo.read_into(out, viewport=region, components=1, alignment=1)
+            return
+        size = region[2] * region[3]
+        fbo.read_into(self._readback, viewport=region, components=1, alignment=1)
+        grid = np.frombuffer(self._readback, np.uint8, count=size).reshape(rows, h, cols, w)
+        out[:] = grid.transpose(0, 2, 1, 3).reshape(rows * cols, h, w)[:n]

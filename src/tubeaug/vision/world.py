@@ -1,0 +1,224 @@
+"""Worlds the camera looks at: the procedural default room, or a textured mesh file.
+
+A :class:`World` is one triangle soup in the world frame (z up, metres) with a grayscale
+appearance: each vertex has texture coordinates into one of the world's luminance textures (or
+none) and a luminance factor (vertex colour). Texture images are stored as images (row 0 at the
+top) and UVs as in OBJ/glTF-via-trimesh (v = 0 at the bottom row of the image); the renderer flips
+the image on upload, because GL's texture row 0 is the first row uploaded. Luminance is Rec. 601
+(Y = 0.299 R + 0.587 G + 0.114 B), the camera being grayscale.
+
+:func:`build_world` turns a :class:`WorldConfig` into a World: ``source="default"`` builds the
+procedural room (:func:`default_room`), anything else is a path to a mesh file loaded by
+:func:`tubeaug.vision.meshfile.load_mesh_world`.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tubeaug.errors import require
+from tubeaug.vision.texture import MosaicConfig, mosaic
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Which world to render and how to place it.
+
+    Attributes:
+        source: ``"default"`` for the procedural room, or a path to a mesh file (OBJ with MTL and
+            textures, PLY with vertex colours, GLB/glTF), e.g. a Meshroom, COLMAP or Kimera export.
+        seed: seed of the default room's textures (ignored for files).
+        room_size: default room's inner size (length x, width y, height z) [m], centred on the
+            world origin in x and y, floor at z = 0.
+        texels_per_m: default room's floor texture resolution [texels/m] (walls: half of it).
+        scale: uniform scale applied to a mesh file's coordinates (e.g. a reconstruction's
+            unknown scale) [m per file unit]; must be positive.
+        rotation_deg: rotation of the file's coordinates, ZYX Euler [roll about x, pitch about y,
+            yaw about z] [deg]; e.g. (90, 0, 0) turns a y-up file (glTF) into this world's z-up.
+        translation: translation applied after scale and rotation [m, world frame]:
+            p_world = R (scale p_file) + translation.
+        max_texture_size: textures larger than this (either side) are downscaled [texels].
+        warn_triangles: warn when a mesh has more triangles than this (the CPU rasteriser's cost
+            grows with the triangle count; the renderer culls large meshes per view).
+        mosaic: texture statistics of the default room.
+    """
+
+    source: str = "default"
+    seed: int = 0
+    room_size: Vec3 = (12.0, 8.0, 3.5)
+    texels_per_m: float = 128.0
+    scale: float = 1.0
+    rotation_deg: Vec3 = (0.0, 0.0, 0.0)
+    translation: Vec3 = (0.0, 0.0, 0.0)
+    max_texture_size: int = 2048
+    warn_triangles: int = 20_000
+    mosaic: MosaicConfig = field(default_factory=MosaicConfig)
+
+    def __post_init__(self) -> None:
+        require(isinstance(self.source, str) and self.source != "", "world.source",
+                "must be 'default' or a path to a mesh file")
+        require(len(self.room_size) == 3 and all(s > 0 for s in self.room_size),
+                "world.room_size", f"must be three positive lengths [m], got {self.room_size}")
+        require(self.texels_per_m > 0, "world.texels_per_m", "must be positive")
+        require(bool(np.isfinite(self.scale)) and self.scale > 0, "world.scale",
+                f"must be a positive finite number, got {self.scale}")
+        require(len(self.rotation_deg) == 3 and bool(np.all(np.isfinite(self.rotation_deg))),
+                "world.rotation_deg", "must be three finite angles [deg]")
+        require(len(self.translation) == 3 and bool(np.all(np.isfinite(self.translation))),
+                "world.translation", "must be three finite coordinates [m]")
+        require(16 <= self.max_texture_size <= 16384, "world.max_texture_size",
+                f"must lie in [16, 16384], got {self.max_texture_size}")
+        require(self.warn_triangles > 0, "world.warn_triangles", "must be positive")
+
+    @property
+    def is_default(self) -> bool:
+        """Whether this is the procedural room."""
+        return self.source == "default"
+
+
+def _frozen(a: np.ndarray, dtype: type) -> np.ndarray:
+    out = np.array(a, dtype=dtype, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """A grayscale triangle mesh in the world frame.
+
+    Attributes:
+        vertices: (V, 3) float32 positions [m, world frame].
+        faces: (F, 3) int32 vertex indices of triangles.
+        uv: (V, 2) float32 texture coordinates, v = 0 at the bottom row of the image.
+        layer: (V,) int32 texture index into ``textures`` per vertex, -1 for untextured.
+        shade: (V,) float32 luminance factor in [0, 1] (vertex colour; 1 for pure texture).
+        textures: luminance images (H, W) uint8, row 0 at the top.
+        name: a description for messages and docs.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    uv: np.ndarray
+    layer: np.ndarray
+    shade: np.ndarray
+    textures: tuple[np.ndarray, ...]
+    name: str = "world"
+
+    def __post_init__(self) -> None:
+        # Private read-only copies in the documented dtypes: a World may be shared (cached).
+        for name, dtype in (("vertices", np.float32), ("faces", np.int32), ("uv", np.float32),
+                            ("layer", np.int32), ("shade", np.float32)):
+            object.__setattr__(self, name, _frozen(getattr(self, name), dtype))
+        object.__setattr__(self, "textures", tuple(_frozen(t, np.uint8) for t in self.textures))
+        n = len(self.vertices)
+        require(self.vertices.ndim == 2 and self.vertices.shape[1] == 3, "world.vertices",
+                "must have shape (V, 3)")
+        require(self.faces.ndim == 2 and self.faces.shape[1] == 3 and len(self.faces) > 0,
+                "world.faces", "must have shape (F, 3) with F > 0")
+        require(int(self.faces.min()) >= 0 and int(self.faces.max()) < n, "world.faces",
+                "indices must refer to existing vertices")
+        require(self.uv.shape == (n, 2) and self.layer.shape == (n,) and self.shade.shape == (n,),
+                "world.uv", "uv (V, 2), layer (V,) and shade (V,) must match the vertices")
+        require(int(self.layer.max()) < len(self.textures), "world.layer",
+                "texture index out of range")
+        for t in self.textures:
+            require(t.ndim == 2 and t.size > 0, "world.textures",
+                    "textures must be non-empty 2-D uint8 luminance images")
+
+    @property
+    def n_triangles(self) -> int:
+        """Number of triangles."""
+        return len(self.faces)
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """Axis-aligned bounding box (2, 3) [min; max] [m]."""
+        return np.stack([self.vertices.min(0), self.vertices.max(0)])
+
+
+def concatenate(parts: list[World], name: str = "world") -> World:
+    """One World holding all ``parts`` (textures are appended, indices shifted)."""
+    verts, faces, uvs, layers, shades, textures = [], [], [], [], [], []
+    offset = 0
+    for p in parts:
+        verts.append(p.vertices)
+        faces.append(p.faces + offset)
+        uvs.append(p.uv)
+        layers.append(np.where(p.layer >= 0, p.layer + len(textures), -1))
+        shades.append(p.shade)
+        textures.extend(p.textures)
+        offset += len(p.vertices)
+    return World(np.concatenate(verts).astype(np.float32), np.concatenate(faces).astype(np.int32),
+                 np.concatenate(uvs).astype(np.float32), np.concatenate(layers).astype(np.int32),
+                 np.concatenate(shades).astype(np.float32), tuple(textures), name)
+
+
+def textured_quad(origin: np.ndarray, edge_u: np.ndarray, edge_v: np.ndarray,
+                  texture: np.ndarray) -> World:
+    """A rectangle origin + a edge_u + b edge_v, (a, b) in [0, 1]^2, textured with uv = (a, b).
+
+    The texture's bottom-left corner sits at ``origin``; ``edge_u`` runs along its rows (left to
+    right) and ``edge_v`` up its columns (bottom to top).
+    """
+    o, eu, ev = (np.asarray(a, dtype=np.float32) for a in (origin, edge_u, edge_v))
+    verts = np.stack([o, o + eu, o + eu + ev, o + ev])
+    uv = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=np.float32)
+    faces = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int32)
+    return World(verts, faces, uv, np.zeros(4, np.int32), np.ones(4, np.float32), (texture,),
+                 "quad")
+
+
+def default_room(cfg: WorldConfig = WorldConfig()) -> World:
+    """The procedural room: floor, four walls and ceiling (12 triangles), mosaic-textured.
+
+    Floor z = 0 over [-L/2, L/2] x [-W/2, W/2], ceiling at z = H, with (L, W, H) =
+    ``cfg.room_size``. The floor texture has ``cfg.texels_per_m`` texels per metre and is locally
+    unique (see :mod:`tubeaug.vision.texture`); walls and ceiling use half that resolution. Each
+    surface's texture is seeded from ``cfg.seed`` and the surface index, so changing one surface's
+    size leaves the others unchanged.
+    """
+    length, width, height = (float(s) for s in cfg.room_size)
+    x0, y0 = -length / 2, -width / 2
+    ex, ey, ez = np.eye(3, dtype=np.float32) * np.array([length, width, height], np.float32)
+    o = np.array([x0, y0, 0.0], np.float32)
+    # (origin, edge_u, edge_v, surface extent [m] along u and v, texels per metre)
+    tpm = cfg.texels_per_m
+    surfaces = [  # each seen from inside the room without mirroring
+        (o, ex, ey, length, width, tpm),  # floor, seen from above: +x right, +y up the image
+        (o + ex + ez, -ex, ey, length, width, tpm / 2),  # ceiling
+        (o + ex, -ex, ez, length, height, tpm / 2),  # wall y = -W/2
+        (o + ey, ex, ez, length, height, tpm / 2),  # wall y = +W/2
+        (o, ey, ez, width, height, tpm / 2),  # wall x = -L/2
+        (o + ex + ey, -ey, ez, width, height, tpm / 2),  # wall x = +L/2
+    ]
+    parts = []
+    for k, (origin, eu, ev, su, sv, t) in enumerate(surfaces):
+        rng = np.random.default_rng([cfg.seed, k])
+        shape = (max(8, int(round(sv * t))), max(8, int(round(su * t))))
+        parts.append(textured_quad(origin, eu, ev, mosaic(shape, t, rng, cfg.mosaic)))
+    return concatenate(parts, name=f"default room {length:g} x {width:g} x {height:g} m, "
+                                   f"seed {cfg.seed}")
+
+
+@functools.lru_cache(maxsize=4)
+def _cached_room(cfg: WorldConfig) -> World:
+    return default_room(cfg)
+
+
+def build_world(cfg: WorldConfig = WorldConfig()) -> World:
+    """The World described by ``cfg`` (the default room is cached: equal configs share one).
+
+    Raises:
+        ConfigError: for a bad file (missing, empty, not a mesh, no texture or vertex colours,
+            missing texture image), naming ``world.source`` and the reason.
+    """
+    if cfg.is_default:
+        return _cached_room(cfg)
+    from tubeaug.vision.meshfile import load_mesh_world
+
+    return load_mesh_world(cfg)
