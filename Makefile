@@ -9,8 +9,7 @@ setup:
 	@VENV=$(VENV) bash scripts/setup.sh
 
 run: setup
-	$(VENV)/bin/tubeaug expert --domain noise --episodes 20 --out runs/default
-	$(VENV)/bin/tubeaug expert --domain noise+wind --episodes 20 --out runs/default
+	$(VENV)/bin/tubeaug learn --preset quick --out runs/learn
 
 test: setup
 	$(PY) -m pytest -q
@@ -23,3 +22,5 @@ lint: setup
 
 bench: setup
 	$(VENV)/bin/tubeaug bench expert
+	$(VENV)/bin/tubeaug bench render
+	$(VENV)/bin/tubeaug bench policy

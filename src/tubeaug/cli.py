@@ -76,6 +76,69 @@ def bench_expert(json_: Annotated[bool, tyro.conf.arg(name="json")] = False,
     _emit(result, json_, "bench expert")
 
 
+@bench.command(name="render")
+def bench_render(json_: Annotated[bool, tyro.conf.arg(name="json")] = False,
+                 workers: int = 2) -> None:
+    """Renderer throughput (64x64, 128x128; single, batched, pooled) against pybullet's camera.
+
+    Args:
+        json_: print one JSON object.
+        workers: renderer processes of the pooled measurement.
+    """
+    from tubeaug.bench import render as brender
+
+    _emit(brender.run(workers=workers), json_, "bench render")
+
+
+@bench.command(name="policy")
+def bench_policy(json_: Annotated[bool, tyro.conf.arg(name="json")] = False) -> None:
+    """Batch-1 latency of the policy (torch, ONNX Runtime) and of the expert (Table III);
+    training and augmentation samples/s.
+
+    Args:
+        json_: print one JSON object.
+    """
+    from tubeaug.bench import policy as bpolicy
+
+    _emit(bpolicy.run(), json_, "bench policy")
+
+
+@app.command(name="render")
+def render_cmd(
+    out: Path,
+    world: str = "default",
+    state: tuple[float, float, float, float, float, float, float, float] = (
+        0.0, 0.0, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0),
+    along_reference: bool = False,
+    views: int = 24,
+    size: int = 64,
+    scale: float = 1.0,
+) -> None:
+    """Render what the onboard camera sees: one view, or a contact sheet along the figure-eight.
+
+    Args:
+        out: PNG file to write.
+        world: "default" (the procedural room) or a mesh file (OBJ+MTL, PLY, GLB/GLTF).
+        state: linear state x, y, z [m], vx, vy, vz [m/s], roll, pitch [rad] (world frame).
+        along_reference: write a contact sheet of views along the reference instead.
+        views: number of views of the contact sheet.
+        size: image side [px].
+        scale: scale of a mesh file's coordinates [m per unit].
+    """
+    from tubeaug.vision.camera import CameraConfig
+    from tubeaug.vision.sheets import along_reference_sheet, render_single
+    from tubeaug.vision.world import WorldConfig
+
+    wcfg = WorldConfig(source=world, scale=scale)
+    cam = CameraConfig(width=size, height=size)
+    if along_reference:
+        path = along_reference_sheet(out, wcfg, n=views, camera=cam)
+    else:
+        render_single(wcfg, state, camera=cam, out=out)
+        path = out
+    print(f"wrote {path}")
+
+
 @bench.command(name="sim")
 def bench_sim(json_: Annotated[bool, tyro.conf.arg(name="json")] = False) -> None:
     """Simulator throughput: one vehicle, 64 batched, and RotorPy on the same inputs.
@@ -88,9 +151,52 @@ def bench_sim(json_: Annotated[bool, tyro.conf.arg(name="json")] = False) -> Non
     _emit(bsim.run(), json_, "bench sim")
 
 
+@app.command(name="learn")
+def learn_cmd() -> None:
+    """The main job: one demonstration, tube-guided augmentation, training, evaluation against
+    the expert in both domains. Options: --preset {quick,paper}, --json, and any config field
+    (see `tubeaug learn --help`)."""
+    learn_cli([])  # pragma: no cover - `main` dispatches `learn` before tyro sees it
+
+
+def learn_cli(argv: list[str]) -> None:
+    """``tubeaug learn [--preset NAME] [--json] [any config field ...]``.
+
+    The preset (YAML shipped in ``tubeaug/configs``) gives the defaults; every field of
+    :class:`tubeaug.learning.job.LearnConfig` can then be overridden, e.g.
+    ``--run.train.epochs 5`` or ``--methods vsa-50+bc bc``.
+    """
+    from tubeaug.configs import load_preset, preset_names
+    from tubeaug.learning.job import LearnConfig, run_learn
+
+    args = list(argv)
+    preset, as_json = "quick", False
+    if "--preset" in args:
+        i = args.index("--preset")
+        if i + 1 >= len(args):
+            raise ConfigError("--preset", f"needs a name: {', '.join(preset_names('learn'))}")
+        preset = args[i + 1]
+        del args[i:i + 2]
+    if "--json" in args:
+        as_json = True
+        args.remove("--json")
+    base = load_preset(LearnConfig, "learn", preset)
+    cfg = tyro.cli(LearnConfig, default=base, args=args, prog="tubeaug learn",
+                   description=f"Main job (preset {preset!r}; presets: "
+                               f"{', '.join(preset_names('learn'))}; add --preset NAME, --json)."
+                               " " + (learn_cli.__doc__ or "").split("\n")[0])
+    result = run_learn(cfg, progress=not as_json)
+    if as_json:
+        print(json.dumps(result, sort_keys=True, default=float))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``tubeaug`` command."""
+    argv = list(sys.argv[1:] if argv is None else argv)
     try:
+        if argv and argv[0] == "learn":
+            learn_cli(argv[1:])
+            return 0
         app.cli(prog="tubeaug", args=argv)
     except ConfigError as err:
         print(f"tubeaug: error: {err}", file=sys.stderr)
