@@ -1,0 +1,94 @@
+"""Policy cost: batch-1 latency in torch and in ONNX Runtime (the paper's Table III), and
+training throughput at batch 32, measured in one process.
+
+- ``policy_torch_ms_*``: :class:`TorchPolicy.act` of the default visuomotor policy (~0.48 M
+  parameters) on a 64x64 image, wall time per call including the input copies [ms];
+- ``policy_onnx_ms_*``: the same through :class:`OnnxPolicy.act` (single-threaded session);
+- ``onnx_speedup_vs_torch``: ratio of the medians;
+- ``train_samples_per_s``: training steps (forward, backward, Adam) of the same network at
+  batch 32 through :func:`tubeaug.learning.trainer.train` on an in-memory synthetic dataset,
+  the second epoch (the first warms up), validation excluded;
+- context: ``threads`` (torch intra-op threads used everywhere here), ``load_avg_1min`` (the
+  machine's load when the run started: on a shared machine the numbers depend on it).
+
+The lead's ``tubeaug bench policy`` adds the expert's time per action and augmentation rates.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from tubeaug.learning.data import write_dataset
+from tubeaug.learning.inference import OnnxPolicy, PolicyObs, TorchPolicy, export_onnx
+from tubeaug.learning.policy import VisuomotorPolicy
+from tubeaug.learning.synthetic import regression_samples
+from tubeaug.learning.trainer import TrainConfig, train
+
+
+def _summary(prefix: str, seconds: np.ndarray) -> dict[str, float]:
+    ms = seconds * 1e3
+    return {f"{prefix}_median": float(np.median(ms)), f"{prefix}_mean": float(ms.mean()),
+            f"{prefix}_std": float(ms.std()), f"{prefix}_min": float(ms.min()),
+            f"{prefix}_max": float(ms.max()), f"{prefix}_p99": float(np.percentile(ms, 99))}
+
+
+def _time_calls(act: Callable[[PolicyObs], np.ndarray], obs: PolicyObs, repeats: int,
+                warmup: int) -> np.ndarray:
+    for _ in range(warmup):
+        act(obs)
+    out = np.empty(repeats)
+    for i in range(repeats):
+        t0 = time.perf_counter()
+        act(obs)
+        out[i] = time.perf_counter() - t0
+    return out
+
+
+def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples: int = 3200,
+        seed: int = 0) -> dict[str, float]:
+    """Measure policy latency and training throughput; returns a flat dict of numbers.
+
+    Args:
+        threads: torch intra-op threads and ONNX Runtime intra-op threads.
+        repeats: timed batch-1 calls per backend (after ``warmup`` untimed ones).
+        train_samples: synthetic training samples per epoch (two epochs are run).
+        seed: seeds the network's initialisation and the synthetic data.
+    """
+    load = os.getloadavg()[0]
+    old_threads = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        with tempfile.TemporaryDirectory(prefix="tubeaug-bench-") as tmp:
+            root = Path(tmp)
+            data = write_dataset(root / "train.h5", samples=[
+                regression_samples(train_samples, seed, image_size=64)])
+            torch.manual_seed(seed)
+            policy = VisuomotorPolicy()
+            cfg = TrainConfig(epochs=2, batch_size=32, val_fraction=0.0, threads=threads,
+                              progress=False, seed=seed)
+            result = train(policy, data, cfg, root / "run")
+            onnx_policy = OnnxPolicy(export_onnx(result.policy, root / "policy.onnx"), threads)
+            torch_policy = TorchPolicy(result.policy)
+            sample = regression_samples(1, seed + 1, image_size=64)
+            obs = PolicyObs(other=sample.other[0], reference=sample.reference[0],
+                            image=sample.image[0])
+            t_onnx = _time_calls(onnx_policy.act, obs, repeats, warmup)
+            t_torch = _time_calls(torch_policy.act, obs, repeats, warmup)
+    finally:
+        torch.set_num_threads(old_threads)
+    out: dict[str, float] = {}
+    out.update(_summary("policy_torch_ms", t_torch))
+    out.update(_summary("policy_onnx_ms", t_onnx))
+    out["onnx_speedup_vs_torch"] = out["policy_torch_ms_median"] / out["policy_onnx_ms_median"]
+    out["train_samples_per_s"] = float(result.history[-1].samples_per_s)
+    out["policy_params"] = float(result.policy.num_parameters())
+    out["threads"] = float(threads)
+    out["load_avg_1min"] = float(load)
+    return out

@@ -1,0 +1,122 @@
+"""Tube-guided data augmentation (paper SIV-C): VSA-S (rendered images) and SA-S (states).
+
+For each step t of a demonstration, S states are drawn uniformly in the tube section around the
+nominal plan, x+ ~ U(x_bar*_t + Z), labelled by the ancillary controller,
+u+ = clip(u_bar*_t + K (x+ - x_bar*_t), U), and observed through the observation model without
+noise: o_other+ = S C x+ = [v+, roll+, pitch+] and, for VSA, the camera image rendered at
+T_IB(x+) T_BC. The auxiliary target of each sample is x+ itself.
+
+Everything is vectorised over the S samples of a block of steps and seeded: the same
+demonstration, S and seed give the same samples (the renderer is deterministic for a pose).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from tubeaug.dynamics.state import NX, OTHER_INDEX
+from tubeaug.errors import require
+from tubeaug.learning.records import AugmentedSamples, Demonstration
+
+StateRenderer = Callable[[np.ndarray], np.ndarray]
+"""Linear states (B, 8) -> camera images (B, H, W) uint8."""
+
+
+@dataclass(frozen=True)
+class AugmentConfig:
+    """Tube sampling.
+
+    Attributes:
+        samples_per_step: S, states drawn in the tube per demonstration step (paper: 50/100/200).
+        seed: seed of the sampler.
+        steps_per_block: demonstration steps per yielded block (bounds memory: a block holds
+            steps_per_block * S images).
+    """
+
+    samples_per_step: int = 100
+    seed: int = 0
+    steps_per_block: int = 20
+
+    def __post_init__(self) -> None:
+        require(self.samples_per_step > 0, "augment.samples_per_step",
+                f"S must be a positive number of samples per step, got {self.samples_per_step}")
+        require(self.seed >= 0, "augment.seed", "must be a non-negative integer")
+        require(self.steps_per_block > 0, "augment.steps_per_block", "must be positive")
+
+
+@dataclass(frozen=True)
+class TubeLaw:
+    """What the augmentation needs from the expert: the tube box Z and the ancillary law.
+
+    Attributes:
+        z_lower, z_upper: (8,) the tube section Z as a box around 0.
+        K: (3, 8) ancillary gain, u = u_bar + K (x - x_bar).
+        u_lower, u_upper: (3,) the input set U the labels are clipped to.
+    """
+
+    z_lower: np.ndarray
+    z_upper: np.ndarray
+    K: np.ndarray
+    u_lower: np.ndarray
+    u_upper: np.ndarray
+
+    @classmethod
+    def of_expert(cls, expert: object) -> TubeLaw:
+        """The tube law of an :class:`~tubeaug.control.expert.RTMPCExpert`."""
+        d = expert.design  # type: ignore[attr-defined]
+        return cls(z_lower=d.tube.z.lower.copy(), z_upper=d.tube.z.upper.copy(), K=d.K.copy(),
+                   u_lower=d.U.lower.copy(), u_upper=d.U.upper.copy())
+
+    def label(self, x: np.ndarray, x_bar: np.ndarray, u_bar: np.ndarray) -> np.ndarray:
+        """u+ = clip(u_bar + K (x - x_bar), U) for x (..., 8), x_bar (..., 8), u_bar (..., 3)."""
+        return np.clip(u_bar + (x - x_bar) @ self.K.T, self.u_lower, self.u_upper)
+
+
+def sample_tube(x_bar: np.ndarray, law: TubeLaw, s: int, rng: np.random.Generator) -> np.ndarray:
+    """States (T, S, 8) drawn uniformly in x_bar_t + Z for each of the T rows of x_bar (T, 8)."""
+    u01 = rng.random((x_bar.shape[0], s, NX))
+    return x_bar[:, None, :] + law.z_lower + u01 * (law.z_upper - law.z_lower)
+
+
+def iter_tube_samples(demo: Demonstration, law: TubeLaw, cfg: AugmentConfig,
+                      render: StateRenderer | None = None) -> Iterator[AugmentedSamples]:
+    """Yield the augmented samples of ``demo`` block by block (see the module docstring).
+
+    Args:
+        demo: a demonstration with its nominal plan (x_bar, u_bar) per step.
+        law: the expert's tube and ancillary law.
+        cfg: S, seed and block size.
+        render: state renderer for VSA; None gives state-only SA samples (no images).
+    """
+    rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, demo.seed]))
+    s = cfg.samples_per_step
+    for start in range(0, len(demo), cfg.steps_per_block):
+        t = np.arange(start, min(start + cfg.steps_per_block, len(demo)))
+        # rounded to the float32 of the stored samples, so that labels and images are exactly
+        # those of the stored states
+        x_plus = sample_tube(demo.x_bar[t], law, s, rng).astype(np.float32).astype(float)
+        u_plus = law.label(x_plus, demo.x_bar[t][:, None], demo.u_bar[t][:, None])
+        flat = x_plus.reshape(-1, NX)
+        image = None
+        if render is not None:
+            image = render(flat)[:, None]
+        yield AugmentedSamples(
+            other=flat[:, OTHER_INDEX], reference=np.repeat(demo.reference[t], s, axis=0),
+            u=u_plus.reshape(-1, 3), x_target=flat, source_step=np.repeat(t, s), image=image,
+            seed=cfg.seed)
+
+
+def tube_augment(demo: Demonstration, law: TubeLaw, cfg: AugmentConfig,
+                 render: StateRenderer | None = None) -> AugmentedSamples:
+    """All augmented samples of ``demo`` in one record (see :func:`iter_tube_samples`)."""
+    blocks = list(iter_tube_samples(demo, law, cfg, render))
+    img = None if render is None else np.concatenate([b.image for b in blocks])
+    return AugmentedSamples(
+        other=np.concatenate([b.other for b in blocks]),
+        reference=np.concatenate([b.reference for b in blocks]),
+        u=np.concatenate([b.u for b in blocks]),
+        x_target=np.concatenate([b.x_target for b in blocks]),
+        source_step=np.concatenate([b.source_step for b in blocks]), image=img, seed=cfg.seed)

@@ -1,0 +1,113 @@
+"""Tube-guided augmentation and DAgger labelling: facts about samples and labels."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from tubeaug.control.expert import RTMPCExpert
+from tubeaug.envs.flight import FlightConfig
+from tubeaug.errors import ConfigError
+from tubeaug.eval.rollout import Agent, Observation
+from tubeaug.eval.setup import default_setup
+from tubeaug.learning.augment import AugmentConfig, TubeLaw, iter_tube_samples, tube_augment
+from tubeaug.learning.collect import collect
+
+
+@pytest.fixture(scope="module")
+def setup():
+    return default_setup(FlightConfig(episode_steps=40))
+
+
+@pytest.fixture(scope="module")
+def demo(setup):
+    demos, episodes = collect(setup, "noise", [5])
+    assert episodes[0].n_steps == 40
+    return demos[0]
+
+
+@pytest.fixture(scope="module")
+def law(setup):
+    return TubeLaw.of_expert(RTMPCExpert(setup.expert))
+
+
+def test_samples_lie_in_the_tube_and_labels_are_the_ancillary_law(setup, demo, law) -> None:
+    cfg = AugmentConfig(samples_per_step=50, seed=3, steps_per_block=7)
+    aug = tube_augment(demo, law, cfg)
+    assert len(aug) == 40 * 50 and aug.image is None
+    t = aug.source_step
+    x = aug.x_target.astype(float)
+    dev = x - demo.x_bar[t]
+    tol = 1e-5 * (1 + np.abs(demo.x_bar[t]))  # float32 storage
+    assert np.all(dev >= law.z_lower - tol) and np.all(dev <= law.z_upper + tol)
+    # uniform in the box: every axis fills most of its width
+    span = (dev.max(0) - dev.min(0)) / (law.z_upper - law.z_lower)
+    assert np.all(span > 0.95)
+    expert = RTMPCExpert(setup.expert)
+    expected = expert.ancillary(x, demo.x_bar[t], demo.u_bar[t])
+    np.testing.assert_allclose(aug.u, expected.astype(np.float32), rtol=0, atol=1e-6)
+    # o_other = S C x+ without noise, and the reference window of the source step
+    np.testing.assert_array_equal(aug.other, aug.x_target[:, 3:8])
+    np.testing.assert_array_equal(aug.reference, demo.reference[t].astype(np.float32))
+
+
+def test_augmentation_is_seeded_and_blocked_consistently(demo, law) -> None:
+    a = tube_augment(demo, law, AugmentConfig(samples_per_step=10, seed=1, steps_per_block=40))
+    b = tube_augment(demo, law, AugmentConfig(samples_per_step=10, seed=1, steps_per_block=40))
+    c = tube_augment(demo, law, AugmentConfig(samples_per_step=10, seed=2, steps_per_block=40))
+    np.testing.assert_array_equal(a.x_target, b.x_target)
+    assert not np.array_equal(a.x_target, c.x_target)
+    cfg = AugmentConfig(samples_per_step=10, steps_per_block=8)
+    blocks = list(iter_tube_samples(demo, law, cfg))
+    assert [len(bl) for bl in blocks] == [80] * 5
+
+
+def test_vsa_images_are_the_views_of_the_sampled_states(demo, law) -> None:
+    from tubeaug.vision.renderer import Renderer
+
+    with Renderer() as r:
+        aug = tube_augment(demo, law, AugmentConfig(samples_per_step=4, steps_per_block=10),
+                           render=r.render_states)
+        assert aug.image.shape == (160, 1, 64, 64)
+        np.testing.assert_array_equal(aug.image[:, 0], r.render_states(aug.x_target[:, :]))
+
+
+def test_zero_samples_is_rejected() -> None:
+    with pytest.raises(ConfigError, match="augment.samples_per_step"):
+        AugmentConfig(samples_per_step=0)
+
+
+class _Drifting(Agent):
+    """A poor learner: hover thrust with a slow roll drift."""
+
+    def reset(self, obs: Observation) -> None:
+        self.k = 0
+
+    def act(self, obs: Observation) -> np.ndarray:
+        self.k += 1
+        return np.array([0.002 * self.k, 0.0, 0.1])
+
+
+def test_dagger_labels_come_from_the_expert_at_the_learners_states(setup) -> None:
+    demos, episodes = collect(setup, "noise", [9], learners=[_Drifting()])
+    demo, ep = demos[0], episodes[0]
+    # the learner flew: the applied commands are its own, not the expert's labels
+    np.testing.assert_allclose(ep.u[:, 0], 0.002 * np.arange(1, ep.n_steps + 1))
+    assert np.abs(demo.u - ep.u).max() > 0.05
+    # replaying the measurements and the applied commands through a fresh expert gives the labels
+    expert = RTMPCExpert(setup.expert)
+    expert.reset(ep.o[0])
+    for t in range(ep.n_steps):
+        label = expert.act(ep.o[t], t, setup.windows[t])
+        np.testing.assert_allclose(label, demo.u[t], atol=1e-9)
+        expert.observe_applied(ep.u[t])
+    np.testing.assert_array_equal(demo.x, ep.x[:-1])
+
+
+def test_collection_in_the_dr_domain_applies_wind(setup) -> None:
+    _, eps = collect(setup, "dr", [1, 2])
+    assert all(np.linalg.norm(e.wind, axis=1).max() > 0 for e in eps)
+    _, eps = collect(dataclasses.replace(setup), "noise", [1])
+    assert np.linalg.norm(eps[0].wind, axis=1).max() == 0
