@@ -6,7 +6,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from tubeaug.vision.camera import CameraConfig
+from tubeaug.errors import require
+from tubeaug.vision.camera import CameraConfig, camera_poses
 
 
 @runtime_checkable
@@ -34,3 +35,27 @@ class ViewRenderer(Protocol):
     def close(self) -> None:
         """Release the GL context(s)."""
         ...
+
+
+def check_poses(poses: np.ndarray) -> np.ndarray:
+    """``poses`` as a float array (B, 4, 4) of finite camera poses, or a ConfigError."""
+    poses = np.asarray(poses, dtype=float)
+    require(poses.ndim == 3 and poses.shape[1:] == (4, 4), "poses",
+            f"must have shape (B, 4, 4), got {poses.shape}")
+    require(bool(np.all(np.isfinite(poses))), "poses", "must be finite")
+    return poses
+
+
+class StateRendering:
+    """``render_states`` for any renderer with ``camera`` and ``render(poses)``."""
+
+    camera: CameraConfig
+
+    def render(self, poses: np.ndarray) -> np.ndarray:  # pragma: no cover - implemented below
+        raise NotImplementedError
+
+    def render_states(self, x: np.ndarray) -> np.ndarray:
+        """Images (B, H, W) uint8 seen from linear states x (B, 8) [p, v, roll, pitch]."""
+        x = np.asarray(x, dtype=float)
+        require(x.ndim == 2 and x.shape[1] == 8, "states", f"must have shape (B, 8), got {x.shape}")
+        return self.render(camera_poses(x, self.camera))

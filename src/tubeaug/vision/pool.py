@@ -20,7 +20,8 @@ from multiprocessing.connection import Connection
 import numpy as np
 
 from tubeaug.errors import ConfigError, require
-from tubeaug.vision.camera import CameraConfig, camera_poses
+from tubeaug.vision.base import StateRendering, check_poses
+from tubeaug.vision.camera import CameraConfig
 from tubeaug.vision.world import World, WorldConfig, build_world
 
 
@@ -92,7 +93,7 @@ def _shutdown(procs: list, conns: list, shms: list, views: list) -> None:
         s.unlink()
 
 
-class RendererPool:
+class RendererPool(StateRendering):
     """Renders views in ``workers`` processes; the same contract as a Renderer.
 
     Args:
@@ -169,18 +170,9 @@ class RendererPool:
         """Stop the workers and free their shared memory."""
         self._finalizer()
 
-    def render_states(self, x: np.ndarray) -> np.ndarray:
-        """Images (B, H, W) uint8 seen from linear states x (B, 8) [p, v, roll, pitch]."""
-        x = np.asarray(x, dtype=float)
-        require(x.ndim == 2 and x.shape[1] == 8, "states", f"must have shape (B, 8), got {x.shape}")
-        return self.render(camera_poses(x, self.camera))
-
     def render(self, poses: np.ndarray) -> np.ndarray:
         """Images (B, H, W) uint8 of camera poses T_IC (B, 4, 4), in the order of the poses."""
-        poses = np.asarray(poses, dtype=float)
-        require(poses.ndim == 3 and poses.shape[1:] == (4, 4), "poses",
-                f"must have shape (B, 4, 4), got {poses.shape}")
-        require(bool(np.all(np.isfinite(poses))), "poses", "must be finite")
+        poses = check_poses(poses)
         require(self._finalizer.alive, "renderer", "is closed")
         b = len(poses)
         out = np.empty((b, self.camera.height, self.camera.width), np.uint8)

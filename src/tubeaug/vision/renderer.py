@@ -31,7 +31,8 @@ from __future__ import annotations
 import numpy as np
 
 from tubeaug.errors import ConfigError, require
-from tubeaug.vision.camera import CameraConfig, camera_poses, clip_from_world
+from tubeaug.vision.base import StateRendering, check_poses
+from tubeaug.vision.camera import CameraConfig, clip_from_world
 from tubeaug.vision.culling import Cells
 from tubeaug.vision.world import World, WorldConfig, build_world
 
@@ -132,7 +133,7 @@ def _texture_stack(world: World, max_side: int) -> np.ndarray:
     return np.ascontiguousarray(np.stack(layers))
 
 
-class Renderer:
+class Renderer(StateRendering):
     """Renders grayscale views of a World through a pinhole camera, many per call.
 
     Args:
@@ -245,18 +246,9 @@ class Renderer:
             ctx.release()
             self.ctx = None
 
-    def render_states(self, x: np.ndarray) -> np.ndarray:
-        """Images (B, H, W) uint8 seen from linear states x (B, 8) [p, v, roll, pitch]."""
-        x = np.asarray(x, dtype=float)
-        require(x.ndim == 2 and x.shape[1] == 8, "states", f"must have shape (B, 8), got {x.shape}")
-        return self.render(camera_poses(x, self.camera))
-
     def render(self, poses: np.ndarray) -> np.ndarray:
         """Images (B, H, W) uint8 of camera poses T_IC (B, 4, 4), row 0 at the top; 255 = empty."""
-        poses = np.asarray(poses, dtype=float)
-        require(poses.ndim == 3 and poses.shape[1:] == (4, 4), "poses",
-                f"must have shape (B, 4, 4), got {poses.shape}")
-        require(bool(np.all(np.isfinite(poses))), "poses", "must be finite")
+        poses = check_poses(poses)
         require(self.ctx is not None, "renderer", "is closed")
         cam = self.camera
         out = np.empty((len(poses), cam.height, cam.width), np.uint8)
