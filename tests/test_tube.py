@@ -176,7 +176,8 @@ def test_tightening_that_empties_a_constraint_names_axis_and_excess() -> None:
                            mc_trajectories=50, mc_steps=50)
         design_expert(cfg)
     with pytest.raises(ConfigError, match=r"expert.input_lower.*roll_cmd"):
-        design_expert(ExpertConfig(r_diag=(1.0, 1.0, 1.0), mc_trajectories=50, mc_steps=50))
+        design_expert(ExpertConfig(input_lower=(-0.4, -0.4, -6.0), input_upper=(0.4, 0.4, 9.0),
+                                   mc_trajectories=50, mc_steps=50))
     tube = Box.symmetric([0.6])
     with pytest.raises(ConfigError, match="by 0.2"):
         tighten(Box(np.array([0.0]), np.array([1.0])), tube, ["q"], "f")

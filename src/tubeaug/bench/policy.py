@@ -89,6 +89,36 @@ def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples:
     out["onnx_speedup_vs_torch"] = out["policy_torch_ms_median"] / out["policy_onnx_ms_median"]
     out["train_samples_per_s"] = float(result.history[-1].samples_per_s)
     out["policy_params"] = float(result.policy.num_parameters())
+    out.update(_expert_and_augmentation())
+    out["policy_speedup_vs_expert"] = (out["expert_ms_median"]
+                                       / out["policy_onnx_ms_median"])
     out["threads"] = float(threads)
     out["load_avg_1min"] = float(load)
+    return out
+
+
+def _expert_and_augmentation(episode_steps: int = 300, samples_per_step: int = 50
+                             ) -> dict[str, float]:
+    """The expert's time per action on one noise episode (Table III's other row), and the
+    throughput of tube augmentation with and without rendering, in this same process."""
+    from tubeaug.control.expert import RTMPCExpert
+    from tubeaug.envs.flight import FlightConfig
+    from tubeaug.eval.setup import default_setup
+    from tubeaug.learning.augment import AugmentConfig, TubeLaw, tube_augment
+    from tubeaug.learning.collect import collect
+    from tubeaug.vision.renderer import Renderer
+
+    setup = default_setup(FlightConfig(episode_steps=episode_steps))
+    demos, _ = collect(setup, "noise", [0])
+    demo = demos[0]
+    out = _summary("expert_ms", demo.timing_ms / 1e3)
+    law = TubeLaw.of_expert(RTMPCExpert(setup.expert))
+    cfg = AugmentConfig(samples_per_step=samples_per_step)
+    t0 = time.perf_counter()
+    n = len(tube_augment(demo, law, cfg))
+    out["augment_sa_samples_per_s"] = n / (time.perf_counter() - t0)
+    with Renderer() as renderer:
+        t0 = time.perf_counter()
+        n = len(tube_augment(demo, law, cfg, render=renderer.render_states))
+        out["augment_vsa_samples_per_s"] = n / (time.perf_counter() - t0)
     return out

@@ -50,8 +50,8 @@ class ExpertConfig:
         vehicle: vehicle parameters (mass and g for W).
     """
 
-    q_diag: tuple[float, ...] = (1.0, 1.0, 1.0, 0.5, 0.5, 3.5, 0.5, 0.5)
-    r_diag: tuple[float, ...] = (20.0, 20.0, 0.2)
+    q_diag: tuple[float, ...] = (1.0, 1.0, 4.0, 0.5, 0.5, 3.5, 0.5, 0.5)
+    r_diag: tuple[float, ...] = (8.0, 8.0, 0.2)
     horizon: int = 30
     dt: float = 0.1
     tau: float = 0.15

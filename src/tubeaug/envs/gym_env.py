@@ -23,6 +23,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from tubeaug.control.config import ExpertConfig
 from tubeaug.envs.disturbances import check_domain
 from tubeaug.envs.flight import FlightConfig, FlightEnv, FlightState
 from tubeaug.envs.outcome import Outcome
@@ -33,8 +34,9 @@ from tubeaug.vision.world import WorldConfig
 
 ENV_ID = "tubeaug/QuadrotorFigureEight-v0"
 HORIZON = 30
-DEFAULT_Q = (1.0, 1.0, 4.0, 0.5, 0.5, 1.0, 0.5, 0.5)
-DEFAULT_R = (20.0, 20.0, 0.5)
+# the reward is minus the expert's stage cost, with the expert's weights
+DEFAULT_Q = ExpertConfig().q_diag
+DEFAULT_R = ExpertConfig().r_diag
 
 
 def observation_space(camera: CameraConfig, horizon: int = HORIZON) -> spaces.Dict:

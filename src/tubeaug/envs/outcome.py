@@ -55,7 +55,7 @@ class StateConstraints:
     position_lower: tuple[float, float, float] = (-5.25, -3.25, 0.5)
     position_upper: tuple[float, float, float] = (5.25, 3.25, 3.0)
     max_velocity: float = 4.5
-    max_tilt: float = 0.7
+    max_tilt: float = 0.75
     divergence_limit: float = 1e4
 
     def __post_init__(self) -> None:
@@ -122,7 +122,7 @@ class InputConstraints:
         max_tilt_cmd: bound on |roll_cmd| and |pitch_cmd| [rad].
     """
 
-    max_tilt_cmd: float = 0.8
+    max_tilt_cmd: float = 0.9
 
     def __post_init__(self) -> None:
         require(0 < self.max_tilt_cmd < np.pi / 2, "inputs.max_tilt_cmd",

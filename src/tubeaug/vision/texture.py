@@ -62,8 +62,8 @@ class MosaicConfig:
     coverage: float = 4.0
     zoom_range: tuple[float, float] = (0.5, 3.0)
     contrast_range: tuple[float, float] = (0.10, 0.22)
-    low_freq_m: float = 0.8
-    low_freq_amplitude: float = 0.1
+    low_freq_m: float = 1.5
+    low_freq_amplitude: float = 0.22
 
     def __post_init__(self) -> None:
         require(0 < self.patch_min_m <= self.patch_max_m, "world.mosaic.patch_min_m",
