@@ -1,7 +1,9 @@
-# The default main job: finishes in about 10 minutes on 2 CPU cores (measured in docs/learning.md).
-# Reduced relative to the paper: fewer tube samples per step and fewer epochs, one round.
+# The default main job: about 8 minutes on 2 CPU cores (measured: docs/results.md).
+# Reduced relative to the paper's VSA protocol: 20 epochs instead of 50, one round (M = 1)
+# instead of 2, BC instead of DAgger. S = 100 as in the paper. Plain BC is trained on
+# at least 150k samples (500 epochs of its 300 rows; VSA sees 600k), so that it fits its data.
 preset: quick
-methods: [vsa-50+bc, bc]
+methods: [vsa-100+bc, bc]
 seed: 0
 out: runs/learn
 render_workers: 1
@@ -9,7 +11,8 @@ run:
   rounds: 1
   demos_per_round: 1
   eval_episodes: 20
+  min_train_samples: 150000
   train:
-    epochs: 15
+    epochs: 20
     batch_size: 32
     lr: 0.001

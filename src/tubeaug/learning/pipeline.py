@@ -47,6 +47,9 @@ class RunConfig:
         policy: network architecture (its U is replaced by the expert's).
         evaluate_every_round: evaluate after each round (the sweeps' learning curves) or only
             after the last one.
+        min_train_samples: train for at least this many samples (epochs are raised to reach
+            it), so that a method with little data (plain BC: 300 rows per demonstration) is
+            not under-trained compared with an augmented one; 0 keeps ``train.epochs``.
     """
 
     rounds: int = 1
@@ -56,6 +59,7 @@ class RunConfig:
     train: TrainConfig = field(default_factory=TrainConfig)
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     evaluate_every_round: bool = True
+    min_train_samples: int = 0
 
     def __post_init__(self) -> None:
         require(self.rounds >= 1, "run.rounds", f"must be >= 1, got {self.rounds}")
@@ -64,6 +68,7 @@ class RunConfig:
         require(self.eval_episodes >= 1, "run.eval_episodes",
                 f"must be >= 1, got {self.eval_episodes}")
         require(self.steps_per_block >= 1, "run.steps_per_block", "must be >= 1")
+        require(self.min_train_samples >= 0, "run.min_train_samples", "must be >= 0")
 
 
 def _atomic_json(path: Path, obj: Any) -> None:
@@ -170,7 +175,10 @@ def run_method(spec: MethodSpec, seed: int, setup: Setup, cfg: RunConfig, out: P
         fresh = VisuomotorPolicy(pcfg) if spec.uses_images else StatePolicy(pcfg)
         init = rdir.parent / f"round_{m - 1:02d}" / "train" / "policy.pt" if (
             spec.incremental and m > 0) else None
-        tcfg = dataclasses.replace(cfg.train, seed=seed * 1000 + m)
+        new_rows = n_samples + sum(len(d) for d in demos)
+        rows = new_rows if spec.incremental else new_rows + sum(r["new_rows"] for r in records)
+        epochs = max(cfg.train.epochs, -(-cfg.min_train_samples // max(rows, 1)))
+        tcfg = dataclasses.replace(cfg.train, seed=seed * 1000 + m, epochs=epochs)
         t1 = time.perf_counter()
         result = train(fresh, [data] if spec.incremental else list(files), tcfg, rdir / "train",
                        resume=True, init_from=init)
@@ -180,6 +188,7 @@ def run_method(spec: MethodSpec, seed: int, setup: Setup, cfg: RunConfig, out: P
         rec: dict[str, Any] = {
             "method": spec.name, "seed": seed, "round": m,
             "demonstrations": (m + 1) * cfg.demos_per_round, "samples": n_samples,
+            "new_rows": new_rows, "train_rows": rows, "epochs": epochs,
             "collection_violations": violations, "collect_time_s": t_collect,
             "train_time_s": t_train, "round_time_s": t_collect + t_train,
             "cumulative_time_s": total_time,
