@@ -190,6 +190,57 @@ def learn_cli(argv: list[str]) -> None:
         print(json.dumps(result, sort_keys=True, default=float))
 
 
+@app.command(name="sweep")
+def sweep_cmd(
+    preset: str | None = None,
+    config: Path | None = None,
+    methods: tuple[str, ...] | None = None,
+    seeds: tuple[int, ...] | None = None,
+    out: Path | None = None,
+    backend: Literal["local", "ray"] | None = None,
+    ray_address: str | None = None,
+    workers: int | None = None,
+    cpus_per_task: float | None = None,
+    gpus_per_task: float | None = None,
+    device: Literal["cpu", "cuda"] | None = None,
+) -> None:
+    """The paper's evaluation protocol over methods and seeds; rerun the same command to resume.
+
+    Args:
+        preset: "quick" (the default; about an hour on 2 cores) or "paper" (the full
+            protocol).
+        config: a YAML file with a preset's fields (SweepConfig), instead of --preset.
+        methods: methods to run instead of the preset's, e.g. bc dagger vsa-100+dagger.
+        seeds: method seeds instead of the preset's, e.g. 0 1 2.
+        out: results folder (none: the preset's, runs/sweep-<preset>).
+        backend: "local" (process pool) or "ray" (Ray tasks).
+        ray_address: an existing Ray cluster (host:port, ray://host:port, auto); none: a local Ray.
+        workers: jobs at once (local pool) or CPUs of the local Ray (none: the preset's).
+        cpus_per_task: CPUs each Ray task reserves.
+        gpus_per_task: GPUs each Ray task reserves (e.g. 0.25 to put four jobs on one GPU).
+        device: train on "cpu" or "cuda".
+    """
+    from tubeaug.eval.sweep import load_sweep_config, run_sweep
+
+    cfg = load_sweep_config(preset, config, methods=methods, seeds=seeds, out=out,
+                            backend=backend, ray_address=ray_address, workers=workers,
+                            cpus_per_task=cpus_per_task, gpus_per_task=gpus_per_task,
+                            device=device)
+    run_sweep(cfg)
+
+
+@app.command(name="report")
+def report_cmd(results_dir: tyro.conf.Positional[Path]) -> None:
+    """Tables I-III and Figures 4-6 (Markdown, CSV, PNG, SVG) of a sweep's results folder.
+
+    Args:
+        results_dir: the folder a `tubeaug sweep` wrote (it holds sweep.json).
+    """
+    from tubeaug.eval.report import make_report
+
+    print(f"wrote {make_report(results_dir)}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``tubeaug`` command."""
     argv = list(sys.argv[1:] if argv is None else argv)

@@ -43,8 +43,9 @@ class Backend(Protocol):
                        ) -> Iterator[tuple[T, Any]]: ...
 
 
-def _init_worker() -> None:
-    """One thread per worker; the worker gets SIGKILL when the sweep process dies."""
+def _init_worker(parent_pid: int) -> None:
+    """One thread per worker; the worker gets SIGKILL when the sweep process dies (and exits
+    at once if the sweep died while this worker was still starting)."""
     for name in THREAD_ENV:
         os.environ[name] = "1"
     if sys.platform.startswith("linux"):
@@ -55,6 +56,8 @@ def _init_worker() -> None:
             ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
         except OSError:  # pragma: no cover - no glibc
             pass
+    if os.getppid() != parent_pid:  # the signal only covers deaths after the prctl call
+        os._exit(1)
     import torch
 
     torch.set_num_threads(1)
@@ -87,7 +90,8 @@ class LocalBackend:
         try:
             self._pool = ProcessPoolExecutor(max_workers=max(1, min(self.workers, len(tasks))),
                                              mp_context=get_context("spawn"),
-                                             initializer=_init_worker)
+                                             initializer=_init_worker,
+                                             initargs=(os.getpid(),))
             futures = {self._pool.submit(fn, t): t for t in tasks}
         finally:
             for k, v in saved.items():
@@ -161,12 +165,17 @@ class RayBackend:
             check_ray_address(self.address)
             try:
                 ray.init(address=self.address, runtime_env=env, logging_level="WARNING")
-            except (ConnectionError, RuntimeError, ValueError) as err:
+            except Exception as err:  # noqa: BLE001 - connection, authentication, version
                 raise ConfigError("ray_address", f"cannot join the Ray cluster at "
-                                                 f"{self.address!r}: {err}") from err
+                                                 f"{self.address!r}: {type(err).__name__}: "
+                                                 f"{err}") from err
         else:
-            ray.init(num_cpus=self.workers, include_dashboard=False, runtime_env=env,
-                     logging_level="WARNING")
+            try:
+                ray.init(num_cpus=self.workers, include_dashboard=False, runtime_env=env,
+                         logging_level="WARNING")
+            except Exception as err:  # noqa: BLE001
+                raise ConfigError("backend", f"cannot start a local Ray: "
+                                             f"{type(err).__name__}: {err}") from err
         have = ray.cluster_resources()
         for name, need in (("CPU", self.cpus_per_task), ("GPU", self.gpus_per_task)):
             if need > 0 and have.get(name, 0.0) < need:

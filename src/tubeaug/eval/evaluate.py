@@ -50,7 +50,8 @@ def evaluate_policy(setup: Setup, make_agent: Callable[[], Agent], baseline: Exp
 
     Returns:
         Flat metrics with a ``_<domain>`` suffix ("noise", "wind") — success_rate, expert_gap
-        [%], pos_mse, vel_mse, policy and expert ms per action — and the policy's episodes.
+        [%], pos_mse, vel_mse, policy and expert ms per action (mean; std, min, max as
+        ``*_ms_per_action_<stat>_<domain>``) — and the policy's episodes.
     """
     import dataclasses
 
@@ -75,5 +76,8 @@ def evaluate_policy(setup: Setup, make_agent: Callable[[], Agent], baseline: Exp
         out[f"expert_pos_mse_{key}"] = theirs["pos_mse"]
         out[f"expert_vel_mse_{key}"] = theirs["vel_mse"]
         out[f"expert_ms_per_action_{key}"] = theirs["ms_per_action_mean"]
+        for stat in ("std", "min", "max"):  # Table III
+            out[f"policy_ms_per_action_{stat}_{key}"] = mine[f"ms_per_action_{stat}"]
+            out[f"expert_ms_per_action_{stat}_{key}"] = theirs[f"ms_per_action_{stat}"]
         flown[domain] = eps
     return out, flown

@@ -45,7 +45,8 @@ def plot_trajectory(
         dt: control period [s].
         lower, upper: position constraint box (first three entries used) [m].
         title: figure title.
-        wind: optional wind force per step (T, 3) [N], drawn as arrows along the path.
+        wind: optional wind force per control step (T, 3) or per state (T+1, 3) [N], drawn
+            as arrows along the path.
         path: if given, the figure is saved there (suffix replaced per format) and closed.
         formats: file formats to write.
     """
@@ -57,10 +58,12 @@ def plot_trajectory(
     fig.colorbar(sc, ax=ax0, label="speed [m/s]")
     lo, hi = np.asarray(lower)[:2], np.asarray(upper)[:2]
     ax0.add_patch(plt.Rectangle(lo, *(hi - lo), fill=False, ec="tab:red", lw=1.5))
-    if wind is not None and len(wind) == len(x):
-        k = slice(0, len(x), 10)
+    if wind is not None and len(wind) > 0:
+        # wind is per control step (T) or per state (T + 1): arrows at the states they act on
+        n = min(len(wind), len(x))
+        k = slice(0, n, 10)
         ax0.quiver(x[k, 0], x[k, 1], wind[k, 0], wind[k, 1], color="tab:orange", alpha=0.6,
-                   width=0.003, label="wind")
+                   width=0.003, label="wind [N]")
     ax0.set_aspect("equal")
     ax0.set_xlabel("x [m]")
     ax0.set_ylabel("y [m]")

@@ -170,6 +170,8 @@ def fingerprint(cfg: SweepConfig) -> dict[str, Any]:
         data.pop(key)
     for key in EXECUTION_TRAIN_FIELDS:
         data["run"]["train"].pop(key, None)
+    for key in ("rounds", "demos_per_round"):  # replaced by the protocols
+        data["run"].pop(key)
     return data
 
 
@@ -244,6 +246,20 @@ def folder_lock(out: Path) -> Iterator[None]:
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
+def is_timing_key(key: str) -> bool:
+    """Record keys that hold wall-clock measurements (they differ between identical runs)."""
+    return key.endswith("_time_s") or "ms_per_action" in key
+
+
+def comparable(job: dict[str, Any]) -> dict[str, Any]:
+    """A job record without timing, host and process fields: equal for equal results."""
+    skip = ("host", "pid", "wall_time_s")
+    out = {k: v for k, v in job.items() if k not in skip}
+    out["rounds"] = [{k: v for k, v in r.items() if not is_timing_key(k)}
+                     for r in job.get("rounds") or []]
+    return out
+
+
 def read_job(path: Path) -> dict[str, Any] | None:
     """A job's ``job.json``, or None when it is missing or unreadable."""
     try:
@@ -289,10 +305,14 @@ def run_sweep(cfg: SweepConfig, progress: bool = True) -> SweepSummary:
     """
     from tqdm.auto import tqdm
 
-    from tubeaug.eval.backends import make_backend
+    from tubeaug.eval.backends import check_ray_address, make_backend
     from tubeaug.eval.sweep_job import failed_record, run_job, write_job_files
 
     t0 = time.perf_counter()
+    if cfg.backend == "ray" and cfg.ray_address is not None:
+        check_ray_address(cfg.ray_address)  # before anything is written, even with no jobs left
+    # workers (Ray's in particular) need not share the driver's working directory
+    cfg = dataclasses.replace(cfg, out=Path(cfg.out).resolve())
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     with folder_lock(out):
@@ -310,11 +330,14 @@ def run_sweep(cfg: SweepConfig, progress: bool = True) -> SweepSummary:
             f"backend {cfg.backend}, results in {out}")
         finished, failed = [], []
         if tasks:
-            bar = tqdm(total=len(tasks), desc="jobs", unit="job", disable=not progress)
             with make_backend(cfg, n_tasks=len(tasks)) as backend:
+                bar = tqdm(total=len(tasks), desc="jobs", unit="job", disable=not progress)
                 for task, result in backend.imap_unordered(run_job, tasks):
                     if isinstance(result, BaseException):  # the worker itself died
-                        result = {"job": failed_record(task, result), "trajectory": None}
+                        note = ("the worker process died (killed, out of memory or crashed) "
+                                "while this job ran or waited; rerun the command to retry")
+                        result = {"job": failed_record(task, result, note=note),
+                                  "trajectory": None}
                     job = result["job"]
                     write_job_files(cfg.job_dir(task.method, task.seed), job,
                                     result.get("trajectory"))
@@ -328,3 +351,30 @@ def run_sweep(cfg: SweepConfig, progress: bool = True) -> SweepSummary:
     say(f"sweep done in {summary.wall_time_s:.0f} s: {len(finished)} finished, "
         f"{len(failed)} failed, {len(skipped)} skipped; `tubeaug report {out}` for the tables")
     return summary
+
+
+def load_sweep_config(preset: str | None = None, config: Path | None = None,
+                      **overrides: Any) -> SweepConfig:
+    """The preset ``sweep_<preset>.yaml`` (default "quick"), or the YAML file ``config`` with
+    the same fields, with the given non-None ``overrides`` applied (each a SweepConfig field);
+    validated."""
+    import yaml
+
+    from tubeaug.configs import from_dict, load_preset
+
+    require(preset is None or config is None, "config", "give a preset or a config file, "
+                                                        "not both")
+    if config is not None:
+        path = Path(config)
+        require(path.is_file(), "config", f"no such file: {path}")
+        try:
+            data = yaml.safe_load(path.read_text()) or {}
+        except yaml.YAMLError as err:
+            raise ConfigError("config", f"{path} is not valid YAML: {err}") from err
+        base = from_dict(SweepConfig, data, "")
+    else:
+        base = load_preset(SweepConfig, "sweep", preset or "quick")
+    given = {k: v for k, v in overrides.items() if v is not None}
+    unknown = sorted(set(given) - {f.name for f in dataclasses.fields(SweepConfig)})
+    require(not unknown, "options", f"not SweepConfig fields: {unknown}")
+    return dataclasses.replace(base, **given)

@@ -103,11 +103,12 @@ def _base_record(task: JobTask) -> dict[str, Any]:
 
 
 def failed_record(task: JobTask, err: BaseException, wall_time_s: float = float("nan"),
-                  ) -> dict[str, Any]:
+                  note: str = "") -> dict[str, Any]:
     """The ``job.json`` of a job that raised (rounds finished before the error included)."""
     return {**_base_record(task), "status": "failed",
             "rounds": _finished_rounds(task.config.job_dir(task.method, task.seed)),
-            "error": {"type": type(err).__name__, "message": str(err),
+            "error": {"type": type(err).__name__,
+                      "message": f"{err} ({note})" if note else str(err),
                       "traceback": "".join(traceback.format_exception(err))},
             "wall_time_s": wall_time_s}
 
@@ -133,7 +134,8 @@ def _trajectory(task: JobTask, setup, baseline, render) -> dict[str, np.ndarray]
     return {"seed": np.array(ep.seed), "dt": np.array(setup.flight.dt),
             "outcome": np.array(ep.outcome.name), "x": ep.x, "x_des": ep.x_des, "u": ep.u,
             "wind": ep.wind, "expert_outcome": np.array(ex.outcome.name), "expert_x": ex.x,
-            "expert_wind": ex.wind, "lower": np.asarray(lo), "upper": np.asarray(hi)}
+            "expert_x_des": ex.x_des, "expert_wind": ex.wind, "lower": np.asarray(lo),
+            "upper": np.asarray(hi)}
 
 
 def run_job(task: JobTask) -> dict[str, Any]:

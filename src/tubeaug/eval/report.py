@@ -1,0 +1,335 @@
+"""``tubeaug report DIR``: the paper's Tables I-III and Figures 4-6 from a sweep's job files.
+
+Every statistic is over seeds (one value per finished job, at the final round unless stated) with
+a Student-t 95 % confidence interval (:func:`tubeaug.eval.metrics.confidence_interval`). Failed
+and missing jobs are left out of the statistics and listed (the "jobs" column counts them).
+
+Outputs in ``DIR/report/``: ``table_1``, ``table_2``, ``table_3`` and ``curves`` (the data of
+Figures 4 and 5) as ``.md`` and ``.csv``; ``figure_4``, ``figure_5``, ``figure_6`` (and
+``figure_6_expert``) as ``.png`` and ``.svg``; ``report.md`` tying them together.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tubeaug.eval.metrics import confidence_interval
+from tubeaug.eval.report_figures import figure_curves, figure_trajectory
+from tubeaug.eval.sweep import JOB_FILE, atomic_write_text, read_job, read_sweep
+from tubeaug.learning.methods import MethodSpec
+
+DOMAINS = (("noise", "noise"), ("wind", "noise+wind"))
+# The paper's Table I (SV-C): baselines after 150 demonstrations, VSA after 2.
+# (easy, safe, success noise %, success noise+wind %, gap noise %, gap noise+wind %,
+#  demonstrations to >= 90 % noise, noise+wind)
+PAPER_TABLE_1: dict[str, tuple[str, str, float, float, float, float, str, str]] = {
+    "bc": ("Yes", "Yes", 59.3, 0.8, 98.4, 545.7, "-", "-"),
+    "dagger": ("Yes", "No", 100.0, 17.0, 8.3, 295.2, "50", "-"),
+    "dr+bc": ("No", "Yes", 55.3, 9.3, 128.0, 186.7, "-", "-"),
+    "dr+dagger": ("No", "No", 100.0, 91.0, 5.4, 27.3, "40", "120"),
+    "vsa-50+bc": ("Yes", "Yes", 100.0, 97.0, 27.4, 24.3, "1", "1"),
+    "vsa-50+dagger": ("Yes", "Yes", 100.0, 97.0, 13.6, 17.5, "1", "1"),
+    "vsa-100+bc": ("Yes", "Yes", 100.0, 97.5, 11.5, 14.1, "1", "1"),
+    "vsa-100+dagger": ("Yes", "Yes", 100.0, 94.5, 8.9, 13.0, "1", "1"),
+    "vsa-200+bc": ("Yes", "Yes", 100.0, 97.5, 12.7, 17.9, "1", "1"),
+    "vsa-200+dagger": ("Yes", "Yes", 100.0, 99.5, 4.5, 14.9, "1", "1"),
+}
+# Table II (DAgger+VSA-100 and the expert): MSE position [m^2], velocity [m^2/s^2].
+PAPER_TABLE_2 = {"policy": {"pos_noise": 0.332, "pos_wind": 0.593, "vel_noise": 0.579,
+                            "vel_wind": 0.626},
+                 "expert": {"pos_noise": 0.256, "pos_wind": 0.562, "vel_noise": 0.563,
+                            "vel_wind": 0.598}}
+# Table III [ms]: mean, std, min, max.
+PAPER_TABLE_3 = {"expert (CVXPY)": (15.70, 13.37, 7.37, 76.56),
+                 "policy (PyTorch)": (0.89, 0.03, 0.84, 1.02)}
+SUCCESS_TARGET = 0.9
+
+
+@dataclass
+class MethodResults:
+    """The jobs of one method: finished ones (with their round records) and the others."""
+
+    name: str
+    finished: dict[int, dict[str, Any]]
+    failed: dict[int, dict[str, Any]]
+    missing: tuple[int, ...]
+
+    @property
+    def spec(self) -> MethodSpec:
+        return MethodSpec.parse(self.name)
+
+    def final(self, key: str) -> np.ndarray:
+        """``key`` of each finished job's final round (NaN where absent)."""
+        return np.array([_num(j["rounds"][-1].get(key)) for j in self.finished.values()])
+
+    def jobs_cell(self) -> str:
+        n = len(self.finished) + len(self.failed) + len(self.missing)
+        extra = [f"{len(self.failed)} failed"] * bool(self.failed) + [
+            f"{len(self.missing)} not run"] * bool(self.missing)
+        return f"{len(self.finished)}/{n}" + (f" ({', '.join(extra)})" if extra else "")
+
+    def curve(self) -> list[dict[str, Any]]:
+        """Per round: demonstrations, success mean/CI per domain, mean cumulative time."""
+        jobs = list(self.finished.values())
+        n_rounds = min((len(j["rounds"]) for j in jobs), default=0)
+        rows = []
+        for m in range(n_rounds):
+            recs = [j["rounds"][m] for j in jobs]
+            row: dict[str, Any] = {"method": self.name, "round": m,
+                                   "demonstrations": recs[0]["demonstrations"],
+                                   "seeds": len(recs)}
+            for key, _ in DOMAINS:
+                mean, lo, hi = confidence_interval(
+                    np.array([_num(r.get(f"success_rate_{key}")) for r in recs]))
+                row.update({f"success_{key}": mean, f"success_{key}_lo": lo,
+                            f"success_{key}_hi": hi})
+            row["cumulative_time_s"] = float(np.mean([r["cumulative_time_s"] for r in recs]))
+            rows.append(row)
+        return rows
+
+    def demos_to_target(self, key: str) -> str:
+        for row in self.curve():
+            if np.isfinite(row[f"success_{key}"]) and row[f"success_{key}"] >= SUCCESS_TARGET:
+                return str(row["demonstrations"])
+        return "-"
+
+    def safe(self) -> bool:
+        return all(r.get("collection_violations", 0) == 0
+                   for j in self.finished.values() for r in j["rounds"])
+
+    def rank_key(self) -> tuple[float, float, float]:
+        """Best = highest wind success, then noise success, then lowest wind expert gap."""
+        def mean(k: str) -> float:
+            v = self.final(k)
+            v = v[np.isfinite(v)]
+            return float(v.mean()) if v.size else float("nan")
+        gap = mean("expert_gap_wind")
+        return (-np.nan_to_num(mean("success_rate_wind"), nan=-1.0),
+                -np.nan_to_num(mean("success_rate_noise"), nan=-1.0),
+                gap if np.isfinite(gap) else np.inf)
+
+
+def _num(v: Any) -> float:
+    return float(v) if isinstance(v, int | float) and v is not None else float("nan")
+
+
+def load_results(results_dir: Path) -> tuple[dict[str, Any], list[MethodResults]]:
+    """``sweep.json`` and every method's jobs."""
+    sweep = read_sweep(results_dir)
+    out = []
+    for name in sweep["methods"]:
+        finished, failed, missing = {}, {}, []
+        for seed in sweep["seeds"]:
+            job = read_job(Path(results_dir) / name / f"seed_{seed}" / JOB_FILE)
+            if job is None:
+                missing.append(seed)
+            elif job.get("status") == "finished" and job.get("rounds"):
+                finished[seed] = job
+            else:
+                failed[seed] = job
+        out.append(MethodResults(name, finished, failed, tuple(missing)))
+    return sweep, out
+
+
+def _fmt(v: float, digits: int = 1) -> str:
+    return "-" if not np.isfinite(v) else f"{v:.{digits}f}"
+
+
+def _ci_cell(values: np.ndarray, scale: float = 1.0, digits: int = 1,
+             bounds: tuple[float, float] | None = None) -> tuple[str, list[float]]:
+    """Markdown "mean (low–high)" (shown clipped to ``bounds``) and the raw [mean, low, high]."""
+    mean, lo, hi = confidence_interval(np.asarray(values) * scale)
+    if not np.isfinite(mean):
+        return "-", [mean, lo, hi]
+    if lo == hi:
+        return _fmt(mean, digits), [mean, lo, hi]
+    slo, shi = (lo, hi) if bounds is None else (max(lo, bounds[0]), min(hi, bounds[1]))
+    return f"{_fmt(mean, digits)} ({_fmt(slo, digits)}–{_fmt(shi, digits)})", [mean, lo, hi]
+
+
+def _table(header: list[str], rows: list[list[Any]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def _csv(header: list[str], rows: list[list[Any]]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for row in rows:
+        w.writerow([f"{c:.6g}" if isinstance(c, float) else c for c in row])
+    return buf.getvalue()
+
+
+def table_1(methods: list[MethodResults]) -> tuple[str, str]:
+    """Table I as (Markdown, CSV)."""
+    md_head = ["method", "easy", "safe", "demos", "succ. noise %", "succ. noise+wind %",
+               "gap noise %", "gap noise+wind %", "demos ≥90 % noise", "demos ≥90 % noise+wind",
+               "jobs"]
+    csv_head = ["method", "easy", "safe", "demonstrations"] + [
+        f"{m}_{k}_{s}" for m in ("success", "expert_gap") for k, _ in DOMAINS
+        for s in ("mean", "ci_low", "ci_high")] + [
+        "demos_to_90_noise", "demos_to_90_wind", "finished", "failed", "not_run"]
+    md_rows, csv_rows = [], []
+    for mr in methods:
+        easy = "No" if mr.spec.robustifier == "dr" else "Yes"
+        if not mr.finished:
+            md_rows.append([mr.name, easy, "-", "-"] + ["failed" if mr.failed else "-"] * 6
+                           + [mr.jobs_cell()])
+            csv_rows.append([mr.name, easy, "", ""] + [float("nan")] * 12
+                            + ["", "", 0, len(mr.failed), len(mr.missing)])
+            continue
+        cells, nums = [], []
+        for metric, scale in (("success_rate", 100.0), ("expert_gap", 1.0)):
+            for key, _ in DOMAINS:
+                c, n = _ci_cell(mr.final(f"{metric}_{key}"), scale,
+                                bounds=(0.0, 100.0) if metric == "success_rate" else None)
+                cells.append(c)
+                nums += n
+        demos = int(next(iter(mr.finished.values()))["rounds"][-1]["demonstrations"])
+        safe = "Yes" if mr.safe() else "No"
+        d90 = [mr.demos_to_target(k) for k, _ in DOMAINS]
+        md_rows.append([mr.name, easy, safe, demos, *cells, *d90, mr.jobs_cell()])
+        csv_rows.append([mr.name, easy, safe, demos, *nums, *d90, len(mr.finished),
+                         len(mr.failed), len(mr.missing)])
+    return _table(md_head, md_rows), _csv(csv_head, csv_rows)
+
+
+def best_method(methods: list[MethodResults]) -> MethodResults | None:
+    """The best finished VSA method (as the paper's Table II and Fig. 6 show a visuomotor
+    policy); SA if no VSA method finished, else the best of any."""
+    done = [m for m in methods if m.finished]
+    for kinds in (("vsa",), ("sa",), None):
+        pool = [m for m in done if kinds is None or m.spec.robustifier in kinds]
+        if pool:
+            return min(pool, key=lambda m: (m.rank_key(), m.name))
+    return None
+
+
+def table_2(methods: list[MethodResults]) -> tuple[str, str, str | None]:
+    """Table II (tracking MSE of the best VSA method and of the expert): (Markdown, CSV, name)."""
+    best = best_method(methods)
+    head = ["", "pos. noise [m²]", "pos. noise+wind [m²]", "vel. noise [m²/s²]",
+            "vel. noise+wind [m²/s²]"]
+    csv_head = ["who"] + [f"{q}_mse_{k}_{s}" for q in ("pos", "vel") for k, _ in DOMAINS
+                          for s in ("mean", "ci_low", "ci_high")]
+    if best is None:
+        return _table(head, []), _csv(csv_head, []), None
+    rows, crow = [], []
+    for who, prefix in ((best.name, ""), ("expert", "expert_")):
+        cells, nums = [], []
+        for q in ("pos", "vel"):
+            for key, _ in DOMAINS:
+                c, n = _ci_cell(best.final(f"{prefix}{q}_mse_{key}"), digits=3)
+                cells.append(c)
+                nums += n
+        rows.append([who, *cells])
+        crow.append([who, *nums])
+    return _table(head, rows), _csv(csv_head, crow), best.name
+
+
+def _pooled(methods: list[MethodResults], prefix: str) -> list[float]:
+    """(mean, std, min, max) [ms] pooled over the final-round evaluations (both domains) of
+    the given methods' finished jobs, each evaluation set weighted equally."""
+    means, stds, mins, maxs = [], [], [], []
+    for mr in methods:
+        for key, _ in DOMAINS:
+            means += list(mr.final(f"{prefix}_ms_per_action_{key}"))
+            stds += list(mr.final(f"{prefix}_ms_per_action_std_{key}"))
+            mins += list(mr.final(f"{prefix}_ms_per_action_min_{key}"))
+            maxs += list(mr.final(f"{prefix}_ms_per_action_max_{key}"))
+    m, s = np.array(means), np.array(stds)
+    ok = np.isfinite(m)
+    if not ok.any():
+        return [float("nan")] * 4
+    mean = float(m[ok].mean())
+    std = float(np.sqrt(max(np.mean(s[ok] ** 2 + m[ok] ** 2) - mean ** 2, 0.0))) if np.isfinite(
+        s[ok]).all() else float("nan")
+    return [mean, std, float(np.nanmin(mins)), float(np.nanmax(maxs))]
+
+
+def table_3(methods: list[MethodResults]) -> tuple[str, str]:
+    """Table III (time per action, mean/std/min/max [ms]): the expert, each method's policy."""
+    done = [m for m in methods if m.finished]
+    rows = [["expert", "RTMPC on DAQP (condensed QP) + observer", *_pooled(done, "expert")]]
+    for mr in done:
+        setup = "ONNX Runtime, 1 thread" + (" + observer" if not mr.spec.uses_images else "")
+        rows.append([f"policy {mr.name}", setup, *_pooled([mr], "policy")])
+    head = ["who", "setup", "mean", "std", "min", "max"]
+    md = _table(["who", "setup", "mean [ms]", "std [ms]", "min [ms]", "max [ms]"],
+                [r[:2] + [_fmt(v, 3) for v in r[2:]] for r in rows])
+    return md, _csv(head, rows)
+
+
+def curves(methods: list[MethodResults]) -> tuple[str, str, list[dict[str, Any]]]:
+    """Figures 4 and 5 data as (Markdown, CSV, rows)."""
+    rows = [row for m in methods for row in m.curve()]
+    head = ["method", "round", "demonstrations", "seeds"] + [
+        f"success_{k}{s}" for k, _ in DOMAINS for s in ("", "_lo", "_hi")] + ["cumulative_time_s"]
+    table_rows = [[r[h] for h in head] for r in rows]
+    md = _table(head, [[c if not isinstance(c, float) else _fmt(c, 3) for c in r]
+                       for r in table_rows])
+    return md, _csv(head, table_rows), rows
+
+
+def paper_comparison(methods: list[MethodResults]) -> str:
+    """Our Table I beside the paper's, cell by cell (ours / paper)."""
+    head = ["method", "safe", "succ. noise %", "succ. noise+wind %", "gap noise %",
+            "gap noise+wind %", "demos ≥90 % noise", "demos ≥90 % noise+wind"]
+    rows = []
+    for mr in methods:
+        paper = PAPER_TABLE_1.get(mr.name)
+        if paper is None or not mr.finished:
+            continue
+        ours = [_nanmean(mr.final("success_rate_noise")) * 100,
+                _nanmean(mr.final("success_rate_wind")) * 100,
+                _nanmean(mr.final("expert_gap_noise")), _nanmean(mr.final("expert_gap_wind"))]
+        cells = [f"{_fmt(o)} / {p:.1f}" for o, p in zip(ours, paper[2:6], strict=True)]
+        rows.append([mr.name, f"{'Yes' if mr.safe() else 'No'} / {paper[1]}", *cells,
+                     f"{mr.demos_to_target('noise')} / {paper[6]}",
+                     f"{mr.demos_to_target('wind')} / {paper[7]}"])
+    return _table(head, rows) if rows else ""
+
+
+def _nanmean(v: np.ndarray) -> float:
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else float("nan")
+
+
+def make_report(results_dir: Path) -> Path:
+    """Write the tables, figures and ``report.md`` of a sweep into ``results_dir/report``.
+
+    Returns:
+        The path of ``report.md``.
+    """
+    from tubeaug.eval.report_text import report_markdown
+
+    results_dir = Path(results_dir)
+    sweep, methods = load_results(results_dir)
+    out = results_dir / "report"
+    out.mkdir(exist_ok=True)
+    t1_md, t1_csv = table_1(methods)
+    t2_md, t2_csv, best_vsa = table_2(methods)
+    t3_md, t3_csv = table_3(methods)
+    c_md, c_csv, rows = curves(methods)
+    for name, md, text in (("table_1", t1_md, t1_csv), ("table_2", t2_md, t2_csv),
+                           ("table_3", t3_md, t3_csv), ("curves", c_md, c_csv)):
+        atomic_write_text(out / f"{name}.md", md + "\n")
+        atomic_write_text(out / f"{name}.csv", text)
+    figure_curves(rows, "demonstrations", "demonstrations collected", out / "figure_4")
+    figure_curves(rows, "cumulative_time_s", "cumulative training time (collection + "
+                                             "training) [s]", out / "figure_5")
+    best = best_method(methods)
+    fig6 = figure_trajectory(results_dir, best, out) if best is not None else None
+    text = report_markdown(sweep, methods, {"t1": t1_md, "t2": t2_md, "t3": t3_md,
+                                            "paper": paper_comparison(methods)},
+                           best_vsa=best_vsa, fig6=fig6)
+    atomic_write_text(out / "report.md", text)
+    return out / "report.md"

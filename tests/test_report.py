@@ -1,0 +1,176 @@
+"""The sweep report on hand-written job files: every number checked against its definition
+(Student-t intervals over seeds, first round reaching 90 %, safe/easy, pooled timing), failed
+jobs marked, the paper's values beside ours, all files written."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from tubeaug.cli import main
+from tubeaug.errors import ConfigError
+from tubeaug.eval.report import make_report
+from tubeaug.eval.sweep import (
+    JOB_FILE,
+    TRAJECTORY_FILE,
+    Protocol,
+    SweepConfig,
+    claim_results_folder,
+)
+from tubeaug.eval.sweep_job import write_job_files
+
+SEEDS = (0, 1, 2)
+# success (noise, wind) per seed, per round
+BC = {0: [(0.5, 0.0), (0.8, 0.1), (0.95, 0.2)], 1: [(0.4, 0.0), (0.9, 0.0), (1.0, 0.1)],
+      2: [(0.6, 0.1), (0.85, 0.0), (0.9, 0.3)]}
+VSA = {0: [(1.0, 0.9), (1.0, 0.95)], 1: [(1.0, 0.85), (1.0, 1.0)], 2: [(0.95, 0.8), (1.0, 0.9)]}
+DR = {0: [(0.3, 0.2), (0.5, 0.4), (0.7, 0.6)], 1: [(0.2, 0.1), (0.6, 0.5), (0.8, 0.5)]}
+TIMES = {"bc": [(0.10, 0.02, 0.05, 0.4)], "vsa-20+bc": [(0.08, 0.01, 0.06, 0.2)],
+         "dr+bc": [(0.11, 0.03, 0.07, 0.5)]}
+
+
+def _round(method: str, seed: int, m: int, k: int, succ: tuple[float, float],
+           violations: int = 0) -> dict:
+    rng = np.random.default_rng(seed * 100 + m)
+    mean, std, lo, hi = TIMES[method][0]
+    rec = {"method": method, "seed": seed, "round": m, "demonstrations": (m + 1) * k,
+           "collection_violations": violations, "round_time_s": 10.0 + m,
+           "cumulative_time_s": 10.0 * (m + 1) + seed}
+    for key, s in zip(("noise", "wind"), succ, strict=True):
+        rec.update({f"success_rate_{key}": s, f"expert_gap_{key}": float(rng.uniform(5, 50)),
+                    f"pos_mse_{key}": float(rng.uniform(0.1, 0.6)),
+                    f"vel_mse_{key}": float(rng.uniform(0.1, 0.6)),
+                    f"expert_pos_mse_{key}": 0.25, f"expert_vel_mse_{key}": 0.5,
+                    f"policy_ms_per_action_{key}": mean + 0.01 * seed,
+                    f"policy_ms_per_action_std_{key}": std,
+                    f"policy_ms_per_action_min_{key}": lo - 0.001 * seed,
+                    f"policy_ms_per_action_max_{key}": hi + 0.01 * seed,
+                    f"expert_ms_per_action_{key}": 0.2, f"expert_ms_per_action_std_{key}": 0.05,
+                    f"expert_ms_per_action_min_{key}": 0.1,
+                    f"expert_ms_per_action_max_{key}": 0.9})
+    return rec
+
+
+def _trajectory(n: int = 50) -> dict:
+    t = np.linspace(0, 2 * np.pi, n + 1)
+    x = np.zeros((n + 1, 8))
+    x[:, 0], x[:, 1], x[:, 2] = 4 * np.sin(t), 2 * np.sin(2 * t), 1.5
+    return {"seed": np.array(1_000_000), "dt": np.array(0.1), "outcome": np.array("SUCCESS"),
+            "x": x, "x_des": x, "u": np.zeros((n, 3)), "wind": np.ones((n, 3)),
+            "expert_outcome": np.array("SUCCESS"), "expert_x": x, "expert_x_des": x,
+            "expert_wind": np.ones((n, 3)), "lower": np.array([-4.75, -2.75, 0.5]),
+            "upper": np.array([4.75, 2.75, 3.0])}
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("sweep")
+    cfg = SweepConfig(preset="synthetic", methods=("bc", "vsa-20+bc", "dr+bc"), seeds=SEEDS,
+                      augmented=Protocol(2, 1), baselines=Protocol(3, 2), out=out)
+    claim_results_folder(cfg)
+    for method, table, k in (("bc", BC, 2), ("vsa-20+bc", VSA, 1), ("dr+bc", DR, 2)):
+        for seed, rows in table.items():
+            recs = [_round(method, seed, m, k, s, violations=int(method == "dr+bc" and m == 1))
+                    for m, s in enumerate(rows)]
+            job = {"status": "finished", "method": method, "seed": seed, "rounds": recs,
+                   "wall_time_s": 1.0}
+            write_job_files(cfg.job_dir(method, seed), job,
+                            _trajectory() if method == "vsa-20+bc" else None)
+    write_job_files(cfg.job_dir("dr+bc", 2), {
+        "status": "failed", "method": "dr+bc", "seed": 2, "rounds": [],
+        "error": {"type": "RuntimeError", "message": "simulated fault", "traceback": "..."}},
+        None)
+    make_report(out)
+    return out
+
+
+def _rows(path: Path) -> dict[str, dict[str, str]]:
+    with open(path) as fh:
+        return {r[next(iter(r))]: r for r in csv.DictReader(fh)}
+
+
+def _t_interval(values: list[float]) -> tuple[float, float, float]:
+    v = np.asarray(values, float)
+    lo, hi = stats.t.interval(0.95, len(v) - 1, loc=v.mean(), scale=stats.sem(v))
+    return float(v.mean()), float(lo), float(hi)
+
+
+def test_table_1_numbers_follow_their_definitions(results: Path) -> None:
+    t1 = _rows(results / "report" / "table_1.csv")
+    bc = t1["bc"]
+    mean, lo, hi = _t_interval([100 * BC[s][-1][0] for s in SEEDS])
+    assert float(bc["success_noise_mean"]) == pytest.approx(mean, rel=1e-5)
+    assert float(bc["success_noise_ci_low"]) == pytest.approx(lo, rel=1e-5)
+    assert float(bc["success_noise_ci_high"]) == pytest.approx(hi, rel=1e-5)
+    gaps = [json.loads((results / "bc" / f"seed_{s}" / JOB_FILE).read_text())["rounds"][-1][
+        "expert_gap_wind"] for s in SEEDS]
+    assert float(bc["expert_gap_wind_mean"]) == pytest.approx(np.mean(gaps), rel=1e-5)
+    # seed means of noise success per round: 0.5, 0.85, 0.95 -> first >= 0.9 at 6 demos
+    assert bc["demos_to_90_noise"] == "6" and bc["demos_to_90_wind"] == "-"
+    assert bc["easy"] == "Yes" and bc["safe"] == "Yes" and bc["demonstrations"] == "6"
+    vsa = t1["vsa-20+bc"]
+    assert vsa["demos_to_90_noise"] == "1" and vsa["demos_to_90_wind"] == "2"
+    dr = t1["dr+bc"]  # collected with wind, violated during collection, one job failed
+    assert dr["easy"] == "No" and dr["safe"] == "No"
+    assert (dr["finished"], dr["failed"], dr["not_run"]) == ("2", "1", "0")
+    assert float(dr["success_wind_mean"]) == pytest.approx(100 * np.mean([0.6, 0.5]), rel=1e-5)
+
+
+def test_failed_jobs_are_marked_and_paper_values_are_beside_ours(results: Path) -> None:
+    report = (results / "report" / "report.md").read_text()
+    assert "**FAILED** `dr+bc` seed 2: RuntimeError: simulated fault" in report
+    assert "2/3 (1 failed)" in (results / "report" / "table_1.md").read_text()
+    # ours / paper: BC's noise success at its final round (mean 95.0) beside the paper's 59.3
+    assert "| bc | Yes / Yes | 95.0 / 59.3 |" in report
+    assert "0.332" in report and "15.70" in report  # Tables II and III of the paper
+
+
+def test_table_2_uses_the_best_vsa_method_and_the_expert(results: Path) -> None:
+    t2 = _rows(results / "report" / "table_2.csv")
+    assert set(t2) == {"vsa-20+bc", "expert"}
+    mse = [json.loads((results / "vsa-20+bc" / f"seed_{s}" / JOB_FILE).read_text())["rounds"][-1][
+        "pos_mse_wind"] for s in SEEDS]
+    assert float(t2["vsa-20+bc"]["pos_mse_wind_mean"]) == pytest.approx(np.mean(mse), rel=1e-5)
+    assert float(t2["expert"]["vel_mse_noise_mean"]) == pytest.approx(0.5)
+
+
+def test_table_3_pools_timing_as_if_the_samples_were_concatenated(results: Path) -> None:
+    t3 = _rows(results / "report" / "table_3.csv")
+    row = t3["policy bc"]
+    # six evaluations (3 seeds x 2 domains) of equal length with the recorded mean/std
+    means = np.array([0.10 + 0.01 * s for s in SEEDS for _ in range(2)])
+    std = 0.02
+    pooled_std = np.sqrt(np.mean(std ** 2 + means ** 2) - means.mean() ** 2)
+    samples = np.concatenate([m + std * np.array([-1.0, 1.0]) for m in means])  # exact moments
+    assert samples.std() == pytest.approx(pooled_std)
+    assert float(row["mean"]) == pytest.approx(means.mean(), rel=1e-5)
+    assert float(row["std"]) == pytest.approx(pooled_std, rel=1e-5)
+    assert float(row["min"]) == pytest.approx(0.05 - 0.002, rel=1e-5)
+    assert float(row["max"]) == pytest.approx(0.4 + 0.02, rel=1e-5)
+    assert float(t3["expert"]["max"]) == pytest.approx(0.9)
+
+
+def test_all_files_are_written_and_the_cli_regenerates_them(results: Path, capsys) -> None:
+    rep = results / "report"
+    for name in ("table_1", "table_2", "table_3", "curves"):
+        assert (rep / f"{name}.md").is_file() and (rep / f"{name}.csv").is_file()
+    for name in ("figure_4", "figure_5", "figure_6", "figure_6_expert"):
+        for ext in ("png", "svg"):
+            assert (rep / f"{name}.{ext}").stat().st_size > 1000
+    assert (results / "vsa-20+bc" / "seed_0" / TRAJECTORY_FILE).is_file()
+    curves = list(csv.DictReader(open(rep / "curves.csv")))
+    assert [r["demonstrations"] for r in curves if r["method"] == "bc"] == ["2", "4", "6"]
+    before = (rep / "table_1.csv").read_text()
+    assert main(["report", str(results)]) == 0
+    assert "report.md" in capsys.readouterr().out
+    assert (rep / "table_1.csv").read_text() == before
+
+
+def test_a_folder_without_a_sweep_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="not a sweep results folder"):
+        make_report(tmp_path)
