@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from tubeaug.bench.render import sample_states
 from tubeaug.errors import ConfigError
 from tubeaug.vision.base import ViewRenderer
 from tubeaug.vision.camera import CameraConfig, camera_poses, project
@@ -17,16 +18,8 @@ from tubeaug.vision.renderer import EGLUnavailableError, Renderer
 from tubeaug.vision.sheets import contact_sheet, render_along_reference, render_single
 from tubeaug.vision.world import World, WorldConfig, build_world
 
-
-def random_states(n: int, seed: int = 0) -> np.ndarray:
-    """States inside the flight box with tilts up to 0.6 rad (walls and floor in view)."""
-    rng = np.random.default_rng(seed)
-    x = np.zeros((n, 8))
-    x[:, 0] = rng.uniform(-4.5, 4.5, n)
-    x[:, 1] = rng.uniform(-2.5, 2.5, n)
-    x[:, 2] = rng.uniform(0.5, 3.0, n)
-    x[:, 6:] = rng.uniform(-0.6, 0.6, (n, 2))
-    return x
+# states inside the flight box with tilts up to 0.6 rad (walls and floor in view)
+random_states = sample_states
 
 
 def marker_world(center: tuple[float, float, float], size: float) -> World:

@@ -1,18 +1,17 @@
-# A reduced run of the paper's protocol that finishes in about an hour on 2 CPU cores
-# (one worker per core): about 3,700 core-seconds of work at the per-job costs measured in
-# docs/evaluation.md, about 1.2 GB of results. Reduced relative to the paper (sweep_paper.yaml):
-#   - methods: 8 instead of 18: BC, DAgger, DR+BC, DR+DAgger, VSA-20+{BC,DAgger} (S = 20
-#     tube samples per step instead of 50/100/200), SA-20+{BC,DAgger}; none of
-#     VSA-/SA-{50,100,200} or state+{BC,DAgger};
-#   - seeds: 3 instead of 10 (the 95 % intervals are correspondingly wide);
+# A reduced run of the paper's protocol that finishes in under an hour on 2 CPU cores
+# (one worker per core); per-job costs in docs/evaluation.md. Reduced relative to the paper
+# (sweep_paper.yaml):
+#   - methods: 8 instead of 18: BC, DAgger, DR+BC, DR+DAgger, VSA-50+{BC,DAgger} (S = 50
+#     tube samples per step; not 100/200), SA-50+{BC,DAgger};
+#   - seeds: 2 instead of 10 (the 95 % intervals are correspondingly wide);
 #   - baselines: M = 5 rounds of K = 4 demonstrations (20 in all) instead of 15 x 10 (150);
 #   - VSA/SA: M = 2, K = 1 as in the paper;
 #   - epochs: 20 instead of 50.
 # Unchanged: 20 evaluation episodes per domain on the shared seeds, batch 32, lr 1e-3,
 # full 30 s episodes, the same expert, environment and networks.
 preset: quick
-methods: [bc, dagger, dr+bc, dr+dagger, vsa-20+bc, vsa-20+dagger, sa-20+bc, sa-20+dagger]
-seeds: [0, 1, 2]
+methods: [bc, dagger, dr+bc, dr+dagger, vsa-50+bc, vsa-50+dagger, sa-50+bc, sa-50+dagger]
+seeds: [0, 1]
 augmented: {rounds: 2, demos_per_round: 1}
 baselines: {rounds: 5, demos_per_round: 4}
 out: runs/sweep-quick
