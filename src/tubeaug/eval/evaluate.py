@@ -3,6 +3,7 @@ the expert, success rate, expert gap, tracking MSE and time per action."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -53,8 +54,6 @@ def evaluate_policy(setup: Setup, make_agent: Callable[[], Agent], baseline: Exp
         [%], pos_mse, vel_mse, policy and expert ms per action (mean; std, min, max as
         ``*_ms_per_action_<stat>_<domain>``) — and the policy's episodes.
     """
-    import dataclasses
-
     out: dict[str, float] = {}
     flown: dict[str, list[EpisodeResult]] = {}
     seeds = eval_seeds(baseline.n_episodes)

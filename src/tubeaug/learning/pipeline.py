@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from tubeaug.control.expert import RTMPCExpert
 from tubeaug.errors import require
 from tubeaug.eval.evaluate import ExpertBaseline, evaluate_policy
 from tubeaug.eval.rollout import Agent
@@ -116,8 +117,7 @@ def run_method(spec: MethodSpec, seed: int, setup: Setup, cfg: RunConfig, out: P
     from tubeaug.learning.policy import StatePolicy, VisuomotorPolicy
 
     out.mkdir(parents=True, exist_ok=True)
-    law = TubeLaw.of_expert(__import__("tubeaug.control.expert", fromlist=["RTMPCExpert"])
-                            .RTMPCExpert(setup.expert))
+    law = TubeLaw.of_expert(RTMPCExpert(setup.expert))
     pcfg = dataclasses.replace(cfg.policy, u_lower=tuple(map(float, law.u_lower)),
                                u_upper=tuple(map(float, law.u_upper)),
                                window=setup.expert.horizon + 1)
