@@ -4,7 +4,7 @@ A texture is a mosaic: soft-edged, irregular patches cut from randomly chosen ph
 (grass, gravel, brick, the moon's surface, and object photos such as coins, a clock, a page of
 text), each rotated by a random angle, scaled by a random factor and given a random brightness and
 contrast, alpha-blended one over the other until every point is covered several times; a
-low-frequency brightness and gain field (a Gaussian-smoothed random field, ~1 m scale) is laid
+low-frequency brightness and gain field (a Gaussian-smoothed random field, ~1.5 m scale) is laid
 on top so that even regions made of the same photograph differ. Everything is drawn from one
 ``numpy.random.Generator``, so the texture is a deterministic function of the seed. No region
 repeats, so a small view of the floor identifies where it was taken, which a periodic pattern
