@@ -12,6 +12,7 @@ run: setup
 	$(VENV)/bin/tubeaug learn --preset quick --out runs/learn
 
 test: setup
+	$(VENV)/bin/ruff check src tests
 	$(PY) -m pytest -q
 
 test-slow: setup
