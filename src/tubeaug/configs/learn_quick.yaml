@@ -1,4 +1,4 @@
-# The default main job: about 8 minutes on 2 CPU cores (measured: docs/results.md).
+# The default main job: about 7 minutes on 2 CPU cores (402 s measured: docs/results.md).
 # Reduced relative to the paper's VSA protocol: 20 epochs instead of 50, one round (M = 1)
 # instead of 2, BC instead of DAgger. S = 100 as in the paper. Plain BC is trained on
 # at least 150k samples (500 epochs of its 300 rows; VSA sees 600k), so that it fits its data.
