@@ -34,6 +34,8 @@ from tubeaug.dynamics.state import NU, NX, OTHER_INDEX, full_to_linear, linear_t
 from tubeaug.envs.disturbances import NoiseConfig, WindConfig, check_domain, draw_wind_steps
 from tubeaug.envs.outcome import InputConstraints, Outcome, StateConstraints
 from tubeaug.errors import ConfigError, require
+from tubeaug.trajectories.base import reference_windows
+from tubeaug.trajectories.lemniscate import Lemniscate
 
 STREAM_INIT = 0
 STREAM_NOISE = 1
@@ -279,3 +281,10 @@ class FlightEnv:
         return dict(step=self._step, time=self._step * self.config.dt, s=self._s.copy(),
                     x=self._x.copy(), o=self._o.copy(), outcome=self._outcome.copy(),
                     done=self._done.copy())
+
+
+def episode_reference(config: FlightConfig, horizon: int) -> tuple[Lemniscate, np.ndarray]:
+    """The figure-eight flown in episodes of ``config`` and its reference windows
+    (episode_steps + 1, horizon + 1, 8): window t holds x_des(t dt + i dt), i = 0..horizon."""
+    traj = Lemniscate(duration=config.episode_steps * config.dt, gravity=config.vehicle.gravity)
+    return traj, reference_windows(traj, config.dt, horizon, config.episode_steps + 1)

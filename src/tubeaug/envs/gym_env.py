@@ -25,10 +25,9 @@ from gymnasium import spaces
 
 from tubeaug.control.config import ExpertConfig
 from tubeaug.envs.disturbances import check_domain
-from tubeaug.envs.flight import FlightConfig, FlightEnv, FlightState
+from tubeaug.envs.flight import FlightConfig, FlightEnv, FlightState, episode_reference
 from tubeaug.envs.outcome import Outcome
-from tubeaug.trajectories.base import reference_windows
-from tubeaug.trajectories.lemniscate import Lemniscate
+from tubeaug.eval.metrics import stage_cost
 from tubeaug.vision.camera import CameraConfig
 from tubeaug.vision.world import WorldConfig
 
@@ -78,10 +77,8 @@ class QuadrotorFigureEightEnv(gym.Env):
         self.flight = dataclasses.replace(flight or FlightConfig(), domain=domain)
         self.camera = camera or CameraConfig()
         self._renderer = Renderer(world or WorldConfig(), self.camera, max_batch=1)
-        self._traj = Lemniscate(duration=self.flight.episode_steps * self.flight.dt,
-                                gravity=self.flight.vehicle.gravity)
-        self._windows = reference_windows(self._traj, self.flight.dt, HORIZON,
-                                          self.flight.episode_steps + 1).astype(np.float32)
+        self._traj, windows = episode_reference(self.flight, HORIZON)
+        self._windows = windows.astype(np.float32)
         self._q, self._r = np.asarray(q_diag), np.asarray(r_diag)
         self._env = FlightEnv(self.flight)
         lo, hi = self._env.u_lower, self._env.u_upper
@@ -122,9 +119,7 @@ class QuadrotorFigureEightEnv(gym.Env):
             raise ConfigError("env", "call reset() before step()")
         x_prev, t = self._state.x[0], self._state.step
         st = self._env.step(np.asarray(action, dtype=float)[None])
-        e = x_prev - self._windows[t, 0]
-        u = st.u[0]
-        reward = -float(np.sum(self._q * e * e) + np.sum(self._r * u * u))
+        reward = -stage_cost(x_prev[None], self._windows[t, :1], st.u[:1], self._q, self._r)
         self._state = st
         outcome = Outcome(int(st.outcome[0]))
         terminated = outcome.is_failure

@@ -17,12 +17,11 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from tubeaug.envs.disturbances import check_domain
-from tubeaug.envs.flight import FlightConfig, FlightEnv, FlightState
+from tubeaug.envs.flight import FlightConfig, FlightEnv, FlightState, episode_reference
 from tubeaug.envs.gym_env import DEFAULT_Q, DEFAULT_R, HORIZON, observation_space
 from tubeaug.envs.outcome import Outcome
 from tubeaug.errors import require
-from tubeaug.trajectories.base import reference_windows
-from tubeaug.trajectories.lemniscate import Lemniscate
+from tubeaug.eval.metrics import stage_cost
 from tubeaug.vision.camera import CameraConfig
 from tubeaug.vision.world import WorldConfig
 
@@ -51,10 +50,7 @@ class QuadrotorFigureEightVectorEnv(gym.vector.VectorEnv):
         self.flight = dataclasses.replace(flight or FlightConfig(), domain=domain)
         self.camera = camera or CameraConfig()
         self._renderer = Renderer(world or WorldConfig(), self.camera, max_batch=num_envs)
-        traj = Lemniscate(duration=self.flight.episode_steps * self.flight.dt,
-                          gravity=self.flight.vehicle.gravity)
-        self._windows = reference_windows(traj, self.flight.dt, HORIZON,
-                                          self.flight.episode_steps + 1).astype(np.float32)
+        self._windows = episode_reference(self.flight, HORIZON)[1].astype(np.float32)
         self._q, self._r = np.asarray(q_diag), np.asarray(r_diag)
         self._envs = [FlightEnv(self.flight) for _ in range(num_envs)]
         lo, hi = self._envs[0].u_lower, self._envs[0].u_upper
@@ -107,8 +103,8 @@ class QuadrotorFigureEightVectorEnv(gym.vector.VectorEnv):
             prev = self._states[i]
             assert prev is not None
             st = env.step(actions[i][None])
-            e = prev.x[0] - self._windows[prev.step, 0]
-            rewards[i] = -float(np.sum(self._q * e * e) + np.sum(self._r * st.u[0] ** 2))
+            rewards[i] = -stage_cost(prev.x[:1], self._windows[prev.step, :1], st.u[:1],
+                                     self._q, self._r)
             outcome = Outcome(int(st.outcome[0]))
             term[i], trunc[i] = outcome.is_failure, outcome == Outcome.SUCCESS
             self._needs_reset[i] = term[i] or trunc[i]

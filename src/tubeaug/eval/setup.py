@@ -14,8 +14,7 @@ import numpy as np
 
 from tubeaug.control.config import ExpertConfig
 from tubeaug.dynamics.identification import identify_tilt_time_constant
-from tubeaug.envs.flight import FlightConfig
-from tubeaug.trajectories.base import reference_windows
+from tubeaug.envs.flight import FlightConfig, episode_reference
 from tubeaug.trajectories.lemniscate import Lemniscate
 
 
@@ -48,6 +47,5 @@ def default_setup(flight: FlightConfig | None = None, expert: ExpertConfig | Non
         expert, tau=identified_tau(flight), vehicle=flight.vehicle, dt=flight.dt,
         state_lower=tuple(map(float, x_lo)), state_upper=tuple(map(float, x_hi)),
         input_lower=tuple(map(float, u_lo)), input_upper=tuple(map(float, u_hi)))
-    traj = Lemniscate(duration=flight.episode_steps * flight.dt, gravity=flight.vehicle.gravity)
-    windows = reference_windows(traj, flight.dt, expert.horizon, flight.episode_steps + 1)
+    traj, windows = episode_reference(flight, expert.horizon)
     return Setup(trajectory=traj, flight=flight, expert=expert, windows=windows)

@@ -13,28 +13,35 @@ from collections.abc import Sequence
 import numpy as np
 
 from tubeaug.control.expert import RTMPCExpert
-from tubeaug.eval.rollout import Agent, EpisodeResult, Observation, Renderer, rollout
+from tubeaug.eval.rollout import (
+    Agent,
+    EpisodeResult,
+    ExpertAgent,
+    Observation,
+    Renderer,
+    rollout,
+)
 from tubeaug.eval.setup import Setup
 from tubeaug.learning.records import Demonstration
 
 
-class LabellingAgent(Agent):
-    """Flies ``learner`` (or the expert itself when ``learner`` is None) and records the
-    expert's label, plan and the image at every step."""
+class LabellingAgent(ExpertAgent):
+    """The expert labelling every step: it flies ``learner`` (or itself when ``learner`` is
+    None) and keeps the image of every step; its record holds the labels and the plan."""
 
     def __init__(self, expert: RTMPCExpert, learner: Agent | None = None) -> None:
-        self.expert = expert
+        super().__init__(expert)
         self.learner = learner
         self.images: list[np.ndarray] = []
 
     def reset(self, obs: Observation) -> None:
-        self.expert.reset(obs.o)
+        super().reset(obs)
         if self.learner is not None:
             self.learner.reset(obs)
         self.images = []
 
     def act(self, obs: Observation) -> np.ndarray:
-        u_expert = self.expert.act(obs.o, obs.t_index, obs.reference)
+        u_expert = super().act(obs)
         if obs.image is not None:
             self.images.append(obs.image)
         if self.learner is None:
@@ -47,7 +54,7 @@ class LabellingAgent(Agent):
 def to_demonstration(ep: EpisodeResult, agent: LabellingAgent, windows: np.ndarray
                      ) -> Demonstration | None:
     """The labelled steps of one episode as a :class:`Demonstration` (None if it has none)."""
-    rec = agent.expert.record()
+    rec = ep.expert if ep.expert is not None else agent.expert.record()
     n = ep.n_steps
     if n == 0:
         return None
