@@ -31,10 +31,11 @@ from pathlib import Path
 import numpy as np
 
 from tubeaug.vision.camera import CameraConfig, camera_poses, opengl_matrices
+from tubeaug.vision.loader import build_world
 from tubeaug.vision.meshfile import export_obj
 from tubeaug.vision.pool import RendererPool
 from tubeaug.vision.renderer import Renderer
-from tubeaug.vision.world import World, WorldConfig, build_world
+from tubeaug.vision.world import World, WorldConfig
 
 SIZES = (64, 128)
 

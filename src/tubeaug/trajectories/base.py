@@ -53,11 +53,3 @@ def check_reference_feasible(windows: np.ndarray, lower: np.ndarray, upper: np.n
             f"value {value:.3f} outside [{lower[axis]:.3f}, {upper[axis]:.3f}]; "
             "enlarge the constraint box or shrink the tube (Q, R, W, V)",
         )
-
-
-def steps_in(traj: Trajectory, dt: float) -> int:
-    """Number of control steps of an episode on ``traj``."""
-    n = int(round(traj.duration / dt))
-    if n <= 0:
-        raise ConfigError("duration", f"an episode must last at least one step of {dt} s")
-    return n

@@ -2,8 +2,9 @@
 
 * :mod:`~tubeaug.vision.camera`: ``CameraConfig`` (intrinsics, T_BC), ``camera_poses``
   (T_IC = T_IB(x) T_BC), ``project``, the OpenGL matrices.
-* :mod:`~tubeaug.vision.world`: ``WorldConfig``, ``World``, ``build_world`` (the procedural room,
-  :mod:`~tubeaug.vision.texture`; mesh files, :mod:`~tubeaug.vision.meshfile`).
+* :mod:`~tubeaug.vision.world`: ``WorldConfig``, ``World``; :mod:`~tubeaug.vision.loader`:
+  ``build_world`` (the procedural room, :mod:`~tubeaug.vision.room`; mesh files,
+  :mod:`~tubeaug.vision.meshfile`).
 * :mod:`~tubeaug.vision.renderer`: ``Renderer`` (one EGL context, batched);
   :mod:`~tubeaug.vision.pool`: ``RendererPool`` (worker processes); both follow
   :class:`~tubeaug.vision.base.ViewRenderer`.

@@ -22,7 +22,8 @@ import numpy as np
 from tubeaug.errors import ConfigError, require
 from tubeaug.vision.base import StateRendering, check_poses
 from tubeaug.vision.camera import CameraConfig
-from tubeaug.vision.world import World, WorldConfig, build_world
+from tubeaug.vision.loader import build_world
+from tubeaug.vision.world import World, WorldConfig
 
 
 def _pack(e: BaseException) -> tuple[str, str, str]:

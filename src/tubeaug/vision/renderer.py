@@ -34,7 +34,8 @@ from tubeaug.errors import ConfigError, require
 from tubeaug.vision.base import StateRendering, check_poses
 from tubeaug.vision.camera import CameraConfig, clip_from_world
 from tubeaug.vision.culling import Cells
-from tubeaug.vision.world import World, WorldConfig, build_world
+from tubeaug.vision.loader import build_world
+from tubeaug.vision.world import World, WorldConfig
 
 DEBIAN_PACKAGES = ("libegl1", "libegl-mesa0", "libgl1-mesa-dri")
 #: Most pixels of one pass (2048 x 2048): larger batches are drawn in several passes.

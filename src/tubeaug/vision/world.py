@@ -7,20 +7,18 @@ top) and UVs as in OBJ/glTF-via-trimesh (v = 0 at the bottom row of the image); 
 the image on upload, because GL's texture row 0 is the first row uploaded. Luminance is Rec. 601
 (Y = 0.299 R + 0.587 G + 0.114 B), the camera being grayscale.
 
-:func:`build_world` turns a :class:`WorldConfig` into a World: ``source="default"`` builds the
-procedural room (:func:`default_room`), anything else is a path to a mesh file loaded by
-:func:`tubeaug.vision.meshfile.load_mesh_world`.
+:func:`tubeaug.vision.loader.build_world` turns a :class:`WorldConfig` into a World: the
+procedural room (:mod:`tubeaug.vision.room`) or a mesh file (:mod:`tubeaug.vision.meshfile`).
 """
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from tubeaug.errors import require
-from tubeaug.vision.texture import MosaicConfig, mosaic
+from tubeaug.vision.texture import MosaicConfig
 
 Vec3 = tuple[float, float, float]
 
@@ -171,54 +169,3 @@ def textured_quad(origin: np.ndarray, edge_u: np.ndarray, edge_v: np.ndarray,
     faces = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int32)
     return World(verts, faces, uv, np.zeros(4, np.int32), np.ones(4, np.float32), (texture,),
                  "quad")
-
-
-def default_room(cfg: WorldConfig = WorldConfig()) -> World:
-    """The procedural room: floor, four walls and ceiling (12 triangles), mosaic-textured.
-
-    Floor z = 0 over [-L/2, L/2] x [-W/2, W/2], ceiling at z = H, with (L, W, H) =
-    ``cfg.room_size``. The floor texture has ``cfg.texels_per_m`` texels per metre and is locally
-    unique (see :mod:`tubeaug.vision.texture`); walls and ceiling use half that resolution. Each
-    surface's texture is seeded from ``cfg.seed`` and the surface index, so changing one surface's
-    size leaves the others unchanged.
-    """
-    length, width, height = (float(s) for s in cfg.room_size)
-    x0, y0 = -length / 2, -width / 2
-    ex, ey, ez = np.eye(3, dtype=np.float32) * np.array([length, width, height], np.float32)
-    o = np.array([x0, y0, 0.0], np.float32)
-    # (origin, edge_u, edge_v, surface extent [m] along u and v, texels per metre)
-    tpm = cfg.texels_per_m
-    surfaces = [  # each seen from inside the room without mirroring
-        (o, ex, ey, length, width, tpm),  # floor, seen from above: +x right, +y up the image
-        (o + ex + ez, -ex, ey, length, width, tpm / 2),  # ceiling
-        (o + ex, -ex, ez, length, height, tpm / 2),  # wall y = -W/2
-        (o + ey, ex, ez, length, height, tpm / 2),  # wall y = +W/2
-        (o, ey, ez, width, height, tpm / 2),  # wall x = -L/2
-        (o + ex + ey, -ey, ez, width, height, tpm / 2),  # wall x = +L/2
-    ]
-    parts = []
-    for k, (origin, eu, ev, su, sv, t) in enumerate(surfaces):
-        rng = np.random.default_rng([cfg.seed, k])
-        shape = (max(8, int(round(sv * t))), max(8, int(round(su * t))))
-        parts.append(textured_quad(origin, eu, ev, mosaic(shape, t, rng, cfg.mosaic)))
-    return concatenate(parts, name=f"default room {length:g} x {width:g} x {height:g} m, "
-                                   f"seed {cfg.seed}")
-
-
-@functools.lru_cache(maxsize=4)
-def _cached_room(cfg: WorldConfig) -> World:
-    return default_room(cfg)
-
-
-def build_world(cfg: WorldConfig = WorldConfig()) -> World:
-    """The World described by ``cfg`` (the default room is cached: equal configs share one).
-
-    Raises:
-        ConfigError: for a bad file (missing, empty, not a mesh, no texture or vertex colours,
-            missing texture image), naming ``world.source`` and the reason.
-    """
-    if cfg.is_default:
-        return _cached_room(cfg)
-    from tubeaug.vision.meshfile import load_mesh_world
-
-    return load_mesh_world(cfg)
