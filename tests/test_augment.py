@@ -7,18 +7,18 @@ import dataclasses
 import numpy as np
 import pytest
 
-from tubeaug.control.expert import RTMPCExpert
-from tubeaug.envs.flight import FlightConfig
+from tubeaug.envs.task import TaskConfig, build_task
 from tubeaug.errors import ConfigError
-from tubeaug.eval.rollout import Agent, Observation
-from tubeaug.eval.setup import default_setup
 from tubeaug.learning.augment import AugmentConfig, TubeLaw, iter_tube_samples, tube_augment
 from tubeaug.learning.collect import collect
+from tubeaug.sim.loop import Observation
+from tubeaug.trajectories.lemniscate import Lemniscate
+from tubeaug.vision.renderer import Renderer
 
 
 @pytest.fixture(scope="module")
 def setup():
-    return default_setup(FlightConfig(episode_steps=40))
+    return build_task(TaskConfig(trajectory=Lemniscate(duration=4.0)))  # 40 steps
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +30,7 @@ def demo(setup):
 
 @pytest.fixture(scope="module")
 def law(setup):
-    return TubeLaw.of_expert(RTMPCExpert(setup.expert))
+    return TubeLaw.of_design(setup.design)
 
 
 def test_samples_lie_in_the_tube_and_labels_are_the_ancillary_law(setup, demo, law) -> None:
@@ -45,8 +45,8 @@ def test_samples_lie_in_the_tube_and_labels_are_the_ancillary_law(setup, demo, l
     # uniform in the box: every axis fills most of its width
     span = (dev.max(0) - dev.min(0)) / (law.z_upper - law.z_lower)
     assert np.all(span > 0.95)
-    expert = RTMPCExpert(setup.expert)
-    expected = expert.ancillary(x, demo.x_bar[t], demo.u_bar[t])
+    d = setup.design  # the ancillary law u+ = clip(u_bar + K (x+ - x_bar), U), by definition
+    expected = np.clip(demo.u_bar[t] + (x - demo.x_bar[t]) @ d.K.T, d.U.lower, d.U.upper)
     np.testing.assert_allclose(aug.u, expected.astype(np.float32), rtol=0, atol=1e-6)
     # o_other = S C x+ without noise, and the reference window of the source step
     np.testing.assert_array_equal(aug.other, aug.x_target[:, 3:8])
@@ -65,8 +65,6 @@ def test_augmentation_is_seeded_and_blocked_consistently(demo, law) -> None:
 
 
 def test_vsa_images_are_the_views_of_the_sampled_states(demo, law) -> None:
-    from tubeaug.vision.renderer import Renderer
-
     with Renderer() as r:
         aug = tube_augment(demo, law, AugmentConfig(samples_per_step=4, steps_per_block=10),
                            render=r.render_states)
@@ -79,7 +77,7 @@ def test_zero_samples_is_rejected() -> None:
         AugmentConfig(samples_per_step=0)
 
 
-class _Drifting(Agent):
+class _Drifting:
     """A poor learner: hover thrust with a slow roll drift."""
 
     def reset(self, obs: Observation) -> None:
@@ -97,10 +95,12 @@ def test_dagger_labels_come_from_the_expert_at_the_learners_states(setup) -> Non
     np.testing.assert_allclose(ep.u[:, 0], 0.002 * np.arange(1, ep.n_steps + 1))
     assert np.abs(demo.u - ep.u).max() > 0.05
     # replaying the measurements and the applied commands through a fresh expert gives the labels
-    expert = RTMPCExpert(setup.expert)
-    expert.reset(ep.o[0])
+    expert = setup.new_expert()
     for t in range(ep.n_steps):
-        label = expert.act(ep.o[t], t, setup.windows[t])
+        obs = Observation(t_index=t, o=ep.o[t], reference=setup.windows[t])
+        if t == 0:
+            expert.reset(obs)
+        label = expert.act(obs)
         np.testing.assert_allclose(label, demo.u[t], atol=1e-9)
         expert.observe_applied(ep.u[t])
     np.testing.assert_array_equal(demo.x, ep.x[:-1])

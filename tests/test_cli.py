@@ -23,10 +23,12 @@ def test_expert_json_and_plot(capsys, tmp_path: Path) -> None:
                         "--out", str(tmp_path))
     assert code == 0
     res = json.loads(out)
-    for key in ("success_rate", "pos_mse", "vel_mse", "ms_per_action_mean", "qp_failures",
-                "ms_per_action_std", "ms_per_action_min", "ms_per_action_max", "stage_cost"):
-        assert key in res
-    assert res["success_rate"] == 1.0 and res["episodes"] == 2
+    stats = res["stats"]
+    for key in ("success_rate", "pos_mse", "vel_mse", "fallbacks", "stage_cost", "outcomes"):
+        assert key in stats
+    assert set(stats["ms_per_action"]) == {"mean", "std", "min", "max", "median"}
+    assert stats["success_rate"] == 1.0 and stats["episodes"] == 2
+    assert res["domain"] == "noise+wind" and stats["outcomes"] == {"success": 2}
     assert Image.open(res["plot"]).size[0] > 500
 
 

@@ -8,17 +8,10 @@ import numpy as np
 import pytest
 
 from tubeaug.dynamics.params import VehicleParams
-from tubeaug.envs import (
-    FlightConfig,
-    FlightEnv,
-    InputConstraints,
-    NoiseConfig,
-    Outcome,
-    StateConstraints,
-    WindConfig,
-)
-from tubeaug.envs.disturbances import draw_wind_steps
 from tubeaug.errors import ConfigError
+from tubeaug.sim.disturbances import NoiseConfig, WindConfig, draw_wind_steps
+from tubeaug.sim.flight import FlightConfig, FlightEnv
+from tubeaug.sim.outcome import InputConstraints, Outcome, StateConstraints
 
 HOVER = np.array([0.0, 0.0, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0])
 # The tests fix their own constraint values (the design's starting values), independent of the

@@ -13,19 +13,19 @@ from pathlib import Path
 
 import numpy as np
 
-from tubeaug.envs.flight import FlightConfig
-from tubeaug.eval.expert_run import fly_expert
-from tubeaug.eval.setup import default_setup
+from tubeaug.envs.task import TaskConfig, build_task
+from tubeaug.eval.expert import fly_expert
+from tubeaug.trajectories.lemniscate import Lemniscate
 
 GOLDEN = Path(__file__).parent / "data" / "golden_expert_noise_wind.npz"
 
 
 def _fly() -> dict[str, np.ndarray]:
-    setup = default_setup(FlightConfig(episode_steps=60))
-    ep = fly_expert(setup, "noise+wind", [42])[0]
-    rec = ep.expert
+    task = build_task(TaskConfig(trajectory=Lemniscate(duration=6.0)))  # 60 steps
+    flown = fly_expert(task, "noise+wind", [42])[0]
+    ep, rec = flown.episode, flown.record
     return {"x": ep.x, "u": ep.u, "o": ep.o, "wind": ep.wind, "x_hat": rec.x_hat,
-            "x_bar0": rec.x_bar0, "u_bar0": rec.u_bar0, "tau": np.array(setup.expert.tau)}
+            "x_bar0": rec.x_bar0, "u_bar0": rec.u_bar0, "tau": np.array(task.plant.tau)}
 
 
 def test_expert_closed_loop_matches_the_golden_file() -> None:

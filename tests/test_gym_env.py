@@ -75,3 +75,33 @@ def test_vector_env_batches_and_autoresets() -> None:
         assert (info["step"] == 0).all() and (rew == 0).all() and not term.any()
     finally:
         venv.close()
+
+
+def test_the_expert_flies_the_gym_env_through_the_loop_contract() -> None:
+    """The environment's internals are the loop's: the expert, fed agent_observation(), flies
+    the same episode (seed 5, noise+wind) as in sim.loop.rollout, to the same states."""
+    from helpers import short_task
+
+    from tubeaug.envs.gym_env import QuadrotorFigureEightEnv, agent_observation
+    from tubeaug.envs.task import TaskConfig
+    from tubeaug.trajectories.lemniscate import Lemniscate
+
+    task = short_task(3.0)
+    reference = task.fly([task.new_expert()], [5], "noise+wind")[0]
+    env = QuadrotorFigureEightEnv("noise+wind",
+                                  task=TaskConfig(trajectory=Lemniscate(duration=3.0)))
+    try:
+        obs, info = env.reset(seed=0, options={"episode_seed": 5})
+        expert = task.new_expert()
+        expert.reset(agent_observation(obs, info))
+        states = [info["state"]]
+        done = False
+        while not done:
+            u = expert.act(agent_observation(obs, info))
+            obs, _, terminated, truncated, info = env.step(u.astype(np.float32))
+            states.append(info["state"])
+            done = terminated or truncated
+    finally:
+        env.close()
+    assert info["outcome"] == reference.outcome.name == "SUCCESS"
+    np.testing.assert_allclose(np.array(states), reference.x, rtol=0, atol=1e-6)

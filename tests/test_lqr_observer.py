@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import act, expert_of
 
 from tubeaug.control.config import ExpertConfig
-from tubeaug.control.expert import RTMPCExpert
 from tubeaug.control.lqr import dlqr
 from tubeaug.control.observer import discrete_poles, estimation_error_matrix, observer_gain
 from tubeaug.dynamics.linear import discrete_hover_model
@@ -57,16 +57,15 @@ def test_observer_poles_placed_exactly(form: str) -> None:
 @pytest.mark.parametrize("form", ["predictor", "filter"])
 def test_expert_observer_error_shrinks_by_exp_minus_3(form: str) -> None:
     """Noise-free, the expert's own estimate error x - x_hat shrinks by exp(-30 Ts) per step."""
-    ex = RTMPCExpert(ExpertConfig(observer_form=form, mc_trajectories=50, mc_steps=50))
+    ex = expert_of(observer_form=form, mc_trajectories=50, mc_steps=50)
     a, b = ex.design.model.A, ex.design.model.B
     x_des = np.tile(np.array([0.0, 0, 1.5, 0, 0, 0, 0, 0]), (31, 1))
     x = x_des[0] + np.array([0.05, -0.05, 0.02, 0.03, 0, 0, 0.01, 0])
     o0 = x + np.array([0.1, -0.1, 0.2, 0.1, 0.1, -0.1, 0.02, -0.02])  # wrong first estimate
-    ex.reset(o0)
     errors, x_true = [], []
     for t in range(6):
         # the filter form corrects with o_t; the predictor form's x_hat_t uses only o_{t-1}
-        u = ex.act(x if t > 0 else o0, t, x_des)
+        u = act(ex, x if t > 0 else o0, t, x_des)
         x_true.append(x)
         x = a @ x + b @ u
     rec = ex.record()

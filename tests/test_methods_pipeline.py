@@ -8,14 +8,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import short_task
 
-from tubeaug.envs.flight import FlightConfig
 from tubeaug.errors import ConfigError
 from tubeaug.eval.evaluate import ExpertBaseline
-from tubeaug.eval.setup import default_setup
+from tubeaug.io import dumps
 from tubeaug.learning.methods import MethodSpec
 from tubeaug.learning.pipeline import RunConfig, run_method
 from tubeaug.learning.trainer import TrainConfig
+from tubeaug.sim.disturbances import Domain
 
 
 def test_method_names() -> None:
@@ -34,7 +35,7 @@ def test_method_names() -> None:
 
 @pytest.fixture(scope="module")
 def short_setup():
-    return default_setup(FlightConfig(episode_steps=150))
+    return short_task(15.0)  # 150 steps
 
 
 def _quiet(_msg: str) -> None:
@@ -47,11 +48,11 @@ def test_rounds_are_resumed_not_redone(short_setup, tmp_path: Path) -> None:
     base = ExpertBaseline(short_setup, 2)
     spec = MethodSpec.parse("sa-3+bc")
     first = run_method(spec, 1, short_setup, cfg, tmp_path, base, None, log=_quiet)
-    assert [r["round"] for r in first] == [0, 1]
-    assert first[1]["demonstrations"] == 2 and first[1]["samples"] == 150 * 3
+    assert [r.round for r in first] == [0, 1]
+    assert first[1].demonstrations == 2 and first[1].samples == 150 * 3
     stamp = (tmp_path / "round_01" / "round.json").stat().st_mtime_ns
     again = run_method(spec, 1, short_setup, cfg, tmp_path, base, None, log=_quiet)
-    assert json.dumps(again, sort_keys=True) == json.dumps(first, sort_keys=True)
+    assert dumps(again) == dumps(first)
     assert (tmp_path / "round_01" / "round.json").stat().st_mtime_ns == stamp
     # a crash after round 0: remove round 1's marker -> only round 1 is redone, identically
     (tmp_path / "round_01" / "round.json").unlink()
@@ -59,8 +60,12 @@ def test_rounds_are_resumed_not_redone(short_setup, tmp_path: Path) -> None:
 
     shutil.rmtree(tmp_path / "round_01" / "train")
     redo = run_method(spec, 1, short_setup, cfg, tmp_path, base, None, log=_quiet)
-    keys = ("success_rate_noise", "success_rate_wind", "final_train_loss", "samples")
-    assert [redo[1][k] for k in keys] == [first[1][k] for k in keys]
+    def facts(r):
+        ev = r.evaluation
+        return (ev[Domain.NOISE].policy.success_rate, ev[Domain.NOISE_WIND].policy.success_rate,
+                r.final_train_loss, r.samples)
+
+    assert facts(redo[1]) == facts(first[1])
     json.loads((tmp_path / "round_01" / "round.json").read_text())
 
 
@@ -76,7 +81,8 @@ def test_sa_from_one_demonstration_beats_plain_bc_under_wind(short_setup, tmp_pa
         rec = run_method(MethodSpec.parse(name), 0, short_setup, cfg, tmp_path / name, base,
                          None, log=_quiet)[-1]
         results[name] = rec
-    sa, bc = results["sa-20+bc"], results["state+bc"]
-    assert sa["success_rate_wind"] >= 0.7
-    assert sa["success_rate_wind"] >= bc["success_rate_wind"] + 0.4
-    assert np.isfinite(sa["expert_gap_wind"])
+    sa = results["sa-20+bc"].evaluation[Domain.NOISE_WIND]
+    bc = results["state+bc"].evaluation[Domain.NOISE_WIND]
+    assert sa.policy.success_rate >= 0.7
+    assert sa.policy.success_rate >= bc.policy.success_rate + 0.4
+    assert np.isfinite(sa.expert_gap)

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from tubeaug.errors import ConfigError
-from tubeaug.learning.inference import OnnxPolicy, PolicyObs, TorchPolicy, export_onnx
+from tubeaug.learning.inference import OnnxPolicy, TorchPolicy, export_onnx
 from tubeaug.learning.normalization import NormStats
 from tubeaug.learning.policy import (
     PolicyConfig,
@@ -143,28 +143,27 @@ def test_onnx_equals_torch(cls: type[PolicyNet], tmp_path: Path) -> None:
     u_o, x_o = onnx_policy.run({k: t.numpy() for k, t in zip(p.input_keys, inputs, strict=True)})
     np.testing.assert_allclose(u_o, u_t.numpy(), rtol=0, atol=1e-5)
     np.testing.assert_allclose(x_o, x_t.numpy(), rtol=0, atol=1e-5)
-    # batch-1 act() of both wrappers agree and return (3,) float64 inside U
+    # batch-1 predict() of both runners agree and return (3,) float64 inside U
     torch_policy = TorchPolicy(p)
     for i in range(5):
         obs = {k: t[i].numpy() for k, t in zip(p.input_keys, inputs, strict=True)}
         obs.setdefault("other", np.zeros(5))
-        a, b = onnx_policy.act(obs), torch_policy.act(obs)
+        a, b = onnx_policy.predict(obs), torch_policy.predict(obs)
         assert a.shape == (3,) and a.dtype == np.float64
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-5)
         assert np.all(a >= np.array(config.u_lower)) and np.all(a <= np.array(config.u_upper))
 
 
-def test_act_rejects_bad_observations(tmp_path: Path) -> None:
+def test_predict_rejects_bad_inputs(tmp_path: Path) -> None:
     p = _policy(VisuomotorPolicy)
-    wrappers = [TorchPolicy(p), OnnxPolicy(export_onnx(p, tmp_path / "p.onnx"))]
-    good = PolicyObs(other=np.zeros(5), reference=np.zeros((31, 8)),
-                     image=np.zeros((1, 32, 32), dtype=np.uint8))
-    for w in wrappers:
-        assert w.act(good).shape == (3,)
-        with pytest.raises(ConfigError, match="obs.image"):
-            w.act(PolicyObs(other=np.zeros(5), reference=np.zeros((31, 8))))
-        with pytest.raises(ConfigError, match="obs.reference"):
-            w.act(PolicyObs(other=np.zeros(5), reference=np.zeros((30, 8)), image=good.image))
+    runners = [TorchPolicy(p), OnnxPolicy(export_onnx(p, tmp_path / "p.onnx"))]
+    good = {"other": np.zeros(5), "reference": np.zeros((31, 8)),
+            "image": np.zeros((1, 32, 32), dtype=np.uint8)}
+    for w in runners:
+        assert w.predict(good).shape == (3,)
+        with pytest.raises(ConfigError, match="inputs.image"):
+            w.predict({"other": np.zeros(5), "reference": np.zeros((31, 8))})
+        with pytest.raises(ConfigError, match="inputs.reference"):
+            w.predict({**good, "reference": np.zeros((30, 8))})
         with pytest.raises(ConfigError, match="uint8"):
-            w.act(PolicyObs(other=np.zeros(5), reference=np.zeros((31, 8)),
-                            image=np.zeros((1, 32, 32))))
+            w.predict({**good, "image": np.zeros((1, 32, 32))})

@@ -5,6 +5,7 @@ jobs marked, the paper's values beside ours, all files written."""
 from __future__ import annotations
 
 import csv
+import io
 import json
 from pathlib import Path
 
@@ -14,15 +15,16 @@ from scipy import stats
 
 from tubeaug.cli import main
 from tubeaug.errors import ConfigError
-from tubeaug.eval.report import make_report
-from tubeaug.eval.sweep import (
-    JOB_FILE,
-    TRAJECTORY_FILE,
-    Protocol,
-    SweepConfig,
-    claim_results_folder,
-)
-from tubeaug.eval.sweep_job import write_job_files
+from tubeaug.eval.metrics import TimingSummary
+from tubeaug.eval.records import DomainMetrics, EpisodeStats, PolicyEvaluation
+from tubeaug.experiments.jobs import JobOutput, write_job
+from tubeaug.experiments.records import JOB_FILE, TRAJECTORY_FILE, JobError, JobRecord
+from tubeaug.experiments.report import make_report
+from tubeaug.experiments.sweep import claim_results_folder
+from tubeaug.experiments.sweep_config import RoundSchedule, SweepConfig
+from tubeaug.learning.pipeline import RoundRecord
+from tubeaug.machine import MachineInfo
+from tubeaug.sim.disturbances import Domain
 
 SEEDS = (0, 1, 2)
 # success (noise, wind) per seed, per round
@@ -34,57 +36,65 @@ TIMES = {"bc": [(0.10, 0.02, 0.05, 0.4)], "vsa-20+bc": [(0.08, 0.01, 0.06, 0.2)]
          "dr+bc": [(0.11, 0.03, 0.07, 0.5)]}
 
 
+def _stats(success: float, pos: float, vel: float, timing: tuple[float, ...]) -> EpisodeStats:
+    mean, std, lo, hi = timing
+    return EpisodeStats(episodes=20, success_rate=success, pos_mse=pos, vel_mse=vel,
+                        stage_cost=1.0, ms_per_action=TimingSummary(mean, std, lo, hi, mean))
+
+
 def _round(method: str, seed: int, m: int, k: int, succ: tuple[float, float],
-           violations: int = 0) -> dict:
+           violations: int = 0) -> RoundRecord:
     rng = np.random.default_rng(seed * 100 + m)
     mean, std, lo, hi = TIMES[method][0]
-    rec = {"method": method, "seed": seed, "round": m, "demonstrations": (m + 1) * k,
-           "collection_violations": violations, "round_time_s": 10.0 + m,
-           "cumulative_time_s": 10.0 * (m + 1) + seed}
-    for key, s in zip(("noise", "wind"), succ, strict=True):
-        rec.update({f"success_rate_{key}": s, f"expert_gap_{key}": float(rng.uniform(5, 50)),
-                    f"pos_mse_{key}": float(rng.uniform(0.1, 0.6)),
-                    f"vel_mse_{key}": float(rng.uniform(0.1, 0.6)),
-                    f"expert_pos_mse_{key}": 0.25, f"expert_vel_mse_{key}": 0.5,
-                    f"policy_ms_per_action_{key}": mean + 0.01 * seed,
-                    f"policy_ms_per_action_std_{key}": std,
-                    f"policy_ms_per_action_min_{key}": lo - 0.001 * seed,
-                    f"policy_ms_per_action_max_{key}": hi + 0.01 * seed,
-                    f"expert_ms_per_action_{key}": 0.2, f"expert_ms_per_action_std_{key}": 0.05,
-                    f"expert_ms_per_action_min_{key}": 0.1,
-                    f"expert_ms_per_action_max_{key}": 0.9})
-    return rec
+    domains = {}
+    for domain, s in zip((Domain.NOISE, Domain.NOISE_WIND), succ, strict=True):
+        gap = float(rng.uniform(5, 50))
+        policy = _stats(s, float(rng.uniform(0.1, 0.6)), float(rng.uniform(0.1, 0.6)),
+                        (mean + 0.01 * seed, std, lo - 0.001 * seed, hi + 0.01 * seed))
+        domains[domain] = DomainMetrics(policy, _stats(1.0, 0.25, 0.5, (0.2, 0.05, 0.1, 0.9)),
+                                        gap)
+    return RoundRecord(method=method, seed=seed, round=m, demonstrations=(m + 1) * k, samples=0,
+                       new_rows=300 * k, train_rows=300 * k, epochs=1,
+                       collection_violations=violations, collect_time_s=1.0,
+                       train_time_s=9.0 + m, round_time_s=10.0 + m,
+                       cumulative_time_s=10.0 * (m + 1) + seed, final_train_loss=0.1,
+                       final_val_loss=0.2, evaluation=PolicyEvaluation(domains))
 
 
-def _trajectory(n: int = 50) -> dict:
+def _job(method: str, seed: int, rounds: list[RoundRecord], k: int,
+         error: JobError | None = None) -> JobRecord:
+    return JobRecord(method=method, seed=seed, schedule=RoundSchedule(len(rounds) or 3, k),
+                     status="failed" if error else "finished", rounds=tuple(rounds), error=error,
+                     trajectory=None if error else TRAJECTORY_FILE, wall_time_s=1.0, host="h",
+                     pid=1, machine=MachineInfo.here())
+
+
+def _trajectory(n: int = 50) -> bytes:
     t = np.linspace(0, 2 * np.pi, n + 1)
     x = np.zeros((n + 1, 8))
     x[:, 0], x[:, 1], x[:, 2] = 4 * np.sin(t), 2 * np.sin(2 * t), 1.5
-    return {"seed": np.array(1_000_000), "dt": np.array(0.1), "outcome": np.array("SUCCESS"),
-            "x": x, "x_des": x, "u": np.zeros((n, 3)), "wind": np.ones((n, 3)),
-            "expert_outcome": np.array("SUCCESS"), "expert_x": x, "expert_x_des": x,
-            "expert_wind": np.ones((n, 3)), "lower": np.array([-4.75, -2.75, 0.5]),
-            "upper": np.array([4.75, 2.75, 3.0])}
+    buf = io.BytesIO()
+    np.savez(buf, seed=1_000_000, dt=0.1, outcome="SUCCESS", x=x, x_des=x, u=np.zeros((n, 3)),
+             wind=np.ones((n, 3)), expert_outcome="SUCCESS", expert_x=x, expert_x_des=x,
+             expert_wind=np.ones((n, 3)), lower=np.array([-4.75, -2.75, 0.5]),
+             upper=np.array([4.75, 2.75, 3.0]))
+    return buf.getvalue()
 
 
 @pytest.fixture(scope="module")
 def results(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("sweep")
     cfg = SweepConfig(preset="synthetic", methods=("bc", "vsa-20+bc", "dr+bc"), seeds=SEEDS,
-                      augmented=Protocol(2, 1), baselines=Protocol(3, 2), out=out)
+                      augmented=RoundSchedule(2, 1), baselines=RoundSchedule(3, 2), out=out)
     claim_results_folder(cfg)
     for method, table, k in (("bc", BC, 2), ("vsa-20+bc", VSA, 1), ("dr+bc", DR, 2)):
         for seed, rows in table.items():
             recs = [_round(method, seed, m, k, s, violations=int(method == "dr+bc" and m == 1))
                     for m, s in enumerate(rows)]
-            job = {"status": "finished", "method": method, "seed": seed, "rounds": recs,
-                   "wall_time_s": 1.0}
-            write_job_files(cfg.job_dir(method, seed), job,
-                            _trajectory() if method == "vsa-20+bc" else None)
-    write_job_files(cfg.job_dir("dr+bc", 2), {
-        "status": "failed", "method": "dr+bc", "seed": 2, "rounds": [],
-        "error": {"type": "RuntimeError", "message": "simulated fault", "traceback": "..."}},
-        None)
+            write_job(cfg.job_dir(method, seed), JobOutput(
+                _job(method, seed, recs, k), _trajectory() if method == "vsa-20+bc" else None))
+    write_job(cfg.job_dir("dr+bc", 2), JobOutput(
+        _job("dr+bc", 2, [], 2, JobError("RuntimeError", "simulated fault", "...")), None))
     make_report(out)
     return out
 
@@ -108,7 +118,7 @@ def test_table_1_numbers_follow_their_definitions(results: Path) -> None:
     assert float(bc["success_noise_ci_low"]) == pytest.approx(lo, rel=1e-5)
     assert float(bc["success_noise_ci_high"]) == pytest.approx(hi, rel=1e-5)
     gaps = [json.loads((results / "bc" / f"seed_{s}" / JOB_FILE).read_text())["rounds"][-1][
-        "expert_gap_wind"] for s in SEEDS]
+        "evaluation"]["domains"]["noise+wind"]["expert_gap"] for s in SEEDS]
     assert float(bc["expert_gap_wind_mean"]) == pytest.approx(np.mean(gaps), rel=1e-5)
     # seed means of noise success per round: 0.5, 0.85, 0.95 -> first >= 0.9 at 6 demos
     assert bc["demos_to_90_noise"] == "6" and bc["demos_to_90_wind"] == "-"
@@ -134,7 +144,7 @@ def test_table_2_uses_the_best_vsa_method_and_the_expert(results: Path) -> None:
     t2 = _rows(results / "report" / "table_2.csv")
     assert set(t2) == {"vsa-20+bc", "expert"}
     mse = [json.loads((results / "vsa-20+bc" / f"seed_{s}" / JOB_FILE).read_text())["rounds"][-1][
-        "pos_mse_wind"] for s in SEEDS]
+        "evaluation"]["domains"]["noise+wind"]["policy"]["pos_mse"] for s in SEEDS]
     assert float(t2["vsa-20+bc"]["pos_mse_wind_mean"]) == pytest.approx(np.mean(mse), rel=1e-5)
     assert float(t2["expert"]["vel_mse_noise_mean"]) == pytest.approx(0.5)
 

@@ -5,10 +5,13 @@ from __future__ import annotations
 import cvxpy as cp
 import numpy as np
 import pytest
+from helpers import act, expert_of
 
-from tubeaug.control.config import ExpertConfig
 from tubeaug.control.expert import RTMPCExpert
 from tubeaug.control.reference_qp import ReferenceRTMPC
+from tubeaug.envs.task import TaskConfig, build_task
+from tubeaug.errors import ConfigError
+from tubeaug.sim.loop import Agent
 from tubeaug.trajectories.base import reference_windows
 from tubeaug.trajectories.lemniscate import Lemniscate
 
@@ -17,12 +20,12 @@ HOVER = np.array([0.3, -0.2, 1.6, 0.0, 0.0, 0.0, 0.0, 0.0])
 
 @pytest.fixture(scope="module")
 def expert() -> RTMPCExpert:
-    return RTMPCExpert(ExpertConfig(mc_trajectories=300, mc_steps=120))
+    return expert_of(mc_trajectories=300, mc_steps=120)
 
 
 @pytest.fixture(scope="module")
 def reference(expert: RTMPCExpert) -> ReferenceRTMPC:
-    d, n = expert.design, expert.config.horizon
+    d, n = expert.design, expert.horizon
     return ReferenceRTMPC(d.model.A, d.model.B, d.Q, d.R, d.P, n, d.X_bar, d.U_bar, d.X_N,
                           d.tube.z)
 
@@ -31,10 +34,10 @@ def _lqr_plan_is_strictly_feasible(ex: RTMPCExpert, x_bar0: np.ndarray) -> bool:
     d = ex.design
     acl = d.model.A + d.model.B @ d.K
     e = x_bar0 - HOVER
-    for i in range(ex.config.horizon + 1):
+    for i in range(ex.horizon + 1):
         if i >= 1 and not d.X_bar.contains(HOVER + e, tol=-1e-6):
             return False
-        if i < ex.config.horizon and not d.U_bar.contains(d.K @ e, tol=-1e-6):
+        if i < ex.horizon and not d.U_bar.contains(d.K @ e, tol=-1e-6):
             return False
         e = acl @ e
     return True
@@ -47,7 +50,7 @@ def test_mpc_equals_lqr_inside_the_tube(expert: RTMPCExpert) -> None:
     one, of cost (x_bar_0 - x_des)' P (x_bar_0 - x_des); minimising that over the box
     x_bar_0 in x_hat - Z picks x_bar_0 = x_des when x_des lies in it.
     """
-    win = np.tile(HOVER, (expert.config.horizon + 1, 1))
+    win = np.tile(HOVER, (expert.horizon + 1, 1))
     rng = np.random.default_rng(1)
     for _ in range(5):
         x_hat = HOVER + rng.uniform(-0.9, 0.9, 8) * expert.tube.z.upper
@@ -65,7 +68,7 @@ def test_mpc_equals_lqr_outside_the_tube(expert: RTMPCExpert) -> None:
     box, the plan is the LQR plan from it, the cost is ||x_bar_0 - x_des||_P^2, and the applied
     u = u_bar*_0 + K (x_hat - x_bar*_0) = K (x_hat - x_des) exactly as LQR."""
     d = expert.design
-    win = np.tile(HOVER, (expert.config.horizon + 1, 1))
+    win = np.tile(HOVER, (expert.horizon + 1, 1))
     z = d.tube.z
     x_hat = HOVER + np.array([1.3, -1.2, 1.1, 1.2, 0.0, 0.0, 0.0, 0.0]) * z.upper
     sol = expert.qp.solve(x_hat, win)
@@ -86,7 +89,7 @@ def test_mpc_equals_lqr_outside_the_tube(expert: RTMPCExpert) -> None:
 
 def test_fast_qp_equals_cvxpy_reference(expert: RTMPCExpert, reference: ReferenceRTMPC) -> None:
     """Random feasible instances along the figure-eight, some with active constraints."""
-    wins = reference_windows(Lemniscate(), 0.1, expert.config.horizon, 300)
+    wins = reference_windows(Lemniscate(), 0.1, expert.horizon, 300)
     rng = np.random.default_rng(0)
     spread = np.array([1.2, 1.2, 0.5, 1.5, 1.5, 0.5, 0.3, 0.3])
     n_active = 0
@@ -108,14 +111,13 @@ def test_fast_qp_equals_cvxpy_reference(expert: RTMPCExpert, reference: Referenc
 
 
 def test_infeasible_step_falls_back_to_shifted_plan() -> None:
-    ex = RTMPCExpert(ExpertConfig(mc_trajectories=100, mc_steps=100))
-    win = np.tile(HOVER, (ex.config.horizon + 1, 1))
-    ex.reset(HOVER)
+    ex = expert_of(mc_trajectories=100, mc_steps=100)
+    win = np.tile(HOVER, (ex.horizon + 1, 1))
     for t in range(3):
-        ex.act(HOVER, t, win)
+        act(ex, HOVER, t, win)
     plan_before = ex.record().x_bar_plan[-1]
     far = HOVER + np.array([0.0, 9.0, 0, 0, 0, 0, 0, 0])  # way outside the room
-    u = ex.act(far, 3, win)
+    u = act(ex, far, 3, win)
     rec = ex.record()
     assert ex.n_fallbacks == 1 and rec.n_fallbacks == 1
     assert rec.fallback.tolist() == [False, False, False, True]
@@ -123,16 +125,15 @@ def test_infeasible_step_falls_back_to_shifted_plan() -> None:
     assert np.allclose(rec.x_bar_plan[-1][:-1], plan_before[1:])
     assert np.all(np.isfinite(u)) and ex.design.U.contains(u)
     # the solver recovers on the next feasible instance
-    ex.act(HOVER, 4, win)
+    act(ex, HOVER, 4, win)
     assert not ex.record().fallback[-1]
 
 
 def test_infeasible_first_step_uses_lqr_on_reference() -> None:
-    ex = RTMPCExpert(ExpertConfig(mc_trajectories=100, mc_steps=100))
-    win = np.tile(HOVER, (ex.config.horizon + 1, 1))
+    ex = expert_of(mc_trajectories=100, mc_steps=100)
+    win = np.tile(HOVER, (ex.horizon + 1, 1))
     far = HOVER + np.array([0.0, 9.0, 0, 0, 0, 0, 0, 0])
-    ex.reset(far)
-    u = ex.act(far, 0, win)
+    u = act(ex, far, 0, win)
     rec = ex.record()
     assert rec.fallback[0] and ex.n_fallbacks == 1
     assert np.allclose(rec.x_bar0[0], HOVER)
@@ -140,31 +141,26 @@ def test_infeasible_first_step_uses_lqr_on_reference() -> None:
 
 
 def test_record_shapes_and_expert_protocol(expert: RTMPCExpert) -> None:
-    from tubeaug.control.base import Controller
-
-    wins = reference_windows(Lemniscate(), 0.1, expert.config.horizon, 20)
-    expert.reset(wins[0, 0])
+    wins = reference_windows(Lemniscate(), 0.1, expert.horizon, 20)
     for t in range(20):
-        u = expert.act(wins[t, 0], t, wins[t])
+        u = act(expert, wins[t, 0], t, wins[t])
         assert u.shape == (3,)
     rec = expert.record()
-    n = expert.config.horizon
-    assert isinstance(expert, Controller)
+    n = expert.horizon
+    assert isinstance(expert, Agent)
     assert rec.x_hat.shape == (20, 8) and rec.u.shape == (20, 3) and rec.u_bar0.shape == (20, 3)
     assert rec.x_bar_plan.shape == (20, n + 1, 8) and rec.u_bar_plan.shape == (20, n, 3)
     assert rec.fallback.dtype == bool and rec.n_fallbacks == 0
     assert np.allclose(rec.x_bar0, rec.x_bar_plan[:, 0])
-    # ancillary law reproduces the applied command
-    assert np.allclose(expert.ancillary(rec.x_hat, rec.x_bar0, rec.u_bar0), rec.u)
+    # the ancillary law u = clip(u_bar + K (x_hat - x_bar), U) reproduces the applied command
+    d = expert.design
+    u = np.clip(rec.u_bar0 + (rec.x_hat - rec.x_bar0) @ d.K.T, d.U.lower, d.U.upper)
+    assert np.allclose(u, rec.u)
 
 
-def test_reference_check_against_tightened_box(expert: RTMPCExpert) -> None:
-    from tubeaug.errors import ConfigError
-
-    hi = expert.design.X_bar.upper
-    ok = np.tile(HOVER, (2, 31, 1))
-    expert.check_reference(ok)
-    bad = ok.copy()
-    bad[1, 5, 1] = hi[1] + 0.01
-    with pytest.raises(ConfigError, match="expert.reference"):
-        expert.check_reference(bad)
+def test_a_reference_leaving_the_tightened_box_is_refused_by_the_task() -> None:
+    build_task(TaskConfig(trajectory=Lemniscate(duration=3.0)))  # the paper's fits
+    x_bar = build_task().design.X_bar
+    too_wide = Lemniscate(a=float(x_bar.upper[0]) + 0.05, duration=3.0)
+    with pytest.raises(ConfigError, match="trajectory.*on x"):
+        build_task(TaskConfig(trajectory=too_wide))

@@ -16,23 +16,16 @@ from pathlib import Path
 import pytest
 
 from tubeaug.cli import main
-from tubeaug.envs.flight import FlightConfig
+from tubeaug.configs import load_config
+from tubeaug.envs.task import TaskConfig
 from tubeaug.errors import ConfigError
-from tubeaug.eval.report import make_report
-from tubeaug.eval.sweep import (
-    JOB_FILE,
-    SWEEP_FILE,
-    Protocol,
-    SweepConfig,
-    claim_results_folder,
-    comparable,
-    folder_lock,
-    load_sweep_config,
-    read_job,
-    run_sweep,
-)
+from tubeaug.experiments.records import JOB_FILE, SWEEP_FILE, comparable, read_job
+from tubeaug.experiments.report import make_report
+from tubeaug.experiments.sweep import claim_results_folder, folder_lock, run_sweep
+from tubeaug.experiments.sweep_config import RoundSchedule, SweepConfig
 from tubeaug.learning.pipeline import RunConfig
 from tubeaug.learning.trainer import TrainConfig
+from tubeaug.trajectories.lemniscate import Lemniscate
 
 TINY_YAML = """\
 preset: tiny
@@ -40,7 +33,7 @@ methods: [state+bc, sa-5+bc]
 seeds: [0]
 augmented: {rounds: 2, demos_per_round: 1}
 baselines: {rounds: 2, demos_per_round: 1}
-flight: {episode_steps: 40}
+task: {trajectory: {duration: 4.0}}
 workers: 1
 run:
   eval_episodes: 2
@@ -51,13 +44,13 @@ run:
 def tiny(out: Path, **changes) -> SweepConfig:
     """Two state-input methods (no rendering), 2 rounds, 2 epochs, 2 episodes of 4 s."""
     cfg = SweepConfig(preset="tiny", methods=("state+bc", "sa-5+bc"), seeds=(0,),
-                      augmented=Protocol(2, 1), baselines=Protocol(2, 1),
+                      augmented=RoundSchedule(2, 1), baselines=RoundSchedule(2, 1),
                       run=RunConfig(eval_episodes=2, train=TrainConfig(epochs=2)),
-                      flight=FlightConfig(episode_steps=40), out=out, workers=1)
+                      task=TaskConfig(trajectory=Lemniscate(duration=4.0)), out=out, workers=1)
     return dataclasses.replace(cfg, **changes)
 
 
-def jobs_of(out: Path, cfg: SweepConfig) -> dict[str, dict]:
+def jobs_of(out: Path, cfg: SweepConfig) -> dict[str, object]:
     return {f"{m}/{s}": comparable(read_job(cfg.job_dir(m, s) / JOB_FILE))
             for m in cfg.methods for s in cfg.seeds}
 
@@ -76,9 +69,9 @@ def report_tables(out: Path) -> dict[str, str]:
 
 def test_unknown_method_or_preset_is_a_config_error(capsys) -> None:
     with pytest.raises(ConfigError, match="preset.*unknown preset 'nope'.*paper, quick"):
-        load_sweep_config("nope")
+        load_config(SweepConfig, "sweep", "nope")
     with pytest.raises(ConfigError, match="method.*unknown method 'gail'"):
-        load_sweep_config("quick", methods=("bc", "gail"))
+        dataclasses.replace(load_config(SweepConfig, "sweep", "quick"), methods=("bc", "gail"))
     with pytest.raises(ConfigError, match="backend"):
         tiny(Path("x"), backend="slurm")
     with pytest.raises(ConfigError, match="ray_address.*--backend ray"):
@@ -89,7 +82,7 @@ def test_unknown_method_or_preset_is_a_config_error(capsys) -> None:
 
 
 def test_cli_options_reach_the_config(monkeypatch) -> None:
-    import tubeaug.eval.sweep as sweep
+    import tubeaug.experiments.sweep as sweep
 
     seen = []
     monkeypatch.setattr(sweep, "run_sweep", seen.append)
@@ -104,17 +97,17 @@ def test_cli_options_reach_the_config(monkeypatch) -> None:
 
 
 def test_presets_follow_the_paper_protocol() -> None:
-    paper = load_sweep_config("paper")
+    paper = load_config(SweepConfig, "sweep", "paper")
     assert paper.seeds == tuple(range(10)) and paper.run.train.epochs == 50
     assert paper.run.eval_episodes == 20
     for s in (50, 100, 200):
         for il in ("bc", "dagger"):
             assert f"vsa-{s}+{il}" in paper.methods
-            assert paper.protocol(f"vsa-{s}+{il}") == Protocol(2, 1)
+            assert paper.schedule(f"vsa-{s}+{il}") == RoundSchedule(2, 1)
     for m in ("bc", "dagger", "dr+bc", "dr+dagger"):
-        assert paper.protocol(m) == Protocol(15, 10)
-    quick = load_sweep_config("quick")
-    assert quick.protocol("vsa-20+bc") == Protocol(2, 1) and len(quick.seeds) >= 2
+        assert paper.schedule(m) == RoundSchedule(15, 10)
+    quick = load_config(SweepConfig, "sweep", "quick")
+    assert quick.schedule("vsa-20+bc") == RoundSchedule(2, 1) and len(quick.seeds) >= 2
 
 
 def test_a_folder_of_another_configuration_is_refused(tmp_path: Path) -> None:
@@ -124,7 +117,7 @@ def test_a_folder_of_another_configuration_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"run\.train\.epochs \(2 there, 3 now\).*--out"):
         claim_results_folder(other)
     with pytest.raises(ConfigError, match=r"baselines\.rounds"):
-        claim_results_folder(dataclasses.replace(cfg, baselines=Protocol(3, 1)))
+        claim_results_folder(dataclasses.replace(cfg, baselines=RoundSchedule(3, 1)))
     # more methods and seeds, another backend or worker count: the same sweep, continued
     more = dataclasses.replace(cfg, methods=("sa-5+bc", "sa-7+bc"), seeds=(1,), workers=2,
                                backend="ray")
@@ -155,13 +148,14 @@ def test_a_failing_job_is_recorded_the_sweep_goes_on_and_the_report_marks_it(
     summary = run_sweep(cfg, progress=False)
     assert summary.failed == (("sa-5+bc", 0),) and summary.finished == (("state+bc", 0),)
     job = read_job(cfg.job_dir("sa-5+bc", 0) / JOB_FILE)
-    assert job["status"] == "failed" and job["error"]["type"] == "JSONDecodeError"
-    assert "Traceback" in job["error"]["traceback"] and "run_method" in job["error"]["traceback"]
+    assert job is not None and job.status == "failed" and job.error is not None
+    assert job.error.type == "ConfigError" and "is not readable JSON" in job.error.message
+    assert "Traceback" in job.error.traceback and "run_method" in job.error.traceback
     ok = read_job(cfg.job_dir("state+bc", 0) / JOB_FILE)
-    assert ok["status"] == "finished" and [r["round"] for r in ok["rounds"]] == [0, 1]
+    assert ok is not None and ok.status == "finished" and [r.round for r in ok.rounds] == [0, 1]
     assert (cfg.job_dir("state+bc", 0) / "trajectory_wind.npz").is_file()
     report = make_report(tmp_path).read_text()
-    assert "**FAILED** `sa-5+bc` seed 0: JSONDecodeError" in report
+    assert "**FAILED** `sa-5+bc` seed 0: ConfigError" in report
     row = next(line for line in (tmp_path / "report" / "table_1.md").read_text().splitlines()
                if line.startswith("| sa-5+bc"))
     assert "failed" in row and "0/1 (1 failed)" in row
@@ -187,7 +181,7 @@ def test_a_sweep_killed_at_a_random_moment_resumes_to_the_same_report(tmp_path: 
     yaml_file = tmp_path / "tiny.yaml"
     yaml_file.write_text(TINY_YAML)
     ref_dir, cut_dir = tmp_path / "reference", tmp_path / "killed"
-    cfg = load_sweep_config(config=yaml_file, out=ref_dir)
+    cfg = dataclasses.replace(load_config(SweepConfig, "sweep", config=yaml_file), out=ref_dir)
     assert cfg == tiny(ref_dir)
     t0 = time.perf_counter()
     proc, t_first = _cli_sweep(yaml_file, ref_dir), None

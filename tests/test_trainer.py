@@ -10,7 +10,6 @@ import pytest
 import torch
 
 from tubeaug.errors import ConfigError
-from tubeaug.learning.data import write_dataset
 from tubeaug.learning.dataset import PolicyDataset
 from tubeaug.learning.policy import (
     PolicyConfig,
@@ -19,6 +18,7 @@ from tubeaug.learning.policy import (
     load_policy,
     policies_equal,
 )
+from tubeaug.learning.store import write_dataset
 from tubeaug.learning.synthetic import regression_samples
 from tubeaug.learning.trainer import (
     EpochRecord,

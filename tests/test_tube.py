@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
+from helpers import PLANT, act, expert_of
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tubeaug.control.config import ExpertConfig
 from tubeaug.control.design import compute_tube, design_expert
-from tubeaug.control.expert import RTMPCExpert
 from tubeaug.control.sets import Box, UncertaintySets, tighten
 from tubeaug.control.tube import (
     ErrorSystem,
@@ -28,7 +30,7 @@ FORMS = ["filter", "predictor"]
 @pytest.fixture(scope="module", params=FORMS)
 def design(request: pytest.FixtureRequest):
     cfg = ExpertConfig(observer_form=request.param, mc_trajectories=400, mc_steps=120)
-    d = design_expert(cfg)
+    d = design_expert(cfg, PLANT)
     return cfg, d, compute_tube(cfg, d.errors, d.K, "support")
 
 
@@ -95,7 +97,7 @@ def _support_designs() -> dict:
     if not _CACHE:
         for form in FORMS:
             cfg = ExpertConfig(observer_form=form, mc_trajectories=10, mc_steps=10)
-            d = design_expert(cfg)
+            d = design_expert(cfg, PLANT)
             _CACHE[form] = d
             _CACHE[form + "_tube"] = compute_tube(cfg, d.errors, d.K, "support")
     return _CACHE
@@ -105,7 +107,7 @@ def _support_designs() -> dict:
 def test_error_system_matches_the_real_loop(form: str) -> None:
     """Simulate plant + the expert's observer + ancillary control around a nominal plan and
     compare xi = [x - x_hat; x_hat - x_bar] with the error system driven by the same f, v."""
-    ex = RTMPCExpert(ExpertConfig(observer_form=form, mc_trajectories=10, mc_steps=10))
+    ex = expert_of(observer_form=form, mc_trajectories=10, mc_steps=10)
     d = ex.design
     a, b, bw, k, gain = d.model.A, d.model.B, d.model.Bw, d.K, d.L
     rng = np.random.default_rng(7)
@@ -139,14 +141,13 @@ def test_error_system_matches_the_real_loop(form: str) -> None:
 
 def test_expert_observer_matches_documented_recursion() -> None:
     for form in FORMS:
-        ex = RTMPCExpert(ExpertConfig(observer_form=form, mc_trajectories=10, mc_steps=10))
+        ex = expert_of(observer_form=form, mc_trajectories=10, mc_steps=10)
         a, b, gain = ex.design.model.A, ex.design.model.B, ex.design.L
         win = np.tile(np.array([0.0, 0, 1.5, 0, 0, 0, 0, 0]), (31, 1))
         o0 = win[0] + 0.05
         o1 = win[0] - 0.03
-        ex.reset(o0)
-        u0 = ex.act(o0, 0, win)
-        ex.act(o1, 1, win)
+        u0 = act(ex, o0, 0, win)
+        act(ex, o1, 1, win)
         x_hat1 = ex.record().x_hat[1]
         if form == "filter":
             pred = a @ o0 + b @ u0
@@ -170,14 +171,15 @@ def test_error_system_block_structure() -> None:
 
 
 def test_tightening_that_empties_a_constraint_names_axis_and_excess() -> None:
-    with pytest.raises(ConfigError, match=r"expert.state_lower.*on z.*exceeds it by"):
-        cfg = ExpertConfig(state_lower=(-4.75, -2.75, 0.5, -4.5, -4.5, -4.5, -0.6, -0.6),
-                           state_upper=(4.75, 2.75, 0.9, 4.5, 4.5, 4.5, 0.6, 0.6),
-                           mc_trajectories=50, mc_steps=50)
-        design_expert(cfg)
-    with pytest.raises(ConfigError, match=r"expert.input_lower.*roll_cmd"):
-        design_expert(ExpertConfig(input_lower=(-0.4, -0.4, -6.0), input_upper=(0.4, 0.4, 9.0),
-                                   mc_trajectories=50, mc_steps=50))
+    cfg = ExpertConfig(mc_trajectories=50, mc_steps=50)
+    low_ceiling = dataclasses.replace(PLANT, state_upper=(4.75, 2.75, 0.9, 4.5, 4.5, 4.5, 0.6,
+                                                          0.6))
+    with pytest.raises(ConfigError, match=r"flight.constraints.*on z.*exceeds it by"):
+        design_expert(cfg, low_ceiling)
+    narrow = dataclasses.replace(PLANT, input_lower=(-0.2, -0.2, -6.0),
+                                 input_upper=(0.2, 0.2, 9.0))
+    with pytest.raises(ConfigError, match=r"flight.inputs.*roll_cmd"):
+        design_expert(cfg, narrow)
     tube = Box.symmetric([0.6])
     with pytest.raises(ConfigError, match="by 0.2"):
         tighten(Box(np.array([0.0]), np.array([1.0])), tube, ["q"], "f")

@@ -53,7 +53,7 @@ def test_default_room_geometry_and_textures() -> None:
     assert w.n_triangles == 12
     np.testing.assert_allclose(w.bounds, [[-6, -4, 0], [6, 4, 3.5]])
     # the room encloses the flight constraint box with at least 0.5 m to spare on every side
-    from tubeaug.envs.outcome import StateConstraints
+    from tubeaug.sim.outcome import StateConstraints
 
     lo, hi = StateConstraints().as_box()
     assert np.all(w.bounds[0] <= lo[:3] - np.array([0.5, 0.5, 0.5]))

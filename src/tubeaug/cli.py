@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import tyro
 from tyro.extras import SubcommandApp
@@ -23,14 +23,25 @@ app.command(bench, name="bench")
 Domain = Literal["noise", "noise+wind"]
 
 
-def _emit(result: dict, as_json: bool, title: str) -> None:
-    """Print a flat result dict as one JSON object or as an aligned table."""
+def _flat(result: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in result.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _emit(result: dict[str, Any], as_json: bool, title: str) -> None:
+    """Print a (nested) result dict as one JSON object or as an aligned table."""
     if as_json:
         print(json.dumps(result, sort_keys=True))
         return
     print(title)
-    width = max(len(k) for k in result) if result else 0
-    for k, v in result.items():
+    flat = _flat(result)
+    width = max(len(k) for k in flat) if flat else 0
+    for k, v in flat.items():
         shown = f"{v:.6g}" if isinstance(v, float) else str(v)
         print(f"  {k:<{width}}  {shown}")
 
@@ -52,11 +63,13 @@ def expert_cmd(
         out: folder for the plot of one episode (top view + velocity); none written if omitted.
         json_: print one JSON object instead of a table.
     """
-    from tubeaug.eval.expert_run import run_expert_episodes
+    from tubeaug.envs.task import build_task
+    from tubeaug.eval.expert import run_expert_episodes
+    from tubeaug.io import to_jsonable
 
-    result = run_expert_episodes(domain=domain, episodes=episodes, seed=seed, out=out,
-                                 progress=not json_)
-    _emit(result, json_, f"expert, domain {domain}, {episodes} episodes")
+    summary = run_expert_episodes(build_task(), domain=domain, episodes=episodes, seed=seed,
+                                  out=out, progress=not json_)
+    _emit(to_jsonable(summary), json_, f"expert, domain {domain}, {episodes} episodes")
 
 
 @bench.command(name="expert")
@@ -151,82 +164,49 @@ def bench_sim(json_: Annotated[bool, tyro.conf.arg(name="json")] = False) -> Non
     _emit(bsim.run(), json_, "bench sim")
 
 
+CONFIG_COMMANDS = {
+    "learn": "The main job: one demonstration, tube-guided augmentation, training, evaluation "
+             "against the expert in both domains; rerun the same command to resume.",
+    "sweep": "The paper's evaluation protocol over methods and seeds (Tables I-III, Figures "
+             "4-6 with `tubeaug report`); `--backend ray [--ray-address HOST:PORT]` for a "
+             "cluster; rerun the same command to resume.",
+}
+
+
 @app.command(name="learn")
 def learn_cmd() -> None:
     """The main job: one demonstration, tube-guided augmentation, training, evaluation against
-    the expert in both domains. Options: --preset {quick,paper}, --json, and any config field
-    (see `tubeaug learn --help`)."""
-    learn_cli([])  # pragma: no cover - `main` dispatches `learn` before tyro sees it
-
-
-def learn_cli(argv: list[str]) -> None:
-    """``tubeaug learn [--preset NAME] [--json] [any config field ...]``.
-
-    The preset (YAML shipped in ``tubeaug/configs``) gives the defaults; every field of
-    :class:`tubeaug.learning.job.LearnConfig` can then be overridden, e.g.
-    ``--run.train.epochs 5`` or ``--methods vsa-50+bc bc``.
-    """
-    from tubeaug.configs import load_preset, preset_names
-    from tubeaug.learning.job import LearnConfig, run_learn
-
-    args = list(argv)
-    preset, as_json = "quick", False
-    if "--preset" in args:
-        i = args.index("--preset")
-        if i + 1 >= len(args):
-            raise ConfigError("--preset", f"needs a name: {', '.join(preset_names('learn'))}")
-        preset = args[i + 1]
-        del args[i:i + 2]
-    if "--json" in args:
-        as_json = True
-        args.remove("--json")
-    base = load_preset(LearnConfig, "learn", preset)
-    cfg = tyro.cli(LearnConfig, default=base, args=args, prog="tubeaug learn",
-                   description=f"Main job (preset {preset!r}; presets: "
-                               f"{', '.join(preset_names('learn'))}; add --preset NAME, --json)."
-                               " " + (learn_cli.__doc__ or "").split("\n")[0])
-    result = run_learn(cfg, progress=not as_json)
-    if as_json:
-        print(json.dumps(result, sort_keys=True, default=float))
+    the expert in both domains. Options: --preset NAME or --config FILE, --json, and any
+    config field (see `tubeaug learn --help`)."""
+    config_command("learn", [])  # pragma: no cover - `main` dispatches before tyro sees it
 
 
 @app.command(name="sweep")
-def sweep_cmd(
-    preset: str | None = None,
-    config: Path | None = None,
-    methods: tuple[str, ...] | None = None,
-    seeds: tuple[int, ...] | None = None,
-    out: Path | None = None,
-    backend: Literal["local", "ray"] | None = None,
-    ray_address: str | None = None,
-    workers: int | None = None,
-    cpus_per_task: float | None = None,
-    gpus_per_task: float | None = None,
-    device: Literal["cpu", "cuda"] | None = None,
-) -> None:
-    """The paper's evaluation protocol over methods and seeds; rerun the same command to resume.
+def sweep_cmd() -> None:
+    """The paper's evaluation protocol over methods and seeds. Options: --preset NAME or
+    --config FILE and any config field (see `tubeaug sweep --help`)."""
+    config_command("sweep", [])  # pragma: no cover - `main` dispatches before tyro sees it
 
-    Args:
-        preset: "quick" (the default; about an hour on 2 cores) or "paper" (the full
-            protocol).
-        config: a YAML file with a preset's fields (SweepConfig), instead of --preset.
-        methods: methods to run instead of the preset's, e.g. bc dagger vsa-100+dagger.
-        seeds: method seeds instead of the preset's, e.g. 0 1 2.
-        out: results folder (none: the preset's, runs/sweep-<preset>).
-        backend: "local" (process pool) or "ray" (Ray tasks).
-        ray_address: an existing Ray cluster (host:port, ray://host:port, auto); none: a local Ray.
-        workers: jobs at once (local pool) or CPUs of the local Ray (none: the preset's).
-        cpus_per_task: CPUs each Ray task reserves.
-        gpus_per_task: GPUs each Ray task reserves (e.g. 0.25 to put four jobs on one GPU).
-        device: train on "cpu" or "cuda".
-    """
-    from tubeaug.eval.sweep import load_sweep_config, run_sweep
 
-    cfg = load_sweep_config(preset, config, methods=methods, seeds=seeds, out=out,
-                            backend=backend, ray_address=ray_address, workers=workers,
-                            cpus_per_task=cpus_per_task, gpus_per_task=gpus_per_task,
-                            device=device)
-    run_sweep(cfg)
+def config_command(name: str, argv: list[str]) -> None:
+    """``tubeaug learn|sweep [--preset NAME | --config FILE] [--json] [--any.field VALUE]``."""
+    from tubeaug.configs import config_cli
+
+    if name == "learn":
+        from tubeaug.experiments.learn import LearnConfig, run_learn
+        from tubeaug.io import dumps
+
+        cfg, as_json = config_cli(LearnConfig, "learn", argv, "tubeaug learn",
+                                  CONFIG_COMMANDS[name])
+        result = run_learn(cfg, progress=not as_json)
+        if as_json:
+            print(dumps(result))
+        return
+    from tubeaug.experiments.sweep import run_sweep
+    from tubeaug.experiments.sweep_config import SweepConfig
+
+    sweep, _ = config_cli(SweepConfig, "sweep", argv, "tubeaug sweep", CONFIG_COMMANDS[name])
+    run_sweep(sweep)
 
 
 @app.command(name="report")
@@ -236,7 +216,7 @@ def report_cmd(results_dir: tyro.conf.Positional[Path]) -> None:
     Args:
         results_dir: the folder a `tubeaug sweep` wrote (it holds sweep.json).
     """
-    from tubeaug.eval.report import make_report
+    from tubeaug.experiments.report import make_report
 
     print(f"wrote {make_report(results_dir)}")
 
@@ -245,8 +225,8 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``tubeaug`` command."""
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
-        if argv and argv[0] == "learn":
-            learn_cli(argv[1:])
+        if argv and argv[0] in CONFIG_COMMANDS:
+            config_command(argv[0], argv[1:])
             return 0
         app.cli(prog="tubeaug", args=argv)
     except ConfigError as err:

@@ -3,7 +3,7 @@
 Images are rendered from the default world along the figure-eight with tube-sized perturbations
 (what augmentation stores); if no EGL device is available, 64x64 crops of scikit-image's
 photographs stand in (``rendered`` = 0). For each filter (none, LZF, gzip 1 and 4), chunked by
-256 images as :class:`~tubeaug.learning.data.DatasetWriter` does:
+256 images as :class:`~tubeaug.learning.store.DatasetWriter` does:
 
 - ``<f>_ratio``: uncompressed / stored bytes;
 - ``<f>_write_mb_s``: writing the whole stack [MB/s of raw images];
@@ -25,17 +25,15 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from tubeaug.trajectories.lemniscate import Lemniscate
+from tubeaug.vision.renderer import Renderer
+
 FILTERS = {"none": {}, "lzf": {"compression": "lzf"},
            "gzip1": {"compression": "gzip", "compression_opts": 1},
            "gzip4": {"compression": "gzip", "compression_opts": 4}}
 
 
 def _rendered(n: int, seed: int) -> np.ndarray | None:
-    try:
-        from tubeaug.trajectories.lemniscate import Lemniscate
-        from tubeaug.vision.renderer import Renderer
-    except ImportError:
-        return None
     rng = np.random.default_rng(seed)
     traj = Lemniscate()
     x = traj.states(rng.uniform(0, traj.duration, n))

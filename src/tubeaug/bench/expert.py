@@ -24,8 +24,10 @@ import time
 
 import numpy as np
 
-from tubeaug.control.expert import RTMPCExpert
 from tubeaug.control.reference_qp import ReferenceRTMPC
+from tubeaug.envs.task import build_task
+from tubeaug.sim.flight import FlightEnv
+from tubeaug.sim.loop import Observation
 
 
 def _ms(x: list[float] | np.ndarray) -> tuple[float, float]:
@@ -35,16 +37,13 @@ def _ms(x: list[float] | np.ndarray) -> tuple[float, float]:
 
 def run(n_steps: int = 300, seed: int = 0) -> dict:
     """Run the benchmark; returns a flat dict of numbers (see the module docstring)."""
-    from tubeaug.envs.flight import FlightEnv
-    from tubeaug.eval.setup import default_setup
-
-    setup = default_setup()
-    expert = RTMPCExpert(setup.expert)
-    d, horizon = expert.design, setup.expert.horizon
+    task = build_task()
+    expert = task.new_expert()
+    d, horizon = expert.design, task.horizon
     ref = ReferenceRTMPC(d.model.A, d.model.B, d.Q, d.R, d.P, horizon, d.X_bar, d.U_bar, d.X_N,
                          d.tube.z)
-    env = FlightEnv(setup.flight)
-    windows = setup.windows
+    env = FlightEnv(task.flight)
+    windows = task.windows
     fast, act, refs, lqr, du0, dx0 = [], [], [], [], [], []
     instances: list[tuple[np.ndarray, int]] = []
     ref_fail = fallbacks = episodes = 0
@@ -52,11 +51,13 @@ def run(n_steps: int = 300, seed: int = 0) -> dict:
     while done_steps < n_steps:
         st = env.reset([seed + episodes], windows[0, 0])
         episodes += 1
-        expert.reset(st.o[0])
-        for t in range(setup.flight.episode_steps):
+        for t in range(task.episode_steps):
             if done_steps >= n_steps or st.done[0]:
                 break
-            u = expert.act(st.o[0], t, windows[t])
+            obs = Observation(t_index=t, o=st.o[0], reference=windows[t])
+            if t == 0:
+                expert.reset(obs)
+            u = expert.act(obs)
             x_hat = expert.x_hat
             instances.append((x_hat, t))
             t0 = time.perf_counter()

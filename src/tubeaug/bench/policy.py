@@ -19,17 +19,22 @@ from __future__ import annotations
 import os
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from tubeaug.learning.data import write_dataset
-from tubeaug.learning.inference import OnnxPolicy, PolicyObs, TorchPolicy, export_onnx
+from tubeaug.envs.task import TaskConfig, build_task
+from tubeaug.learning.augment import AugmentConfig, TubeLaw, tube_augment
+from tubeaug.learning.collect import collect
+from tubeaug.learning.inference import OnnxPolicy, TorchPolicy, export_onnx
 from tubeaug.learning.policy import VisuomotorPolicy
+from tubeaug.learning.store import write_dataset
 from tubeaug.learning.synthetic import regression_samples
 from tubeaug.learning.trainer import TrainConfig, train
+from tubeaug.trajectories.lemniscate import Lemniscate
+from tubeaug.vision.renderer import Renderer
 
 
 def _summary(prefix: str, seconds: np.ndarray) -> dict[str, float]:
@@ -39,8 +44,8 @@ def _summary(prefix: str, seconds: np.ndarray) -> dict[str, float]:
             f"{prefix}_max": float(ms.max()), f"{prefix}_p99": float(np.percentile(ms, 99))}
 
 
-def _time_calls(act: Callable[[PolicyObs], np.ndarray], obs: PolicyObs, repeats: int,
-                warmup: int) -> np.ndarray:
+def _time_calls(act: Callable[[Mapping[str, np.ndarray]], np.ndarray],
+                obs: Mapping[str, np.ndarray], repeats: int, warmup: int) -> np.ndarray:
     for _ in range(warmup):
         act(obs)
     out = np.empty(repeats)
@@ -77,10 +82,11 @@ def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples:
             onnx_policy = OnnxPolicy(export_onnx(result.policy, root / "policy.onnx"), threads)
             torch_policy = TorchPolicy(result.policy)
             sample = regression_samples(1, seed + 1, image_size=64)
-            obs = PolicyObs(other=sample.other[0], reference=sample.reference[0],
-                            image=sample.image[0])
-            t_onnx = _time_calls(onnx_policy.act, obs, repeats, warmup)
-            t_torch = _time_calls(torch_policy.act, obs, repeats, warmup)
+            assert sample.image is not None
+            obs = {"other": sample.other[0], "reference": sample.reference[0],
+                   "image": sample.image[0]}
+            t_onnx = _time_calls(onnx_policy.predict, obs, repeats, warmup)
+            t_torch = _time_calls(torch_policy.predict, obs, repeats, warmup)
     finally:
         torch.set_num_threads(old_threads)
     out: dict[str, float] = {}
@@ -101,18 +107,11 @@ def _expert_and_augmentation(episode_steps: int = 300, samples_per_step: int = 5
                              ) -> dict[str, float]:
     """The expert's time per action on one noise episode (Table III's other row), and the
     throughput of tube augmentation with and without rendering, in this same process."""
-    from tubeaug.control.expert import RTMPCExpert
-    from tubeaug.envs.flight import FlightConfig
-    from tubeaug.eval.setup import default_setup
-    from tubeaug.learning.augment import AugmentConfig, TubeLaw, tube_augment
-    from tubeaug.learning.collect import collect
-    from tubeaug.vision.renderer import Renderer
-
-    setup = default_setup(FlightConfig(episode_steps=episode_steps))
-    demos, _ = collect(setup, "noise", [0])
+    task = build_task(TaskConfig(trajectory=Lemniscate(duration=episode_steps * 0.1)))
+    demos, _ = collect(task, "noise", [0])
     demo = demos[0]
     out = _summary("expert_ms", demo.timing_ms / 1e3)
-    law = TubeLaw.of_expert(RTMPCExpert(setup.expert))
+    law = TubeLaw.of_design(task.design)
     cfg = AugmentConfig(samples_per_step=samples_per_step)
     t0 = time.perf_counter()
     n = len(tube_augment(demo, law, cfg))

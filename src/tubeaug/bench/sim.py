@@ -30,7 +30,7 @@ import numpy as np
 from tubeaug.dynamics.params import VehicleParams
 from tubeaug.dynamics.quadrotor import Quadrotor
 from tubeaug.dynamics.state import linear_to_full
-from tubeaug.envs.flight import FlightConfig, FlightEnv
+from tubeaug.sim.flight import FlightConfig, FlightEnv
 
 CONTROL_DT = 0.1
 

@@ -1,66 +1,44 @@
-"""Named presets (YAML beside this file) loaded into the typed, validated config dataclasses.
+"""Named presets (YAML beside this file) and the one way configs are loaded: a preset or a YAML
+file, then dotted overrides of any field from the command line.
 
-A preset is a nested mapping whose keys are the dataclass's field names; unknown keys are an
-error naming the key, so a typo never silently falls back to a default.
+A preset or config file is a nested mapping whose keys are the dataclass's field names; unknown
+keys are an error naming the key (:func:`tubeaug.io.from_dict`), so a typo never silently falls
+back to a default. :func:`config_cli` parses ``--preset NAME`` or ``--config FILE`` and ``--json``
+with argparse, then every field of the dataclass as a dotted flag with tyro
+(``--run.train.epochs 5``, ``--task.flight.wind.max-ratio 0.25``), the loaded values being the
+defaults; ``tubeaug learn`` and ``tubeaug sweep`` both use it.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import types
-import typing
+import argparse
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TypeVar
 
+import tyro
 import yaml
 
-from tubeaug.errors import ConfigError
+from tubeaug.errors import ConfigError, require
+from tubeaug.io import from_dict
 
 T = TypeVar("T")
 PRESET_DIR = Path(__file__).resolve().parent
 
 
-def from_dict(cls: type[T], data: dict[str, Any], where: str = "") -> T:
-    """Build dataclass ``cls`` from ``data``, recursing into nested dataclass fields."""
-    if not isinstance(data, dict):
-        raise ConfigError(where or cls.__name__, f"expected a mapping, got {type(data).__name__}")
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    kwargs: dict[str, Any] = {}
-    for key, value in data.items():
-        field = f"{where}.{key}" if where else key
-        if key not in names:
-            raise ConfigError(field, f"unknown field; valid fields: {', '.join(sorted(names))}")
-        hint = hints[key]
-        nested = _dataclass_of(hint)
-        if nested is not None and isinstance(value, dict):
-            kwargs[key] = from_dict(nested, value, field)
-        elif _is_tuple(hint) and isinstance(value, list):
-            kwargs[key] = tuple(value)
-        elif hint is Path or _dataclass_of(hint) is None and "Path" in str(hint):
-            kwargs[key] = Path(value) if value is not None else None
-        else:
-            kwargs[key] = value
-    return cls(**kwargs)
-
-
-def _dataclass_of(hint: Any) -> type | None:
-    if dataclasses.is_dataclass(hint) and isinstance(hint, type):
-        return hint
-    if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
-        for arg in typing.get_args(hint):
-            if dataclasses.is_dataclass(arg) and isinstance(arg, type):
-                return arg
-    return None
-
-
-def _is_tuple(hint: Any) -> bool:
-    return typing.get_origin(hint) is tuple
-
-
 def preset_names(prefix: str) -> list[str]:
     """Names of the presets ``<prefix>_<name>.yaml`` shipped with the package."""
     return sorted(p.stem[len(prefix) + 1:] for p in PRESET_DIR.glob(f"{prefix}_*.yaml"))
+
+
+def load_yaml(cls: type[T], path: Path, field: str = "config") -> T:
+    """The YAML file ``path`` as a ``cls`` (ConfigError naming the file or the bad key)."""
+    require(path.is_file(), field, f"no such file: {path}")
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as err:
+        raise ConfigError(field, f"{path} is not valid YAML: {err}") from err
+    return from_dict(cls, data, "")
 
 
 def load_preset(cls: type[T], prefix: str, name: str) -> T:
@@ -69,4 +47,31 @@ def load_preset(cls: type[T], prefix: str, name: str) -> T:
     if not path.is_file():
         raise ConfigError("preset", f"unknown preset {name!r}; available: "
                                     f"{', '.join(preset_names(prefix))}")
-    return from_dict(cls, yaml.safe_load(path.read_text()) or {}, "")
+    return load_yaml(cls, path, "preset")
+
+
+def load_config(cls: type[T], prefix: str, preset: str | None = None,
+                config: Path | None = None, default_preset: str = "quick") -> T:
+    """A preset (default ``default_preset``) or a YAML file with the same fields."""
+    require(preset is None or config is None, "config",
+            "give a preset or a config file, not both")
+    if config is not None:
+        return load_yaml(cls, Path(config))
+    return load_preset(cls, prefix, preset or default_preset)
+
+
+def config_cli(cls: type[T], prefix: str, argv: Sequence[str], prog: str, summary: str
+               ) -> tuple[T, bool]:
+    """(config, --json given) from the command line ``argv`` (see the module docstring)."""
+    first = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
+    first.add_argument("--preset", default=None)
+    first.add_argument("--config", type=Path, default=None)
+    first.add_argument("--json", action="store_true")
+    known, rest = first.parse_known_args(list(argv))
+    base = load_config(cls, prefix, known.preset, known.config)
+    names = ", ".join(preset_names(prefix))
+    description = (f"{summary} Start from --preset NAME ({names}; default quick) or --config "
+                   f"FILE (YAML with the same fields); --json prints the result as JSON; any "
+                   f"field below overrides the loaded value.")
+    cfg = tyro.cli(cls, default=base, args=rest, prog=prog, description=description)
+    return cfg, bool(known.json)

@@ -1,13 +1,12 @@
-"""Control: LQR, observer, tube (error-system mRPI box), the RTMPC QP and the composed expert.
+"""Control: the output-feedback robust tube MPC expert (paper Sec. IV-B), one concept per module.
 
-Contract: :class:`tubeaug.control.base.Controller` (``reset(o0)``, ``act(o, t, X_des)``);
-reference implementation: :class:`tubeaug.control.expert.RTMPCExpert`.
+* :mod:`~tubeaug.control.config`: the expert's tuning (``ExpertConfig``);
+  :mod:`~tubeaug.control.plant`: what it is told about the plant (``Plant``, ``plant_of``);
+* :mod:`~tubeaug.control.lqr`, :mod:`~tubeaug.control.observer` (gain and ``Observer``),
+  :mod:`~tubeaug.control.sets`, :mod:`~tubeaug.control.tube`: the offline pieces, composed once
+  by :mod:`~tubeaug.control.design`;
+* :mod:`~tubeaug.control.rtmpc`: the condensed QP on DAQP; :mod:`~tubeaug.control.reference_qp`:
+  the CVXPY formulation the tests check it against;
+* :mod:`~tubeaug.control.expert`: ``RTMPCExpert``, an :class:`~tubeaug.sim.loop.Agent`;
+* :mod:`~tubeaug.control.cost`: the stage cost with the expert's weights.
 """
-
-from tubeaug.control.base import Controller
-from tubeaug.control.config import ExpertConfig
-from tubeaug.control.expert import ExpertRecord, RTMPCExpert
-from tubeaug.control.sets import Box
-from tubeaug.control.tube import Tube
-
-__all__ = ["Box", "Controller", "ExpertConfig", "ExpertRecord", "RTMPCExpert", "Tube"]

@@ -1,43 +1,37 @@
-"""Configuration of the output-feedback RTMPC expert (one frozen, validated dataclass)."""
+"""Tuning of the output-feedback RTMPC expert (one frozen, validated dataclass).
+
+Facts about the plant (vehicle, period, tilt time constant, sensing set V, constraint boxes)
+are not tuning: they come from the environment through :func:`tubeaug.control.plant.plant_of`.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from tubeaug.control.observer import OBSERVER_FORMS
 from tubeaug.control.tube import TUBE_METHODS
-from tubeaug.dynamics.params import VehicleParams
 from tubeaug.dynamics.state import NU, NX
-from tubeaug.envs.outcome import InputConstraints, StateConstraints
 from tubeaug.errors import require
-
-# The calibrated constraint sets (docs/calibration.md); the environment checks the same ones.
-_X_LOWER, _X_UPPER = (tuple(map(float, b)) for b in StateConstraints().as_box())
-_U_LOWER, _U_UPPER = (tuple(map(float, b)) for b in InputConstraints().as_box(VehicleParams()))
 
 
 @dataclass(frozen=True)
 class ExpertConfig:
     """Every tuning value of the expert. State order [x, y, z, vx, vy, vz, roll, pitch] (world
     frame, m, m/s, rad); input order [roll_cmd (rad), pitch_cmd (rad), thrust_cmd (m/s^2)].
+    The calibration of Q and R is in docs/calibration.md.
 
     Attributes:
         q_diag: diagonal of the state weight Q (8,), also the LQR's.
         r_diag: diagonal of the input weight R (3,), also the LQR's.
         horizon: prediction horizon N [steps].
-        dt: control and prediction period Ts [s].
-        tau: first-order tilt time constant of the linear model [s] (identified on the sim).
         observer_pole_rate: the observer's error poles, at -rate [rad/s] (discrete exp(-rate dt)).
         observer_form: "filter" (predict with the last u, then correct with the current
             measurement; default) or "predictor" (the paper's literal recursion
             x_hat+ = A x_hat + B u + L (o - C x_hat), where u_t does not yet use o_t).
             Each has its own exact error system.
         w_fraction: process set W = Bw {f : ||f||_inf <= w_fraction m g} [fraction of weight].
-        v_bound: sensing set V = {v : |v_k| <= v_bound_k} (8,), the 3-sigma noise values.
-        state_lower, state_upper: state constraint box X (8,).
-        input_lower, input_upper: input constraint box U (3,).
         tube_method: "monte_carlo" (the paper's) or "support" (exact bounding box of the mRPI).
         mc_trajectories: Monte Carlo error trajectories.
         mc_steps: length of each Monte Carlo trajectory [steps].
@@ -47,22 +41,14 @@ class ExpertConfig:
             (log-uniform) number of steps up to this, adding persistent realisations.
         support_tol: tolerance of the support-function tail [units of the state].
         qp_primal_tol: DAQP primal feasibility tolerance.
-        vehicle: vehicle parameters (mass and g for W).
     """
 
     q_diag: tuple[float, ...] = (1.0, 1.0, 4.0, 0.5, 0.5, 3.5, 0.5, 0.5)
     r_diag: tuple[float, ...] = (8.0, 8.0, 0.2)
     horizon: int = 30
-    dt: float = 0.1
-    tau: float = 0.15
     observer_pole_rate: float = 30.0
     observer_form: str = "filter"
     w_fraction: float = 0.25
-    v_bound: tuple[float, ...] = (0.2, 0.2, 0.4, 0.2, 0.2, 0.2, 0.05, 0.05)
-    state_lower: tuple[float, ...] = _X_LOWER
-    state_upper: tuple[float, ...] = _X_UPPER
-    input_lower: tuple[float, ...] = _U_LOWER
-    input_upper: tuple[float, ...] = _U_UPPER
     tube_method: str = "monte_carlo"
     mc_trajectories: int = 1000
     mc_steps: int = 150
@@ -71,11 +57,9 @@ class ExpertConfig:
     mc_max_hold: int = 1
     support_tol: float = 1e-9
     qp_primal_tol: float = 1e-9
-    vehicle: VehicleParams = field(default_factory=VehicleParams)
 
     def __post_init__(self) -> None:
-        for name, size in (("q_diag", NX), ("r_diag", NU), ("v_bound", NX), ("state_lower", NX),
-                           ("state_upper", NX), ("input_lower", NU), ("input_upper", NU)):
+        for name, size in (("q_diag", NX), ("r_diag", NU)):
             val = tuple(float(v) for v in np.asarray(getattr(self, name), dtype=float).ravel())
             object.__setattr__(self, name, val)
             require(len(val) == size, f"expert.{name}", f"needs {size} values, got {len(val)}")
@@ -86,8 +70,6 @@ class ExpertConfig:
                 f"R must be positive definite (entries > 0), got {self.r_diag}")
         require(isinstance(self.horizon, int) and self.horizon >= 1, "expert.horizon",
                 f"must be a positive number of steps, got {self.horizon}")
-        require(self.dt > 0, "expert.dt", f"must be positive, got {self.dt}")
-        require(self.tau > 0, "expert.tau", f"must be positive, got {self.tau}")
         require(np.isfinite(self.observer_pole_rate) and self.observer_pole_rate > 0,
                 "expert.observer_pole_rate",
                 f"continuous observer poles must be positive rates [rad/s] so that the discrete "
@@ -95,14 +77,6 @@ class ExpertConfig:
         require(self.observer_form in OBSERVER_FORMS, "expert.observer_form",
                 f"must be one of {OBSERVER_FORMS}, got {self.observer_form!r}")
         require(self.w_fraction >= 0, "expert.w_fraction", f"must be >= 0, got {self.w_fraction}")
-        require(all(v >= 0 for v in self.v_bound), "expert.v_bound", "bounds must be >= 0")
-        for lo, hi, names in (("state_lower", "state_upper", "state"),
-                              ("input_lower", "input_upper", "input")):
-            bad = [i for i, (a, b) in enumerate(zip(getattr(self, lo), getattr(self, hi),
-                                                   strict=True)) if not a < b]
-            require(not bad, f"expert.{lo}", f"{names} box needs lower < upper, axes {bad}")
-        require(all(a < 0 < b for a, b in zip(self.input_lower, self.input_upper, strict=True)),
-                "expert.input_lower", "the hover input u = 0 must lie inside U")
         require(self.tube_method in TUBE_METHODS, "expert.tube_method",
                 f"must be one of {TUBE_METHODS}, got {self.tube_method!r}")
         require(self.mc_trajectories >= 1, "expert.mc_trajectories", "must be >= 1")

@@ -1,14 +1,22 @@
-"""Offline design of the expert from its config: model, LQR, observer, tube, tightened sets."""
+"""Offline design of the expert: model, LQR, observer, tube, tightened sets — done once.
+
+:func:`design_expert` is deterministic in its two frozen inputs (the tuning and the plant) and
+costly (a Riccati equation and, by default, 1000 Monte Carlo error trajectories), so its result
+is cached per configuration: every expert, labelling agent, state policy and tube augmentation
+of a run shares one :class:`ExpertDesign`.
+"""
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from tubeaug.control.config import ExpertConfig
 from tubeaug.control.lqr import dlqr
-from tubeaug.control.observer import discrete_poles, observer_gain
+from tubeaug.control.observer import Observer, ObserverForm, discrete_poles, observer_gain
+from tubeaug.control.plant import Plant
 from tubeaug.control.sets import Box, UncertaintySets, paper_uncertainty, tighten
 from tubeaug.control.tube import (
     ErrorSystem,
@@ -31,6 +39,7 @@ class ExpertDesign:
         K: (m, n) ancillary LQR gain, u = K x.
         C: (n, n) output matrix (identity).
         L: (n, n) observer gain (L of the predictor form, M of the filter form).
+        observer_form: the observer's update order.
         sets: uncertainty sets W and V.
         errors: the joint error system (A_xi, G, eps_max).
         tube: the tube used (Z and [0 K] S boxes), by ``config.tube_method``.
@@ -46,6 +55,7 @@ class ExpertDesign:
     K: np.ndarray
     C: np.ndarray
     L: np.ndarray
+    observer_form: ObserverForm
     sets: UncertaintySets
     errors: ErrorSystem
     tube: Tube
@@ -54,6 +64,11 @@ class ExpertDesign:
     X_bar: Box
     U_bar: Box
     X_N: Box
+
+
+    def observer(self) -> Observer:
+        """A new estimator with this design's model and gain."""
+        return Observer(self.model.A, self.model.B, self.C, self.L, self.observer_form)
 
 
 def compute_tube(cfg: ExpertConfig, errors: ErrorSystem, k: np.ndarray,
@@ -66,20 +81,28 @@ def compute_tube(cfg: ExpertConfig, errors: ErrorSystem, k: np.ndarray,
                             cfg.mc_vertex_fraction, cfg.mc_max_hold)
 
 
-def design_expert(cfg: ExpertConfig) -> ExpertDesign:
-    """Build the expert's offline quantities; ConfigError if the tube empties a constraint."""
-    model = discrete_hover_model(cfg.vehicle, cfg.tau, cfg.dt)
+@functools.lru_cache(maxsize=8)
+def design_expert(cfg: ExpertConfig, plant: Plant) -> ExpertDesign:
+    """The expert's offline quantities for ``plant`` (cached per configuration).
+
+    Raises:
+        ConfigError: invalid weights, or a tube that empties a constraint (naming the axis and
+            by how much the tube exceeds it).
+    """
+    model = discrete_hover_model(plant.vehicle, plant.tau, plant.dt)
     q, r = np.diag(cfg.q_diag), np.diag(cfg.r_diag)
     k, p = dlqr(model.A, model.B, q, r, field="expert")
     c = np.eye(NX)
-    poles = discrete_poles(cfg.observer_pole_rate, cfg.dt, NX)
-    gain = observer_gain(model.A, c, poles, cfg.observer_form)  # type: ignore[arg-type]
-    sets = paper_uncertainty(model.Bw, cfg.vehicle.weight, cfg.w_fraction, cfg.v_bound)
-    errors = error_system(model.A, model.B, c, k, gain, sets, cfg.observer_form)  # type: ignore[arg-type]
+    form: ObserverForm = "filter" if cfg.observer_form == "filter" else "predictor"
+    poles = discrete_poles(cfg.observer_pole_rate, plant.dt, NX)
+    gain = observer_gain(model.A, c, poles, form)
+    sets = paper_uncertainty(model.Bw, plant.vehicle.weight, cfg.w_fraction, plant.v_bound)
+    errors = error_system(model.A, model.B, c, k, gain, sets, form)
     tube = compute_tube(cfg, errors, k)
-    x_box = Box(np.array(cfg.state_lower), np.array(cfg.state_upper))
-    u_box = Box(np.array(cfg.input_lower), np.array(cfg.input_upper))
-    x_bar = tighten(x_box, tube.z, STATE_NAMES, "expert.state_lower")
-    u_bar = tighten(u_box, tube.ks, INPUT_NAMES, "expert.input_lower")
-    return ExpertDesign(model=model, Q=q, R=r, P=p, K=k, C=c, L=gain, sets=sets, errors=errors,
-                        tube=tube, X=x_box, U=u_box, X_bar=x_bar, U_bar=u_bar, X_N=x_bar)
+    x_box = Box(np.array(plant.state_lower), np.array(plant.state_upper))
+    u_box = Box(np.array(plant.input_lower), np.array(plant.input_upper))
+    x_bar = tighten(x_box, tube.z, STATE_NAMES, "flight.constraints")
+    u_bar = tighten(u_box, tube.ks, INPUT_NAMES, "flight.inputs")
+    return ExpertDesign(model=model, Q=q, R=r, P=p, K=k, C=c, L=gain, observer_form=form,
+                        sets=sets, errors=errors, tube=tube, X=x_box, U=u_box, X_bar=x_bar,
+                        U_bar=u_bar, X_N=x_bar)

@@ -23,15 +23,14 @@ import numpy as np
 
 from tubeaug.control.config import ExpertConfig
 from tubeaug.control.design import ExpertDesign, design_expert
+from tubeaug.control.plant import Plant
 from tubeaug.control.rtmpc import CondensedRTMPC
 from tubeaug.control.tube import Tube
 from tubeaug.dynamics.state import NU, NX
 from tubeaug.errors import ConfigError, require
-from tubeaug.trajectories.base import check_reference_feasible
+from tubeaug.sim.loop import Observation
 
-__all__ = ["ExpertConfig", "ExpertRecord", "RTMPCExpert"]
-
-FALLBACK_STATUS = -100  # status recorded when no solve was attempted
+__all__ = ["ExpertRecord", "RTMPCExpert"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,39 +76,36 @@ class ExpertRecord:
 
 
 class RTMPCExpert:
-    """Output-feedback RTMPC expert (paper §IV-B) with the step verb ``act``.
+    """Output-feedback RTMPC expert (paper §IV-B) behind the agent contract.
+
+    ``reset(obs0)`` starts the observer from the first measurement; ``act(obs)`` estimates the
+    state from ``obs.o``, solves the QP for ``obs.reference`` and returns the command. The
+    reference is checked against the tightened constraints once, by the task set-up
+    (:class:`tubeaug.envs.task.Task`), not per expert.
 
     Args:
-        config: expert configuration.
-        reference_windows: optional (T, N+1, 8) windows checked against X_bar at construction.
-
-    Raises:
-        ConfigError: invalid config, a tube that empties a constraint, or a reference that
-            leaves the tightened constraints.
+        design: the offline design (shared, see :func:`tubeaug.control.design.design_expert`).
+        horizon: prediction horizon N of the QP (the design's config's).
+        qp_primal_tol: DAQP primal feasibility tolerance.
     """
 
-    def __init__(self, config: ExpertConfig | None = None,
-                 reference_windows: np.ndarray | None = None) -> None:
-        self.config = config if config is not None else ExpertConfig()
-        self.design: ExpertDesign = design_expert(self.config)
-        d, cfg = self.design, self.config
-        if reference_windows is not None:
-            self.check_reference(reference_windows)
-        self.qp = CondensedRTMPC(d.model.A, d.model.B, d.Q, d.R, d.P, cfg.horizon, d.X_bar,
-                                 d.U_bar, d.X_N, d.tube.z, cfg.qp_primal_tol)
-        a, b, c, gain = d.model.A, d.model.B, d.C, d.L
-        # x_hat_new = E [x_hat; u_prev; o] (one product per step)
-        if cfg.observer_form == "filter":
-            imc = np.eye(NX) - gain @ c
-            self._obs = np.hstack([imc @ a, imc @ b, gain])
-        else:
-            self._obs = np.hstack([a - gain @ c, b, gain])
-        self._buf = np.zeros(2 * NX + NU)
-        self._b_pinv = np.linalg.pinv(b)
+    def __init__(self, design: ExpertDesign, horizon: int, qp_primal_tol: float = 1e-9) -> None:
+        self.design = design
+        self.horizon = horizon
+        d = design
+        self.qp = CondensedRTMPC(d.model.A, d.model.B, d.Q, d.R, d.P, horizon, d.X_bar,
+                                 d.U_bar, d.X_N, d.tube.z, qp_primal_tol)
+        self.observer = d.observer()
+        self._b_pinv = np.linalg.pinv(d.model.B)
         self._u_lo, self._u_hi = d.U.lower.copy(), d.U.upper.copy()
         self.n_fallbacks = 0
         self._started = False
         self._log: dict[str, list] = {}
+
+    @classmethod
+    def of(cls, config: ExpertConfig, plant: Plant) -> RTMPCExpert:
+        """An expert with the (cached) design of ``config`` for ``plant``."""
+        return cls(design_expert(config, plant), config.horizon, config.qp_primal_tol)
 
     # --- read-only views -------------------------------------------------------------------
     @property
@@ -124,45 +120,29 @@ class RTMPCExpert:
 
     @property
     def x_hat(self) -> np.ndarray:
-        return self._x_hat.copy()
+        """The latest state estimate (8,)."""
+        return self.observer.x_hat
 
-    def check_reference(self, windows: np.ndarray) -> None:
-        """ConfigError unless every reference state in ``windows`` (..., 8) lies in X_bar."""
-        check_reference_feasible(np.asarray(windows), self.design.X_bar.lower,
-                                 self.design.X_bar.upper, field="expert.reference")
-
-    # --- step verb --------------------------------------------------------------------------
-    def reset(self, o0: np.ndarray) -> None:
-        """Start an episode: x_hat_0 = C^-1 o0 (8,), clear the plan and the record."""
-        o0 = np.asarray(o0, dtype=float)
-        require(o0.shape == (NX,), "expert.reset", f"o0 must have shape (8,), got {o0.shape}")
-        self._x_hat = np.linalg.solve(self.design.C, o0)
-        self._o_prev = o0.copy()
-        self._u_prev = np.zeros(NU)
+    # --- the agent contract -----------------------------------------------------------------
+    def reset(self, obs: Observation) -> None:
+        """Start an episode: x_hat_0 = C^-1 o_0, clear the plan and the record."""
+        self.observer.reset(obs.o)
         self._plan: tuple[np.ndarray, np.ndarray] | None = None
         self._started = True
-        self._first = True
         self.n_fallbacks = 0
         self.qp.reset_working_set()
         self._log = {f.name: [] for f in fields(ExpertRecord)}
 
-    def act(self, o: np.ndarray, t_index: int, x_des: np.ndarray) -> np.ndarray:
-        """Command u (3,) for measurement o (8,) at step t_index with window x_des (N+1, 8)."""
+    def act(self, obs: Observation) -> np.ndarray:
+        """Command u (3,) for the measurement ``obs.o`` and the window ``obs.reference``."""
         t0 = time.perf_counter()
         if not self._started:
-            raise ConfigError("expert.act", "call reset(o0) before act")
-        if x_des.shape != (self.config.horizon + 1, NX):
-            raise ConfigError("expert.act", f"x_des must have shape "
-                              f"({self.config.horizon + 1}, {NX}), got {x_des.shape}")
-        o = np.asarray(o, dtype=float)
-        if not self._first:
-            buf = self._buf
-            buf[:NX] = self._x_hat
-            buf[NX:NX + NU] = self._u_prev
-            buf[NX + NU:] = o if self.config.observer_form == "filter" else self._o_prev
-            self._x_hat = self._obs @ buf
-        self._first = False
-        x_hat = self._x_hat
+            raise ConfigError("expert.act", "call reset(obs) before act")
+        x_des = obs.reference
+        if x_des.shape != (self.horizon + 1, NX):
+            raise ConfigError("expert.act", f"the reference window must have shape "
+                              f"({self.horizon + 1}, {NX}), got {x_des.shape}")
+        x_hat = self.observer.update(obs.o)
         sol = self.qp.solve(x_hat, x_des)
         if sol.ok:
             x_plan, u_plan = self.qp.plan(sol.z)
@@ -175,10 +155,9 @@ class RTMPCExpert:
         self._plan = (x_plan, u_plan)
         u = u_plan[0] + self.design.K @ (x_hat - x_plan[0])
         np.clip(u, self._u_lo, self._u_hi, out=u)
-        self._u_prev = u
-        self._o_prev = o
+        self.observer.applied(u)
         log = self._log
-        log["t_index"].append(t_index)
+        log["t_index"].append(obs.t_index)
         log["x_hat"].append(x_hat)
         log["x_bar0"].append(x_plan[0])
         log["u_bar0"].append(u_plan[0])
@@ -194,8 +173,8 @@ class RTMPCExpert:
     def observe_applied(self, u: np.ndarray) -> None:
         """Record the command actually applied after the last ``act`` (e.g. the learner's, when
         the expert only labels the steps in DAgger), so the observer predicts with it."""
-        u = np.clip(np.asarray(u, dtype=float).reshape(NU), self._u_lo, self._u_hi)
-        self._u_prev = u
+        self.observer.applied(np.clip(np.asarray(u, dtype=float).reshape(NU), self._u_lo,
+                                      self._u_hi))
 
     def _fallback_plan(self, x_des: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Previous plan shifted by one step (tail extended with LQR towards x_des[N]); with no
@@ -210,12 +189,6 @@ class RTMPCExpert:
         return np.vstack([xp[1:], x_next]), np.vstack([up[1:], u_last])
 
     # --- helpers ----------------------------------------------------------------------------
-    def ancillary(self, x: np.ndarray, x_bar: np.ndarray, u_bar: np.ndarray) -> np.ndarray:
-        """u = clip(u_bar + K (x - x_bar), U) for states x (..., 8) around a plan point
-        x_bar (..., 8), u_bar (..., 3): the label of tube-augmented samples."""
-        u = u_bar + (np.asarray(x) - x_bar) @ self.design.K.T
-        return np.clip(u, self._u_lo, self._u_hi)
-
     def lqr_action(self, x_hat: np.ndarray, x_des: np.ndarray) -> np.ndarray:
         """LQR on the reference, no constraints: u = clip(u_ff + K (x_hat - x_des[0]), U), with
         u_ff the least-squares input taking x_des[0] to x_des[1] on the nominal model."""
@@ -231,7 +204,7 @@ class RTMPCExpert:
 
     def record(self) -> ExpertRecord:
         """The episode so far as arrays (see :class:`ExpertRecord`)."""
-        n, h = NX, self.config.horizon
+        n, h = NX, self.horizon
         empty = {"x_hat": (0, n), "x_bar0": (0, n), "u_bar0": (0, NU), "u": (0, NU),
                  "x_bar_plan": (0, h + 1, n), "u_bar_plan": (0, h, NU)}
         out = {}

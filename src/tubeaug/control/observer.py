@@ -81,3 +81,74 @@ def estimation_error_matrix(a: np.ndarray, c: np.ndarray, gain: np.ndarray,
     if form == "predictor":
         return a - gain @ c
     return (np.eye(a.shape[0]) - gain @ c) @ a
+
+
+class Observer:
+    """The Luenberger observer as a stateful estimator: the one used by the expert and by the
+    state-input policy of SA (which the paper feeds with the expert's own estimator).
+
+    Per step, :meth:`update` takes the current measurement o_t and returns x_hat_t; the command
+    applied at that step is reported with :meth:`applied`, so that the next prediction uses the
+    command that was actually flown (the learner's, when the expert only labels in DAgger).
+    Both forms are one product x_hat = E [x_hat; u_prev; o] with E built once:
+    ``"filter"``: E = [(I - M C) A, (I - M C) B, M] with o = o_t;
+    ``"predictor"``: E = [A - L C, B, L] with o = o_{t-1}.
+
+    Args:
+        a, b: (n, n), (n, m) model matrices.
+        c: (n, n) output matrix (invertible).
+        gain: (n, n) L (predictor) or M (filter) from :func:`observer_gain`.
+        form: the update order.
+    """
+
+    def __init__(self, a: np.ndarray, b: np.ndarray, c: np.ndarray, gain: np.ndarray,
+                 form: ObserverForm = "filter") -> None:
+        require(form in OBSERVER_FORMS, "expert.observer_form", f"must be one of {OBSERVER_FORMS}")
+        n, m = b.shape
+        if form == "filter":
+            imc = np.eye(n) - gain @ c
+            self._e = np.hstack([imc @ a, imc @ b, gain])
+        else:
+            self._e = np.hstack([a - gain @ c, b, gain])
+        self.form = form
+        self._c = c
+        self._n, self._m = n, m
+        self._buf = np.zeros(2 * n + m)
+        self._x_hat = np.zeros(n)
+        self._o_prev = np.zeros(n)
+        self._started = False
+        self._first = True
+
+    @property
+    def x_hat(self) -> np.ndarray:
+        """The latest estimate (n,) (a copy)."""
+        return self._x_hat.copy()
+
+    def reset(self, o0: np.ndarray) -> np.ndarray:
+        """Start from the first measurement: x_hat_0 = C^-1 o0; the previous command is 0."""
+        o0 = np.asarray(o0, dtype=float)
+        require(o0.shape == (self._n,), "observer.reset",
+                f"o0 must have shape ({self._n},), got {o0.shape}")
+        self._x_hat = np.linalg.solve(self._c, o0)
+        self._o_prev = o0.copy()
+        self._buf[self._n:self._n + self._m] = 0.0
+        self._started = True
+        self._first = True
+        return self._x_hat
+
+    def update(self, o: np.ndarray) -> np.ndarray:
+        """x_hat_t from the measurement o_t (n,); the first call after reset returns x_hat_0."""
+        require(self._started, "observer.update", "call reset(o0) first")
+        o = np.asarray(o, dtype=float)
+        if not self._first:
+            buf, n, m = self._buf, self._n, self._m
+            buf[:n] = self._x_hat
+            buf[n + m:] = o if self.form == "filter" else self._o_prev
+            self._x_hat = self._e @ buf
+        self._first = False
+        self._o_prev = o
+        return self._x_hat
+
+    def applied(self, u: np.ndarray) -> None:
+        """The command (m,) applied after the latest update (used by the next prediction)."""
+        self._buf[self._n:self._n + self._m] = u

@@ -1,7 +1,7 @@
 """Axis-aligned boxes and the expert's uncertainty sets W (process) and V (sensing).
 
 The tube, the tightened constraints and the terminal set are all boxes, so every set operation
-the expert needs (Minkowski sum, Pontryagin difference, intersection) is exact and per axis.
+the expert needs (Minkowski sum, Pontryagin difference) is exact and per axis.
 """
 
 from __future__ import annotations
@@ -74,12 +74,6 @@ class Box:
         """self ⊖ other = {c : c + b in self for all b in other} (may be empty)."""
         return Box(self.lower - other.lower, self.upper - other.upper)
 
-    def intersect(self, other: Box) -> Box:
-        return Box(np.maximum(self.lower, other.lower), np.minimum(self.upper, other.upper))
-
-    def translate(self, c: np.ndarray) -> Box:
-        return Box(self.lower + c, self.upper + c)
-
     def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """n points (n, dim) uniform in the (bounded) box."""
         return rng.uniform(self.lower, self.upper, size=(n, self.dim))
@@ -131,7 +125,7 @@ class UncertaintySets:
         require(self.w_map.shape[1] == self.f_max.shape[0], "expert.w_fraction",
                 "Bw columns and force bounds disagree")
         require(bool(np.all(self.f_max >= 0)), "expert.w_fraction", "force bounds must be >= 0")
-        require(bool(np.all(self.v_max >= 0)), "expert.v_bound", "sensing bounds must be >= 0")
+        require(bool(np.all(self.v_max >= 0)), "noise.three_sigma", "sensing bounds must be >= 0")
 
     @property
     def v_box(self) -> Box:

@@ -1,18 +1,9 @@
-"""The closed loop: batched flight environment, disturbances, sensing noise and outcomes."""
+"""The task and its Gymnasium environments.
 
-from tubeaug.envs.disturbances import DOMAINS, NoiseConfig, WindConfig
-from tubeaug.envs.flight import FlightConfig, FlightEnv, FlightState, StepResult
-from tubeaug.envs.outcome import InputConstraints, Outcome, StateConstraints
+* :mod:`~tubeaug.envs.task`: ``TaskConfig`` and ``Task`` — the reference, the flight
+  environment, the expert's design, the reference windows and the stage cost, built once;
+* :mod:`~tubeaug.envs.gym_env`, :mod:`~tubeaug.envs.vector_env`: the Gymnasium environments
+  (``import tubeaug.envs.registration`` registers ``tubeaug/QuadrotorFigureEight-v0``).
 
-__all__ = [
-    "DOMAINS",
-    "FlightConfig",
-    "FlightEnv",
-    "FlightState",
-    "InputConstraints",
-    "NoiseConfig",
-    "Outcome",
-    "StateConstraints",
-    "StepResult",
-    "WindConfig",
-]
+The simulator and the agent contract they wrap are one layer below, in :mod:`tubeaug.sim`.
+"""

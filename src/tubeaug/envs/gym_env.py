@@ -1,135 +1,147 @@
-"""Gymnasium environments: the figure-eight task seen through the downward camera.
+"""Gymnasium environments: the tracking task seen through the downward camera.
 
 ``tubeaug/QuadrotorFigureEight-v0`` (registered on ``import tubeaug.envs.registration``, or
 ``gym.make("tubeaug.envs.registration:tubeaug/QuadrotorFigureEight-v0")``) wraps the batched
-:class:`~tubeaug.envs.flight.FlightEnv` (a batch of one) and a renderer of the world mesh.
+:class:`~tubeaug.sim.flight.FlightEnv` (a batch of one) of a :class:`~tubeaug.envs.task.Task`
+and a renderer of the world mesh.
 
 Observation (a Dict): ``image`` (1, H, W) uint8 rendered at the TRUE pose; ``other`` (5,) float32
 noisy velocity and tilt; ``reference`` (N+1, 8) float32, the reference window X_des_t. The
 policy never sees its position. Action: Box of the commands [roll_cmd, pitch_cmd, thrust_cmd]
-inside U. Reward: minus the expert's stage cost of the step, ||x - x_des||_Q^2 + ||u||_R^2.
-``terminated`` on a constraint violation, ``truncated`` at the end of the figure-eight (success).
-``info``: true linear and full state, the expert's noisy measurement, the outcome name, the domain.
-The domain ("noise", "noise+wind" or "dr") is set at construction or per episode with
-``reset(options={"domain": ...})``.
+inside U. Reward: minus the task's stage cost of the step, ||x - x_des||_Q^2 + ||u||_R^2.
+``terminated`` on a constraint violation, ``truncated`` at the end of the reference (success).
+``info``: true linear and full state, the noisy measurement, the outcome name, the domain, the
+step. Internally every step is the project's :class:`~tubeaug.sim.loop.Observation`; any
+:class:`~tubeaug.sim.loop.Agent` (the expert included) flies the environment through
+:func:`agent_observation`. The domain ("noise", "noise+wind" or "dr") is set at construction or
+per episode with ``reset(options={"domain": ...})``; ``options={"episode_seed": s}`` flies the
+episode of seed ``s`` of :func:`tubeaug.sim.loop.rollout` (same initial state, noise and wind).
 """
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from tubeaug.control.config import ExpertConfig
-from tubeaug.envs.disturbances import check_domain
-from tubeaug.envs.flight import FlightConfig, FlightEnv, FlightState, episode_reference
-from tubeaug.envs.outcome import Outcome
-from tubeaug.eval.metrics import stage_cost
+from tubeaug.envs.task import Task, TaskConfig, build_task
+from tubeaug.errors import ConfigError
+from tubeaug.sim.disturbances import Domain, check_domain
+from tubeaug.sim.flight import FlightEnv, FlightState
+from tubeaug.sim.loop import Observation
+from tubeaug.sim.outcome import Outcome
 from tubeaug.vision.camera import CameraConfig
+from tubeaug.vision.renderer import Renderer
 from tubeaug.vision.world import WorldConfig
 
 ENV_ID = "tubeaug/QuadrotorFigureEight-v0"
-HORIZON = 30
-# the reward is minus the expert's stage cost, with the expert's weights
-DEFAULT_Q = ExpertConfig().q_diag
-DEFAULT_R = ExpertConfig().r_diag
 
 
-def observation_space(camera: CameraConfig, horizon: int = HORIZON) -> spaces.Dict:
+def observation_space(camera: CameraConfig, window: int) -> spaces.Dict:
     """The Dict observation space shared by the single and the vector environment."""
     return spaces.Dict({
         "image": spaces.Box(0, 255, (1, camera.height, camera.width), np.uint8),
         "other": spaces.Box(-np.inf, np.inf, (5,), np.float32),
-        "reference": spaces.Box(-np.inf, np.inf, (horizon + 1, 8), np.float32),
+        "reference": spaces.Box(-np.inf, np.inf, (window, 8), np.float32),
     })
 
 
+def observe(task: Task, st: FlightState, images: np.ndarray, row: int) -> Observation:
+    """The loop's Observation of episode ``row`` of the batch state ``st``."""
+    step = min(st.step, len(task.windows) - 1)
+    return Observation(t_index=st.step, o=st.o[row].copy(), reference=task.windows[step],
+                       image=images[row], state=st.x[row].copy())
+
+
+def gym_observation(obs: Observation) -> dict[str, np.ndarray]:
+    """The Dict observation of an Observation (what a policy may see)."""
+    assert obs.image is not None
+    return {"image": obs.image, "other": obs.other.astype(np.float32),
+            "reference": obs.reference.astype(np.float32)}
+
+
+def agent_observation(obs: dict[str, np.ndarray], info: dict[str, Any]) -> Observation:
+    """An Observation for any Agent from the Dict observation and its ``info`` (which holds
+    the full noisy measurement, so that the expert can fly the environment too)."""
+    return Observation(t_index=int(info["step"]), o=np.asarray(info["measurement"], float),
+                       reference=np.asarray(obs["reference"], float), image=obs["image"],
+                       state=np.asarray(info["state"], float))
+
+
 class QuadrotorFigureEightEnv(gym.Env):
-    """One multirotor flying the figure-eight from camera images; see the module docstring.
+    """One multirotor flying the task from camera images; see the module docstring.
 
     Args:
         domain: "noise", "noise+wind" or "dr".
-        flight: environment configuration (its domain is replaced by ``domain``).
+        task: the task (default: the paper's figure-eight and expert).
         world: the world mesh to render (default: the procedural room).
         camera: the onboard camera.
-        q_diag, r_diag: stage-cost weights of the reward.
         render_mode: None or "rgb_array" (the camera image as RGB).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, domain: str = "noise", flight: FlightConfig | None = None,
+    def __init__(self, domain: str = "noise", task: TaskConfig | None = None,
                  world: WorldConfig | None = None, camera: CameraConfig | None = None,
-                 q_diag: tuple[float, ...] = DEFAULT_Q, r_diag: tuple[float, ...] = DEFAULT_R,
                  render_mode: str | None = None) -> None:
-        from tubeaug.vision.renderer import Renderer
-
-        check_domain(domain, "env.domain")
+        self.domain: Domain = check_domain(domain, "env.domain")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            from tubeaug.errors import ConfigError
-
             raise ConfigError("env.render_mode",
                               f"must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
-        self.flight = dataclasses.replace(flight or FlightConfig(), domain=domain)
+        self.task = build_task(task)
         self.camera = camera or CameraConfig()
         self._renderer = Renderer(world or WorldConfig(), self.camera, max_batch=1)
-        self._traj, windows = episode_reference(self.flight, HORIZON)
-        self._windows = windows.astype(np.float32)
-        self._q, self._r = np.asarray(q_diag), np.asarray(r_diag)
-        self._env = FlightEnv(self.flight)
+        self._env = FlightEnv(self.task.flight.in_domain(self.domain))
         lo, hi = self._env.u_lower, self._env.u_upper
         self.action_space = spaces.Box(lo.astype(np.float32), hi.astype(np.float32),
                                        dtype=np.float32)
-        self.observation_space = observation_space(self.camera)
+        self.observation_space = observation_space(self.camera, self.task.horizon + 1)
+        self._obs: Observation | None = None
         self._state: FlightState | None = None
-        self._image: np.ndarray | None = None
 
-    def _obs(self, st: FlightState) -> dict[str, np.ndarray]:
-        self._image = self._renderer.render_states(st.x)[:, None]
-        return {"image": self._image[0], "other": st.o_other[0].astype(np.float32),
-                "reference": self._windows[min(st.step, len(self._windows) - 1)].copy()}
+    def _observe(self, st: FlightState) -> dict[str, np.ndarray]:
+        images = self._renderer.render_states(st.x)[:, None]
+        self._state, self._obs = st, observe(self.task, st, images, 0)
+        return gym_observation(self._obs)
 
     def _info(self, st: FlightState) -> dict[str, Any]:
         return {"state": st.x[0].copy(), "full_state": st.s[0].copy(),
                 "measurement": st.o[0].copy(), "outcome": Outcome(int(st.outcome[0])).name,
-                "domain": self.flight.domain, "step": st.step}
+                "domain": str(self.domain), "step": st.step}
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
         options = options or {}
-        domain = options.get("domain", self.flight.domain)
-        if domain != self.flight.domain:
-            check_domain(domain, "reset.options.domain")
-            self.flight = dataclasses.replace(self.flight, domain=domain)
-            self._env = FlightEnv(self.flight)
-        episode_seed = int(self.np_random.integers(0, 2**31 - 1))
-        self._state = self._env.reset([episode_seed], self._windows[0, 0].astype(float))
-        return self._obs(self._state), self._info(self._state)
+        domain = check_domain(options.get("domain", self.domain), "reset.options.domain")
+        if domain != self.domain:
+            self.domain = domain
+            self._env = FlightEnv(self.task.flight.in_domain(domain))
+        episode_seed = options.get("episode_seed")
+        if episode_seed is None:
+            episode_seed = int(self.np_random.integers(0, 2**31 - 1))
+        st = self._env.reset([int(episode_seed)], self.task.windows[0, 0])
+        return self._observe(st), self._info(st)
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool,
                                                 dict[str, Any]]:
-        if self._state is None:
-            from tubeaug.errors import ConfigError
-
+        if self._state is None or self._obs is None:
             raise ConfigError("env", "call reset() before step()")
-        x_prev, t = self._state.x[0], self._state.step
+        prev = self._obs
+        assert prev.state is not None
         st = self._env.step(np.asarray(action, dtype=float)[None])
-        reward = -stage_cost(x_prev[None], self._windows[t, :1], st.u[:1], self._q, self._r)
-        self._state = st
+        reward = -self.task.cost(prev.state[None], prev.reference[:1], st.u[:1])
         outcome = Outcome(int(st.outcome[0]))
-        terminated = outcome.is_failure
-        truncated = outcome == Outcome.SUCCESS
-        return self._obs(st), reward, terminated, truncated, self._info(st)
+        obs = self._observe(st)
+        return obs, reward, outcome.is_failure, outcome == Outcome.SUCCESS, self._info(st)
 
     def render(self) -> np.ndarray | None:
-        if self.render_mode != "rgb_array" or self._image is None:
+        if self.render_mode != "rgb_array" or self._obs is None or self._obs.image is None:
             return None
-        return np.repeat(self._image[0, 0][..., None], 3, axis=2)
+        return np.repeat(self._obs.image[0][..., None], 3, axis=2)
 
     def close(self) -> None:
         self._renderer.close()

@@ -8,7 +8,6 @@ the step after a sub-environment ends resets it and returns its first observatio
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import gymnasium as gym
@@ -16,13 +15,14 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from tubeaug.envs.disturbances import check_domain
-from tubeaug.envs.flight import FlightConfig, FlightEnv, FlightState, episode_reference
-from tubeaug.envs.gym_env import DEFAULT_Q, DEFAULT_R, HORIZON, observation_space
-from tubeaug.envs.outcome import Outcome
+from tubeaug.envs.gym_env import gym_observation, observation_space, observe
+from tubeaug.envs.task import TaskConfig, build_task
 from tubeaug.errors import require
-from tubeaug.eval.metrics import stage_cost
+from tubeaug.sim.disturbances import check_domain
+from tubeaug.sim.flight import FlightEnv, FlightState
+from tubeaug.sim.outcome import Outcome
 from tubeaug.vision.camera import CameraConfig
+from tubeaug.vision.renderer import Renderer
 from tubeaug.vision.world import WorldConfig
 
 
@@ -32,31 +32,24 @@ class QuadrotorFigureEightVectorEnv(gym.vector.VectorEnv):
     Args:
         num_envs: number of sub-environments.
         domain: "noise", "noise+wind" or "dr" (all sub-environments).
-        flight, world, camera, q_diag, r_diag: as for
-            :class:`~tubeaug.envs.gym_env.QuadrotorFigureEightEnv`.
+        task, world, camera: as for :class:`~tubeaug.envs.gym_env.QuadrotorFigureEightEnv`.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
-    def __init__(self, num_envs: int, domain: str = "noise", flight: FlightConfig | None = None,
-                 world: WorldConfig | None = None, camera: CameraConfig | None = None,
-                 q_diag: tuple[float, ...] = DEFAULT_Q, r_diag: tuple[float, ...] = DEFAULT_R
-                 ) -> None:
-        from tubeaug.vision.renderer import Renderer
-
+    def __init__(self, num_envs: int, domain: str = "noise", task: TaskConfig | None = None,
+                 world: WorldConfig | None = None, camera: CameraConfig | None = None) -> None:
         require(num_envs > 0, "num_envs", f"must be positive, got {num_envs}")
-        check_domain(domain, "env.domain")
         self.num_envs = num_envs
-        self.flight = dataclasses.replace(flight or FlightConfig(), domain=domain)
+        self.task = build_task(task)
+        self.flight = self.task.flight.in_domain(check_domain(domain, "env.domain"))
         self.camera = camera or CameraConfig()
         self._renderer = Renderer(world or WorldConfig(), self.camera, max_batch=num_envs)
-        self._windows = episode_reference(self.flight, HORIZON)[1].astype(np.float32)
-        self._q, self._r = np.asarray(q_diag), np.asarray(r_diag)
         self._envs = [FlightEnv(self.flight) for _ in range(num_envs)]
         lo, hi = self._envs[0].u_lower, self._envs[0].u_upper
         self.single_action_space = gym.spaces.Box(lo.astype(np.float32), hi.astype(np.float32),
                                                   dtype=np.float32)
-        self.single_observation_space = observation_space(self.camera)
+        self.single_observation_space = observation_space(self.camera, self.task.horizon + 1)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self._states: list[FlightState | None] = [None] * num_envs
@@ -64,15 +57,14 @@ class QuadrotorFigureEightVectorEnv(gym.vector.VectorEnv):
 
     def _reset_one(self, i: int) -> None:
         seed = int(self.np_random.integers(0, 2**31 - 1))
-        self._states[i] = self._envs[i].reset([seed], self._windows[0, 0].astype(float))
+        self._states[i] = self._envs[i].reset([seed], self.task.windows[0, 0])
 
     def _observe(self) -> dict[str, np.ndarray]:
         sts = [s for s in self._states if s is not None]
-        x = np.concatenate([s.x for s in sts])
-        images = self._renderer.render_states(x)[:, None]
-        other = np.concatenate([s.o_other for s in sts]).astype(np.float32)
-        ref = np.stack([self._windows[min(s.step, len(self._windows) - 1)] for s in sts])
-        return {"image": images, "other": other, "reference": ref}
+        images = self._renderer.render_states(np.concatenate([s.x for s in sts]))[:, None]
+        each = [gym_observation(observe(self.task, s, images[i:i + 1], 0))
+                for i, s in enumerate(sts)]
+        return {k: np.stack([e[k] for e in each]) for k in each[0]}
 
     def _infos(self) -> dict[str, Any]:
         sts = [s for s in self._states if s is not None]
@@ -103,8 +95,7 @@ class QuadrotorFigureEightVectorEnv(gym.vector.VectorEnv):
             prev = self._states[i]
             assert prev is not None
             st = env.step(actions[i][None])
-            rewards[i] = -stage_cost(prev.x[:1], self._windows[prev.step, :1], st.u[:1],
-                                     self._q, self._r)
+            rewards[i] = -self.task.cost(prev.x[:1], self.task.windows[prev.step, :1], st.u[:1])
             outcome = Outcome(int(st.outcome[0]))
             term[i], trunc[i] = outcome.is_failure, outcome == Outcome.SUCCESS
             self._needs_reset[i] = term[i] or trunc[i]

@@ -1,1 +1,2 @@
-"""Evaluation: closed-loop rollouts, the paper's metrics, plots and reports."""
+"""Evaluation, below learning: the paper's metrics, typed results, the expert's and a policy's
+evaluation on shared seeds, and the figures of an episode (plots and videos)."""

@@ -4,7 +4,8 @@ Conventions (the paper leaves them open; documented in docs/evaluation.md):
 - position (velocity) MSE of an episode: mean over its control steps of ||p - p_des||^2
   (||v - v_des||^2), the squared Euclidean error summed over the three axes [m^2] ([m^2/s^2]);
   a set of episodes reports the mean over its successful episodes.
-- stage cost of an episode: sum_t ||x_t - x_des_t||_Q^2 + ||u_t||_R^2 with the expert's Q, R.
+- stage cost of an episode: sum_t ||x_t - x_des_t||_Q^2 + ||u_t||_R^2 with the expert's Q, R
+  (:class:`tubeaug.control.cost.StageCost`).
 - expert gap: mean over episodes where both the policy and the expert succeed (same seed) of
   100 (J_policy - J_expert) / J_expert [%].
 """
@@ -15,13 +16,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import stats
-
-
-def stage_cost(x: np.ndarray, x_des: np.ndarray, u: np.ndarray, q: np.ndarray,
-               r: np.ndarray) -> float:
-    """sum_t ||x_t - x_des_t||_Q^2 + ||u_t||_R^2 for x, x_des (T, 8), u (T, 3), Q, R diagonals."""
-    e = np.asarray(x) - np.asarray(x_des)
-    return float(np.sum(e * e * np.asarray(q)) + np.sum(np.asarray(u) ** 2 * np.asarray(r)))
 
 
 def tracking_mse(x: np.ndarray, x_des: np.ndarray) -> tuple[float, float]:
@@ -44,7 +38,7 @@ def expert_gap(policy_cost: np.ndarray, expert_cost: np.ndarray, policy_ok: np.n
 
 @dataclass(frozen=True)
 class TimingSummary:
-    """Time per action [ms], as the paper's Table III."""
+    """Time per action [ms], as the paper's Table III (NaN for no actions)."""
 
     mean: float
     std: float

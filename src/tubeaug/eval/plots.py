@@ -10,17 +10,17 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from tubeaug.io import atomic_path  # noqa: E402
+
 
 def save_figure(fig: plt.Figure, path: Path, formats: tuple[str, ...] = ("png",)) -> list[Path]:
     """Save ``fig`` as ``path`` with each suffix in ``formats`` (atomically) and close it."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     written = []
     for fmt in formats:
         target = path.with_suffix("." + fmt)
-        tmp = target.with_name(target.name + ".tmp")
-        fig.savefig(tmp, format=fmt, dpi=150, bbox_inches="tight")
-        tmp.replace(target)
+        with atomic_path(target) as tmp:
+            fig.savefig(tmp, format=fmt, dpi=150, bbox_inches="tight")
         written.append(target)
     plt.close(fig)
     return written

@@ -1,70 +1,81 @@
-"""Learned policies behind the rollout contract (``reset(obs)``, ``act(obs) -> u``).
+"""Learned policies and the labelling expert behind the agent contract (``reset(obs)``,
+``act(obs) -> u``, :class:`~tubeaug.sim.loop.Agent`).
 
-- :class:`VisuomotorAgent`: the image policy; it sees the camera image, the noisy velocity and
-  tilt and the reference window, never its position.
-- :class:`StateAgent`: the SA policy (the authors' earlier method), fed by the expert's own
-  Luenberger observer running on the noisy measurement with the applied commands, as the paper
-  assumes the policy's estimation dynamics match the observer's.
+- :class:`PolicyAgent`: a policy runner (torch or ONNX Runtime). A visuomotor policy sees the
+  camera image, the noisy velocity and tilt and the reference window, never its position. The
+  state-input policy of SA (the authors' earlier method) is fed by the expert's own observer
+  (:class:`~tubeaug.control.observer.Observer`) running on the noisy measurement with the
+  applied commands, as the paper assumes the policy's estimation matches the expert's.
+- :class:`LabellingAgent`: the expert labelling every step of an episode that it flies itself
+  (BC, DAgger's first round) or that a learner flies (DAgger, beta = 0).
 """
 
 from __future__ import annotations
 
-from typing import Protocol
-
 import numpy as np
 
-from tubeaug.control.design import ExpertDesign
-from tubeaug.dynamics.state import NX
-from tubeaug.eval.rollout import Agent, Observation
-from tubeaug.learning.inference import PolicyObs
+from tubeaug.control.expert import RTMPCExpert
+from tubeaug.control.observer import Observer
+from tubeaug.errors import ConfigError, require
+from tubeaug.learning.inference import PolicyRunner
+from tubeaug.sim.loop import Agent, Observation
 
 
-class _Acts(Protocol):
-    def act(self, obs: PolicyObs) -> np.ndarray: ...
+class PolicyAgent:
+    """A policy flying in the loop.
 
+    Args:
+        runner: batch-1 inference of the policy.
+        observer: the estimator feeding a state-input policy its ``state`` input (required for
+            such a policy, refused for a visuomotor one).
+    """
 
-class VisuomotorAgent(Agent):
-    """A visuomotor policy (:class:`~tubeaug.learning.inference.TorchPolicy` or
-    :class:`~tubeaug.learning.inference.OnnxPolicy`) flying from images."""
-
-    def __init__(self, policy: _Acts) -> None:
-        self.policy = policy
-
-    def reset(self, obs: Observation) -> None:
-        return None
-
-    def act(self, obs: Observation) -> np.ndarray:
-        return self.policy.act(PolicyObs(other=obs.other, reference=obs.reference,
-                                         image=obs.image))
-
-
-class StateAgent(Agent):
-    """A state-input policy behind the expert's observer (same gain, same recursion)."""
-
-    def __init__(self, policy: _Acts, design: ExpertDesign, observer_form: str = "filter") -> None:
-        self.policy = policy
-        a, b, c, gain = design.model.A, design.model.B, design.C, design.L
-        if observer_form == "filter":
-            imc = np.eye(NX) - gain @ c
-            self._e = np.hstack([imc @ a, imc @ b, gain])
-        else:
-            self._e = np.hstack([a - gain @ c, b, gain])
-        self._form = observer_form
-        self._c_inv = np.linalg.inv(c)
+    def __init__(self, runner: PolicyRunner, observer: Observer | None = None) -> None:
+        needs_state = "state" in runner.input_keys
+        require(needs_state == (observer is not None), "agent.observer",
+                "a state-input policy needs the expert's observer, a visuomotor policy none")
+        self.runner = runner
+        self.observer = observer
+        self._needs_image = "image" in runner.input_keys
 
     def reset(self, obs: Observation) -> None:
-        self.x_hat = self._c_inv @ obs.o
-        self._o_prev = obs.o.copy()
-        self._u_prev = np.zeros(3)
-        self._first = True
+        if self.observer is not None:
+            self.observer.reset(obs.o)
 
     def act(self, obs: Observation) -> np.ndarray:
-        if not self._first:
-            o = obs.o if self._form == "filter" else self._o_prev
-            self.x_hat = self._e @ np.concatenate([self.x_hat, self._u_prev, o])
-        self._first = False
-        u = self.policy.act(PolicyObs(other=obs.other, reference=obs.reference,
-                                      state=self.x_hat))
-        self._u_prev = u
-        self._o_prev = obs.o.copy()
+        inputs = {"other": obs.other, "reference": obs.reference}
+        if self._needs_image:
+            if obs.image is None:
+                raise ConfigError("obs.image", "a visuomotor policy needs camera images; "
+                                               "fly it with an image source")
+            inputs["image"] = obs.image
+        if self.observer is not None:
+            inputs["state"] = self.observer.update(obs.o)
+        u = self.runner.predict(inputs)
+        if self.observer is not None:
+            self.observer.applied(u)
+        return u
+
+
+class LabellingAgent:
+    """The expert computing its command (the label) at every step; it flies ``learner`` (or
+    itself when ``learner`` is None). The expert's observer always predicts with the command
+    actually applied, so its labels at the learner's states are what it would command there.
+    The labels, estimates and plans are in ``expert.record()``."""
+
+    def __init__(self, expert: RTMPCExpert, learner: Agent | None = None) -> None:
+        self.expert = expert
+        self.learner = learner
+
+    def reset(self, obs: Observation) -> None:
+        self.expert.reset(obs)
+        if self.learner is not None:
+            self.learner.reset(obs)
+
+    def act(self, obs: Observation) -> np.ndarray:
+        u_expert = self.expert.act(obs)
+        if self.learner is None:
+            return u_expert
+        u = self.learner.act(obs)
+        self.expert.observe_applied(u)
         return u

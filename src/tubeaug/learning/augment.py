@@ -12,17 +12,16 @@ demonstration, S and seed give the same samples (the renderer is deterministic f
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
+from tubeaug.control.design import ExpertDesign
 from tubeaug.dynamics.state import NX, OTHER_INDEX
 from tubeaug.errors import require
 from tubeaug.learning.records import AugmentedSamples, Demonstration
-
-StateRenderer = Callable[[np.ndarray], np.ndarray]
-"""Linear states (B, 8) -> camera images (B, H, W) uint8."""
+from tubeaug.sim.loop import ImageSource
 
 
 @dataclass(frozen=True)
@@ -64,9 +63,8 @@ class TubeLaw:
     u_upper: np.ndarray
 
     @classmethod
-    def of_expert(cls, expert: object) -> TubeLaw:
-        """The tube law of an :class:`~tubeaug.control.expert.RTMPCExpert`."""
-        d = expert.design  # type: ignore[attr-defined]
+    def of_design(cls, d: ExpertDesign) -> TubeLaw:
+        """The tube law of the expert's design."""
         return cls(z_lower=d.tube.z.lower.copy(), z_upper=d.tube.z.upper.copy(), K=d.K.copy(),
                    u_lower=d.U.lower.copy(), u_upper=d.U.upper.copy())
 
@@ -82,7 +80,7 @@ def sample_tube(x_bar: np.ndarray, law: TubeLaw, s: int, rng: np.random.Generato
 
 
 def iter_tube_samples(demo: Demonstration, law: TubeLaw, cfg: AugmentConfig,
-                      render: StateRenderer | None = None) -> Iterator[AugmentedSamples]:
+                      render: ImageSource | None = None) -> Iterator[AugmentedSamples]:
     """Yield the augmented samples of ``demo`` block by block (see the module docstring).
 
     Args:
@@ -110,7 +108,7 @@ def iter_tube_samples(demo: Demonstration, law: TubeLaw, cfg: AugmentConfig,
 
 
 def tube_augment(demo: Demonstration, law: TubeLaw, cfg: AugmentConfig,
-                 render: StateRenderer | None = None) -> AugmentedSamples:
+                 render: ImageSource | None = None) -> AugmentedSamples:
     """All augmented samples of ``demo`` in one record (see :func:`iter_tube_samples`)."""
     blocks = list(iter_tube_samples(demo, law, cfg, render))
     img = None if render is None else np.concatenate([b.image for b in blocks])

@@ -30,8 +30,8 @@ import torch
 from torch.utils.data import Dataset
 
 from tubeaug.errors import ConfigError, require
-from tubeaug.learning.data import _guard, group_arrays, open_checked
 from tubeaug.learning.normalization import NormStats
+from tubeaug.learning.store import group_arrays, guard, open_checked
 
 KEYS = ("image", "other", "reference", "u", "state")
 
@@ -79,7 +79,7 @@ class PolicyDataset(Dataset):
         with_image: list[bool] = []
         nbytes = 0
         for i, path in enumerate(self.paths):
-            with open_checked(path) as f, _guard(path, "read its metadata"):
+            with open_checked(path) as f, guard(path, "read its metadata"):
                 kinds = (("demos", demonstrations), ("samples", samples))
                 for kind, wanted in kinds:
                     if not wanted:
@@ -128,7 +128,7 @@ class PolicyDataset(Dataset):
         self._memory: list[dict[str, np.ndarray]] = []
         if self.in_memory:
             for s in self._sources:
-                with _guard(self.paths[s.file], f"read {s.group}"):
+                with guard(self.paths[s.file], f"read {s.group}"):
                     arrays = group_arrays(self._file(s.file)[s.group])
                     self._memory.append({k: self._cast(k, arrays[k][()]) for k in self.keys})
             self.close()
@@ -175,7 +175,7 @@ class PolicyDataset(Dataset):
             return hit
         src = self._sources[s]
         lo = cid * src.chunk_rows
-        with _guard(self.paths[src.file], f"read {src.group}/{key}"):
+        with guard(self.paths[src.file], f"read {src.group}/{key}"):
             ds = group_arrays(self._file(src.file)[src.group])[key]
             block = self._cast(key, ds[lo:lo + src.chunk_rows])
         self._cache[ck] = block
@@ -245,7 +245,7 @@ class PolicyDataset(Dataset):
             if s.is_demo:
                 steps = np.arange(s.length)
             else:
-                with _guard(self.paths[s.file], f"read {s.group}/source_step"):
+                with guard(self.paths[s.file], f"read {s.group}/source_step"):
                     steps = self._file(s.file)[s.group]["source_step"][()]
             prov = s.demo if s.demo >= 0 else 1_000_000 + s.index
             keys.append(np.stack([np.full(s.length, s.file), np.full(s.length, prov), steps], 1))

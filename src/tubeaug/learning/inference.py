@@ -1,7 +1,10 @@
-"""Deployment of a learned policy: ONNX export and two wrappers with the expert's contract.
+"""Deployment of a learned policy: ONNX export and two runners of batch-1 inference.
 
-``u = controller.act(obs)``: ``obs`` is a :class:`PolicyObs` (or a mapping with the same keys),
-``u`` a (3,) float64 array [roll_cmd (rad), pitch_cmd (rad), thrust_cmd (m/s^2)] inside U.
+``u = runner.predict(inputs)``: ``inputs`` maps the policy's input names (``image`` (1, H, W)
+uint8, ``other`` (5,), ``reference`` (N+1, 8), ``state`` (8,)) to arrays; ``u`` is a (3,) float64
+array [roll_cmd (rad), pitch_cmd (rad), thrust_cmd (m/s^2)] inside U. The agents that fly a
+policy in the loop (:mod:`tubeaug.learning.agents`) build these inputs from an
+:class:`~tubeaug.sim.loop.Observation`.
 :class:`TorchPolicy` runs the torch module, :class:`OnnxPolicy` an ONNX Runtime session
 configured for batch-1 latency (one intra-op and one inter-op thread, sequential execution, all
 graph optimisations): on a CPU a session call of this small network is dominated by per-call
@@ -11,43 +14,33 @@ overhead that extra threads only add to.
 from __future__ import annotations
 
 import json
-import os
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import torch
 
 from tubeaug.errors import ConfigError, require
+from tubeaug.io import atomic_path
 from tubeaug.learning.policy import PolicyNet
 
 
-@dataclass(frozen=True, eq=False)
-class PolicyObs:
-    """What a policy sees at one control step.
+class PolicyRunner(Protocol):
+    """Batch-1 inference of a policy: named inputs in, the command (3,) out."""
 
-    Attributes:
-        other: (5,) o_other = [v (world, m/s), roll, pitch (rad)], as measured (noisy).
-        reference: (N+1, 8) reference window X_des_t, world frame.
-        image: (1, H, W) uint8 downward camera image (visuomotor policy).
-        state: (8,) state estimate x_hat [p, v, roll, pitch] (state policy).
-    """
+    input_keys: tuple[str, ...]
 
-    other: np.ndarray
-    reference: np.ndarray
-    image: np.ndarray | None = None
-    state: np.ndarray | None = None
+    def predict(self, inputs: Mapping[str, np.ndarray]) -> np.ndarray: ...
 
 
-def _get(obs: PolicyObs | Mapping[str, Any], key: str) -> Any:
-    value = obs.get(key) if isinstance(obs, Mapping) else getattr(obs, key, None)
+def _get(inputs: Mapping[str, np.ndarray], key: str) -> np.ndarray:
+    value = inputs.get(key)
     if value is None:
-        raise ConfigError(f"obs.{key}", "this policy needs it but the observation lacks it")
-    return value
+        raise ConfigError(f"inputs.{key}", "this policy needs it but the inputs lack it")
+    return np.asarray(value)
 
 
 class _Inputs:
@@ -58,14 +51,15 @@ class _Inputs:
         self.arrays = {k: np.zeros((1, *shapes[k]), dtype=np.uint8 if k == "image" else np.float32)
                        for k in keys}
 
-    def fill(self, obs: PolicyObs | Mapping[str, Any]) -> dict[str, np.ndarray]:
+    def fill(self, inputs: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         for k in self.keys:
-            value = np.asarray(_get(obs, k))
+            value = _get(inputs, k)
             buf = self.arrays[k]
             if value.shape != buf.shape[1:]:
-                raise ConfigError(f"obs.{k}", f"must have shape {buf.shape[1:]}, got {value.shape}")
+                raise ConfigError(f"inputs.{k}",
+                                  f"must have shape {buf.shape[1:]}, got {value.shape}")
             if k == "image" and value.dtype != np.uint8:
-                raise ConfigError("obs.image", f"must be uint8, got {value.dtype}")
+                raise ConfigError("inputs.image", f"must be uint8, got {value.dtype}")
             buf[0] = value
         return self.arrays
 
@@ -76,10 +70,11 @@ def _input_shapes(policy: PolicyNet) -> dict[str, tuple[int, ...]]:
 
 
 class TorchPolicy:
-    """``act(obs) -> u`` with the torch module (eval mode, no autograd)."""
+    """``predict(inputs) -> u`` with the torch module (eval mode, no autograd)."""
 
     def __init__(self, policy: PolicyNet) -> None:
         self.policy = policy.eval()
+        self.input_keys = policy.input_keys
         self._inputs = _Inputs(policy.input_keys, _input_shapes(policy))
         device = next(policy.parameters()).device
         self._host = tuple(torch.from_numpy(self._inputs.arrays[k]) for k in policy.input_keys)
@@ -88,9 +83,9 @@ class TorchPolicy:
         self._lower = np.asarray(policy.config.u_lower, dtype=np.float64)
         self._upper = np.asarray(policy.config.u_upper, dtype=np.float64)
 
-    def act(self, obs: PolicyObs | Mapping[str, Any]) -> np.ndarray:
+    def predict(self, inputs: Mapping[str, np.ndarray]) -> np.ndarray:
         """(3,) float64 command clipped to U."""
-        self._inputs.fill(obs)  # the tensors share memory with the filled buffers
+        self._inputs.fill(inputs)  # the tensors share memory with the filled buffers
         with torch.inference_mode():
             if self._on_cpu:
                 u, _ = self.policy(*self._host)
@@ -113,29 +108,28 @@ def export_onnx(policy: PolicyNet, path: str | Path, opset: int = 17) -> Path:
     require(path.parent.is_dir(), str(path), "parent folder does not exist")
     was_training = policy.training
     module = policy.to("cpu").eval()
-    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
     names = list(policy.input_keys)
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            torch.onnx.export(
-                module, policy.example_inputs(), str(tmp), dynamo=False, opset_version=opset,
-                input_names=names, output_names=["u", "state_estimate"],
-                dynamic_axes={k: {0: "batch"} for k in [*names, "u", "state_estimate"]},
-            )
-        model = onnx.load(str(tmp))
-        meta = {"tubeaug.architecture": policy.architecture, "tubeaug.inputs": json.dumps(names),
-                "tubeaug.u_lower": json.dumps(list(policy.config.u_lower)),
-                "tubeaug.u_upper": json.dumps(list(policy.config.u_upper)),
-                "tubeaug.version": metadata.version("tubeaug")}
-        for key, value in meta.items():
-            entry = model.metadata_props.add()
-            entry.key, entry.value = key, value
-        onnx.save(model, str(tmp))
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                torch.onnx.export(
+                    module, policy.example_inputs(), str(tmp), dynamo=False,
+                    opset_version=opset, input_names=names,
+                    output_names=["u", "state_estimate"],
+                    dynamic_axes={k: {0: "batch"} for k in [*names, "u", "state_estimate"]},
+                )
+            model = onnx.load(str(tmp))
+            meta = {"tubeaug.architecture": policy.architecture,
+                    "tubeaug.inputs": json.dumps(names),
+                    "tubeaug.u_lower": json.dumps(list(policy.config.u_lower)),
+                    "tubeaug.u_upper": json.dumps(list(policy.config.u_upper)),
+                    "tubeaug.version": metadata.version("tubeaug")}
+            for key, value in meta.items():
+                entry = model.metadata_props.add()
+                entry.key, entry.value = key, value
+            onnx.save(model, str(tmp))
     finally:
-        if tmp.exists():
-            tmp.unlink()
         policy.train(was_training)
     return path
 
@@ -153,7 +147,7 @@ def onnx_session_options(threads: int = 1) -> Any:
 
 
 class OnnxPolicy:
-    """``act(obs) -> u`` with an exported policy in ONNX Runtime (CPU).
+    """``predict(inputs) -> u`` with an exported policy in ONNX Runtime (CPU).
 
     Args:
         path: file written by :func:`export_onnx`.
@@ -183,9 +177,9 @@ class OnnxPolicy:
         except (KeyError, ValueError) as exc:
             raise ConfigError(str(path), "not exported by tubeaug (no U in its metadata)") from exc
 
-    def act(self, obs: PolicyObs | Mapping[str, Any]) -> np.ndarray:
+    def predict(self, inputs: Mapping[str, np.ndarray]) -> np.ndarray:
         """(3,) float64 command clipped to U."""
-        u = self.session.run(self._outputs, self._inputs.fill(obs))[0]
+        u = self.session.run(self._outputs, self._inputs.fill(inputs))[0]
         return np.minimum(np.maximum(u[0].astype(np.float64), self._lower), self._upper)
 
     def run(self, inputs: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:

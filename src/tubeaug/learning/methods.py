@@ -11,9 +11,8 @@ import re
 from dataclasses import dataclass
 
 from tubeaug.errors import ConfigError
+from tubeaug.sim.disturbances import Domain
 
-IMITATIONS = ("bc", "dagger")
-ROBUSTIFIERS = ("none", "dr", "vsa", "sa", "state")
 _NAME = re.compile(r"^(?:(dr|state|vsa-(\d+)|sa-(\d+))\+)?(bc|dagger)$")
 EXAMPLES = ("bc, dagger, dr+bc, dr+dagger, vsa-100+bc, vsa-200+dagger, sa-100+bc, "
             "state+bc (state-input policy without augmentation, SA's baseline)")
@@ -60,9 +59,9 @@ class MethodSpec:
         return f"{self.robustifier}-{self.samples_per_step}+{self.imitation}"
 
     @property
-    def collection_domain(self) -> str:
+    def collection_domain(self) -> Domain:
         """Where demonstrations are collected: the source domain, or randomised wind for DR."""
-        return "dr" if self.robustifier == "dr" else "noise"
+        return Domain.DR if self.robustifier == "dr" else Domain.NOISE
 
     @property
     def uses_images(self) -> bool:

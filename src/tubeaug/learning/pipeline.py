@@ -5,34 +5,50 @@ round's stages leave files behind (dataset, training checkpoints, a ``round.json
 atomically last), so a run that is killed resumes from the last finished stage: a finished
 round is read back, a half-written dataset is redone, an interrupted training resumes from its
 last finished epoch.
+
+Per round ``m`` of method seed ``s`` (paper Sec. V-C): the K collection seeds are
+:func:`collection_seeds`; augmentation, training and initialisation are seeded by
+``s * 1000 + m``; baselines train from scratch on all data so far, VSA/SA incrementally on the
+new round's data from the previous round's policy.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
-import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
-import numpy as np
 import torch
 
-from tubeaug.control.expert import RTMPCExpert
+from tubeaug.envs.task import Task
 from tubeaug.errors import require
 from tubeaug.eval.evaluate import ExpertBaseline, evaluate_policy
-from tubeaug.eval.rollout import Agent
-from tubeaug.eval.setup import Setup
+from tubeaug.eval.pair import EpisodePair
+from tubeaug.eval.records import PolicyEvaluation
+from tubeaug.io import read_json, write_json
+from tubeaug.learning.agents import PolicyAgent
 from tubeaug.learning.augment import AugmentConfig, TubeLaw, iter_tube_samples
 from tubeaug.learning.collect import collect
+from tubeaug.learning.inference import OnnxPolicy, TorchPolicy, export_onnx
 from tubeaug.learning.methods import MethodSpec
-from tubeaug.learning.policy import PolicyConfig, PolicyNet, load_policy
-from tubeaug.learning.trainer import TrainConfig, train
+from tubeaug.learning.policy import (
+    PolicyConfig,
+    PolicyNet,
+    StatePolicy,
+    VisuomotorPolicy,
+    load_policy,
+)
+from tubeaug.learning.records import Demonstration
+from tubeaug.learning.store import DatasetWriter
+from tubeaug.learning.trainer import TrainConfig, TrainResult, train
+from tubeaug.sim.disturbances import Domain
+from tubeaug.sim.loop import Agent, ImageSource
 
 ROUND_FILE = "round.json"
+DATA_FILE = "data.h5"
+PAIR_FILE = "trajectory_wind.npz"
 
 
 @dataclass(frozen=True)
@@ -45,7 +61,7 @@ class RunConfig:
         eval_episodes: episodes per deployment domain (paper: 20).
         steps_per_block: demonstration steps per augmentation block (memory bound).
         train: training hyperparameters.
-        policy: network architecture (its U is replaced by the expert's).
+        policy: network architecture (its U and window are replaced by the task's).
         evaluate_every_round: evaluate after each round (the sweeps' learning curves) or only
             after the last one.
         min_train_samples: train for at least this many samples (epochs are raised to reach
@@ -72,10 +88,41 @@ class RunConfig:
         require(self.min_train_samples >= 0, "run.min_train_samples", "must be >= 0")
 
 
-def _atomic_json(path: Path, obj: Any) -> None:
-    tmp = path.with_name(path.name + f".tmp-{os.getpid()}")
-    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True, default=float))
-    tmp.replace(path)
+@dataclass(frozen=True)
+class RoundRecord:
+    """What one round did and measured (``round.json``).
+
+    Attributes:
+        method, seed, round: which round of which run.
+        demonstrations: demonstrations collected up to and including this round.
+        samples: tube-augmented samples of this round.
+        new_rows: training rows added this round (demonstration steps + samples).
+        train_rows: rows the policy was trained on this round.
+        epochs: epochs trained.
+        collection_violations: collected episodes that left X (the "safe" column).
+        collect_time_s, train_time_s: wall times of the stages [s].
+        round_time_s: collection + training [s] (the paper's T_iter).
+        cumulative_time_s: sum of round times up to this one [s].
+        final_train_loss, final_val_loss: last epoch's losses (None without epochs).
+        evaluation: the policy's metrics in both deployment domains (None when not evaluated).
+    """
+
+    method: str
+    seed: int
+    round: int
+    demonstrations: int
+    samples: int
+    new_rows: int
+    train_rows: int
+    epochs: int
+    collection_violations: int
+    collect_time_s: float
+    train_time_s: float
+    round_time_s: float
+    cumulative_time_s: float
+    final_train_loss: float | None
+    final_val_loss: float | None
+    evaluation: PolicyEvaluation | None = None
 
 
 def collection_seeds(method_seed: int, round_index: int, k: int) -> list[int]:
@@ -83,128 +130,158 @@ def collection_seeds(method_seed: int, round_index: int, k: int) -> list[int]:
     return [method_seed * 10_000 + round_index * 100 + i for i in range(k)]
 
 
-def make_agent_factory(spec: MethodSpec, policy: PolicyNet, setup: Setup, onnx_path: Path | None
-                       ) -> Callable[[], Agent]:
-    """Agents flying ``policy`` (through ONNX Runtime when an exported file is given)."""
-    from tubeaug.control.design import design_expert
-    from tubeaug.learning.agents import StateAgent, VisuomotorAgent
-    from tubeaug.learning.inference import OnnxPolicy, TorchPolicy
+def round_dir(out: Path, round_index: int) -> Path:
+    """The folder of round ``round_index`` of a run in ``out``."""
+    return Path(out) / f"round_{round_index:02d}"
 
+
+def make_agent_factory(spec: MethodSpec, policy: PolicyNet, task: Task, onnx_path: Path | None
+                       ) -> Callable[[], Agent]:
+    """Agents flying ``policy`` (through ONNX Runtime when an exported file is given); the
+    state-input policy gets its own observer of the task's expert design."""
     runner = OnnxPolicy(onnx_path) if onnx_path is not None else TorchPolicy(policy)
     if spec.uses_images:
-        return lambda: VisuomotorAgent(runner)
-    design = design_expert(setup.expert)
-    return lambda: StateAgent(runner, design, setup.expert.observer_form)
+        return lambda: PolicyAgent(runner)
+    return lambda: PolicyAgent(runner, task.design.observer())
 
 
-def run_method(spec: MethodSpec, seed: int, setup: Setup, cfg: RunConfig, out: Path,
-               baseline: ExpertBaseline, render: Callable[[np.ndarray], np.ndarray] | None,
-               log: Callable[[str], None] = print) -> list[dict[str, Any]]:
+def run_method(spec: MethodSpec, seed: int, task: Task, cfg: RunConfig, out: Path,
+               baseline: ExpertBaseline, render: ImageSource | None,
+               log: Callable[[str], None] = print) -> list[RoundRecord]:
     """Run (or resume) the rounds of one method and seed into ``out``; one record per round.
 
     Args:
         spec: the method.
         seed: the method seed (collection seeds, network initialisation, sample order).
-        setup: the shared set-up (reference, environment, expert).
+        task: the task (reference, environment, expert design).
         cfg: rounds, K, training and architecture.
         out: this run's folder.
         baseline: the expert's episodes on the evaluation seeds.
         render: state renderer (B, 8) -> (B, H, W) uint8 for visuomotor methods.
         log: progress messages.
     """
-    from tubeaug.learning.data import DatasetWriter
-    from tubeaug.learning.inference import export_onnx
-    from tubeaug.learning.policy import StatePolicy, VisuomotorPolicy
-
     out.mkdir(parents=True, exist_ok=True)
-    law = TubeLaw.of_expert(RTMPCExpert(setup.expert))
-    pcfg = dataclasses.replace(cfg.policy, u_lower=tuple(map(float, law.u_lower)),
-                               u_upper=tuple(map(float, law.u_upper)),
-                               window=setup.expert.horizon + 1)
-    image_render = render if spec.uses_images else None
-    records: list[dict[str, Any]] = []
-    files: list[Path] = []
+    render = render if spec.uses_images else None
+    records: list[RoundRecord] = []
     policy: PolicyNet | None = None
-    total_time = 0.0
     for m in range(cfg.rounds):
-        rdir = out / f"round_{m:02d}"
-        rdir.mkdir(exist_ok=True)
-        data = rdir / "data.h5"
-        done = rdir / ROUND_FILE
-        if done.exists():
-            rec = json.loads(done.read_text())
-            records.append(rec)
-            files.append(data)
-            total_time = rec["cumulative_time_s"]
+        rdir = round_dir(out, m)
+        if (rdir / ROUND_FILE).exists():
+            records.append(read_json(rdir / ROUND_FILE, RoundRecord))
             policy = load_policy(rdir / "train" / "policy.pt")
-            log(f"[{spec.name} seed {seed}] round {m}: done earlier, "
-                f"success noise {rec.get('success_rate_noise', float('nan')):.2f} "
-                f"wind {rec.get('success_rate_wind', float('nan')):.2f}")
+            log(f"[{spec.name} seed {seed}] round {m}: done earlier{_summary(records[-1])}")
             continue
+        rdir.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()
-        # (i) collect K demonstrations in the source (or randomised) domain
-        seeds = collection_seeds(seed, m, cfg.demos_per_round)
-        learners = None
-        if spec.learner_flies(m) and policy is not None:
-            factory = make_agent_factory(spec, policy, setup, None)
-            learners = [factory() for _ in seeds]
-        demos, episodes = collect(setup, spec.collection_domain, seeds, learners, image_render)
-        violations = sum(not e.success for e in episodes)
-        # (ii) augment them (VSA/SA) and store everything in this round's dataset
-        n_samples = 0
-        tmp = data.with_name("partial-" + data.name)
-        tmp.unlink(missing_ok=True)
-        aug_cfg = AugmentConfig(samples_per_step=max(spec.samples_per_step, 1),
-                                seed=seed * 1000 + m, steps_per_block=cfg.steps_per_block)
-        with DatasetWriter(tmp, config={"method": spec.name, "seed": seed, "round": m},
-                           seeds=seeds) as w:
-            for d in demos:
-                gid = w.add_demonstration(d)
-                if spec.augments:
-                    for block in iter_tube_samples(d, law, aug_cfg, image_render):
-                        w.add_samples(block, demo=gid)
-                        n_samples += len(block)
-        tmp.replace(data)
+        demos, violations = _collect(spec, seed, m, task, cfg, policy, render)
+        n_samples = _augment_and_store(spec, seed, m, task, cfg, demos, rdir / DATA_FILE, render)
         t_collect = time.perf_counter() - t0
+        new_rows = n_samples + sum(len(d) for d in demos)
+        rows = new_rows if spec.incremental else new_rows + sum(r.new_rows for r in records)
         log(f"[{spec.name} seed {seed}] round {m}: {len(demos)} demonstrations "
             f"({sum(len(d) for d in demos)} steps, {violations} with violations), "
             f"{n_samples} augmented samples, {t_collect:.1f} s")
-        # (iii) train: from scratch on all data (baselines) or incrementally on the new data
-        files.append(data)
-        torch.manual_seed(seed * 1000 + m)
-        fresh = VisuomotorPolicy(pcfg) if spec.uses_images else StatePolicy(pcfg)
-        init = rdir.parent / f"round_{m - 1:02d}" / "train" / "policy.pt" if (
-            spec.incremental and m > 0) else None
-        new_rows = n_samples + sum(len(d) for d in demos)
-        rows = new_rows if spec.incremental else new_rows + sum(r["new_rows"] for r in records)
-        epochs = max(cfg.train.epochs, -(-cfg.min_train_samples // max(rows, 1)))
-        tcfg = dataclasses.replace(cfg.train, seed=seed * 1000 + m, epochs=epochs)
         t1 = time.perf_counter()
-        result = train(fresh, [data] if spec.incremental else list(files), tcfg, rdir / "train",
-                       resume=True, init_from=init)
-        policy = result.policy
-        t_train = time.perf_counter() - t1
-        total_time += t_collect + t_train
-        rec: dict[str, Any] = {
-            "method": spec.name, "seed": seed, "round": m,
-            "demonstrations": (m + 1) * cfg.demos_per_round, "samples": n_samples,
-            "new_rows": new_rows, "train_rows": rows, "epochs": epochs,
-            "collection_violations": violations, "collect_time_s": t_collect,
-            "train_time_s": t_train, "round_time_s": t_collect + t_train,
-            "cumulative_time_s": total_time,
-            "final_train_loss": result.history[-1].train_loss if result.history else None,
-            "final_val_loss": result.history[-1].val_loss if result.history else None,
-        }
-        # (iv) evaluate in both deployment domains on the shared seeds
+        result = _train(spec, seed, m, task, cfg, out, rows)
+        policy, t_train = result.policy, time.perf_counter() - t1
+        evaluation = None
         if cfg.evaluate_every_round or m == cfg.rounds - 1:
-            onnx = export_onnx(policy, rdir / "policy.onnx")
-            metrics, _ = evaluate_policy(setup, make_agent_factory(spec, policy, setup, onnx),
-                                         baseline, render if spec.uses_images else None)
-            rec.update(metrics)
-            log(f"[{spec.name} seed {seed}] round {m}: success noise "
-                f"{metrics['success_rate_noise']:.2f}, wind {metrics['success_rate_wind']:.2f}, "
-                f"expert gap {metrics['expert_gap_noise']:.1f} % / "
-                f"{metrics['expert_gap_wind']:.1f} %")
-        _atomic_json(done, rec)
-        records.append(rec)
+            evaluation = _evaluate(spec, policy, task, baseline, render, rdir)
+        last = result.history[-1] if result.history else None
+        record = RoundRecord(
+            method=spec.name, seed=seed, round=m,
+            demonstrations=(m + 1) * cfg.demos_per_round, samples=n_samples, new_rows=new_rows,
+            train_rows=rows, epochs=_epochs(cfg, rows), collection_violations=violations,
+            collect_time_s=t_collect, train_time_s=t_train, round_time_s=t_collect + t_train,
+            cumulative_time_s=(records[-1].cumulative_time_s if records else 0.0)
+            + t_collect + t_train,
+            final_train_loss=None if last is None else last.train_loss,
+            final_val_loss=None if last is None else last.val_loss, evaluation=evaluation)
+        write_json(rdir / ROUND_FILE, record)
+        records.append(record)
+        log(f"[{spec.name} seed {seed}] round {m}:{_summary(record)}")
     return records
+
+
+def _summary(record: RoundRecord) -> str:
+    ev = record.evaluation
+    if ev is None:
+        return " (not evaluated)"
+    noise, wind = ev[Domain.NOISE], ev[Domain.NOISE_WIND]
+    return (f" success noise {noise.policy.success_rate:.2f}, wind "
+            f"{wind.policy.success_rate:.2f}, expert gap {noise.expert_gap:.1f} % / "
+            f"{wind.expert_gap:.1f} %")
+
+
+def _collect(spec: MethodSpec, seed: int, m: int, task: Task, cfg: RunConfig,
+             policy: PolicyNet | None, render: ImageSource | None
+             ) -> tuple[list[Demonstration], int]:
+    """(i) K demonstrations in the source (or randomised) domain; DAgger's learner flies after
+    the first round. Returns them and how many episodes left X."""
+    seeds = collection_seeds(seed, m, cfg.demos_per_round)
+    learners = None
+    if spec.learner_flies(m) and policy is not None:
+        factory = make_agent_factory(spec, policy, task, None)
+        learners = [factory() for _ in seeds]
+    demos, episodes = collect(task, spec.collection_domain, seeds, learners, render)
+    return demos, sum(not e.success for e in episodes)
+
+
+def _augment_and_store(spec: MethodSpec, seed: int, m: int, task: Task, cfg: RunConfig,
+                       demos: Sequence[Demonstration], path: Path,
+                       render: ImageSource | None) -> int:
+    """(ii) Tube-augment the demonstrations (VSA/SA) and store everything in the round's
+    dataset, written whole or not at all. Returns the number of augmented samples."""
+    law = TubeLaw.of_design(task.design)
+    aug = AugmentConfig(samples_per_step=max(spec.samples_per_step, 1), seed=seed * 1000 + m,
+                        steps_per_block=cfg.steps_per_block)
+    partial = path.with_name("partial-" + path.name)
+    partial.unlink(missing_ok=True)
+    n_samples = 0
+    with DatasetWriter(partial, config={"method": spec.name, "seed": seed, "round": m},
+                       seeds=collection_seeds(seed, m, cfg.demos_per_round)) as w:
+        for d in demos:
+            gid = w.add_demonstration(d)
+            if spec.augments:
+                for block in iter_tube_samples(d, law, aug, render):
+                    w.add_samples(block, demo=gid)
+                    n_samples += len(block)
+    partial.replace(path)
+    return n_samples
+
+
+def _epochs(cfg: RunConfig, rows: int) -> int:
+    """The configured epochs, raised so that training sees at least ``min_train_samples``."""
+    return max(cfg.train.epochs, -(-cfg.min_train_samples // max(rows, 1)))
+
+
+def _train(spec: MethodSpec, seed: int, m: int, task: Task, cfg: RunConfig, out: Path,
+           rows: int) -> TrainResult:
+    """(iii) Train: from scratch on all data so far (baselines) or incrementally on the new
+    round's data from the previous round's policy (VSA/SA)."""
+    pcfg = dataclasses.replace(cfg.policy, u_lower=task.plant.input_lower,
+                               u_upper=task.plant.input_upper, window=task.horizon + 1)
+    torch.manual_seed(seed * 1000 + m)
+    fresh = VisuomotorPolicy(pcfg) if spec.uses_images else StatePolicy(pcfg)
+    data = [round_dir(out, k) / DATA_FILE for k in range(m + 1)]
+    init = None
+    if spec.incremental:
+        data = data[-1:]
+        init = round_dir(out, m - 1) / "train" / "policy.pt" if m > 0 else None
+    tcfg: TrainConfig = dataclasses.replace(cfg.train, seed=seed * 1000 + m,
+                                            epochs=_epochs(cfg, rows))
+    return train(fresh, data, tcfg, round_dir(out, m) / "train", resume=True, init_from=init)
+
+
+def _evaluate(spec: MethodSpec, policy: PolicyNet, task: Task, baseline: ExpertBaseline,
+              render: ImageSource | None, rdir: Path) -> PolicyEvaluation:
+    """(iv) Export to ONNX, fly both deployment domains on the shared seeds, and keep the first
+    noise+wind episode beside the expert's (Fig. 6)."""
+    onnx = export_onnx(policy, rdir / "policy.onnx")
+    result = evaluate_policy(task, make_agent_factory(spec, policy, task, onnx), baseline,
+                             render)
+    lo, hi = task.flight.constraints.as_box()
+    EpisodePair.of(result.episodes[Domain.NOISE_WIND][0],
+                   baseline.episodes(Domain.NOISE_WIND)[0].episode, task.flight.dt, lo,
+                   hi).save(rdir / PAIR_FILE)
+    return result.metrics

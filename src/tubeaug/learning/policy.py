@@ -18,10 +18,9 @@ U pulls the output into U anyway.
 from __future__ import annotations
 
 import dataclasses
-import os
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 from typing import Any, ClassVar
@@ -29,10 +28,16 @@ from typing import Any, ClassVar
 import torch
 from torch import nn
 
+from tubeaug.dynamics.params import VehicleParams
 from tubeaug.dynamics.state import NU, NX
 from tubeaug.errors import ConfigError, require
+from tubeaug.io import atomic_path
 from tubeaug.learning.normalization import Normalizer, NormStats
 from tubeaug.learning.records import N_OTHER
+from tubeaug.sim.outcome import InputConstraints
+
+# The environment's default input set U (the pipeline sets the task's own on every policy).
+_U_LOWER, _U_UPPER = (tuple(map(float, b)) for b in InputConstraints().as_box(VehicleParams()))
 
 POLICY_FORMAT = "tubeaug.policy"
 POLICY_SCHEMA_VERSION = 1
@@ -50,7 +55,8 @@ class PolicyConfig:
         conv_strides: stride of each conv layer.
         hidden: widths of the fully connected layers after the concatenation.
         window: states per reference window, N + 1.
-        u_lower: lower corner of U [rad, rad, m/s^2] (roll_cmd, pitch_cmd, thrust_cmd).
+        u_lower: lower corner of U [rad, rad, m/s^2] (roll_cmd, pitch_cmd, thrust_cmd); default
+            the environment's default U.
         u_upper: upper corner of U.
         min_std: floor of every normalisation std of physical quantities (SI units).
         image_min_std: floor of the image std [grey levels].
@@ -62,8 +68,8 @@ class PolicyConfig:
     conv_strides: tuple[int, ...] = (2, 2, 2)
     hidden: tuple[int, ...] = (192, 128)
     window: int = 31
-    u_lower: tuple[float, ...] = (-0.6, -0.6, -6.867)
-    u_upper: tuple[float, ...] = (0.6, 0.6, 9.81)
+    u_lower: tuple[float, ...] = field(default_factory=lambda: _U_LOWER)
+    u_upper: tuple[float, ...] = field(default_factory=lambda: _U_UPPER)
     min_std: float = 1e-2
     image_min_std: float = 1.0
 
@@ -226,17 +232,9 @@ def policy_payload(policy: PolicyNet) -> dict[str, Any]:
 
 
 def atomic_torch_save(obj: Any, path: Path) -> None:
-    """torch.save to a temporary file beside ``path``, fsync, then rename over it."""
-    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
-    try:
-        with open(tmp, "wb") as fh:
-            torch.save(obj, fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    """torch.save ``obj`` to ``path`` atomically (:func:`tubeaug.io.atomic_path`)."""
+    with atomic_path(path) as tmp:
+        torch.save(obj, tmp)
 
 
 def save_policy(policy: PolicyNet, path: str | Path) -> Path:

@@ -124,13 +124,6 @@ class Demonstration:
         """Whether camera images are stored."""
         return self.image is not None
 
-    def as_samples(self) -> AugmentedSamples:
-        """The demonstration's own steps as training samples (label u, target x_hat)."""
-        return AugmentedSamples(
-            other=self.other, reference=self.reference, u=self.u, x_target=self.x_hat,
-            source_step=np.arange(len(self)), image=self.image, seed=self.seed,
-        )
-
 
 @dataclass(frozen=True, eq=False)
 class AugmentedSamples:

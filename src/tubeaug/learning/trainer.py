@@ -28,6 +28,7 @@ from torch.utils.data import DataLoader
 from tqdm.auto import tqdm
 
 from tubeaug.errors import ConfigError, require
+from tubeaug.io import atomic_write_text
 from tubeaug.learning.dataset import PolicyDataset
 from tubeaug.learning.policy import (
     PolicyNet,
@@ -302,9 +303,7 @@ def train(policy: PolicyNet, datasets: PolicyDataset | str | Path | Sequence[str
                     "fingerprint": json.dumps(fingerprint),
                     "history": json.dumps([dataclasses.asdict(r) for r in history])}
             atomic_torch_save(ckpt, ckpt_path)
-            tmp = out / f".{HISTORY_NAME}.tmp"
-            tmp.write_text(ckpt["history"])
-            tmp.replace(out / HISTORY_NAME)
+            atomic_write_text(out / HISTORY_NAME, ckpt["history"])
             if callback is not None:
                 callback(record)
     finally:

@@ -6,6 +6,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from tubeaug.dynamics.state import STATE_NAMES
 from tubeaug.errors import ConfigError, require
 
 
@@ -42,8 +43,6 @@ def check_reference_feasible(windows: np.ndarray, lower: np.ndarray, upper: np.n
     lo_bad = windows < lower
     hi_bad = windows > upper
     if lo_bad.any() or hi_bad.any():
-        from tubeaug.dynamics.state import STATE_NAMES
-
         bad = np.argwhere(lo_bad | hi_bad)[0]
         axis = int(bad[-1])
         value = float(windows[tuple(bad)])

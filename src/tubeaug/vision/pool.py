@@ -23,6 +23,7 @@ from tubeaug.errors import ConfigError, require
 from tubeaug.vision.base import StateRendering, check_poses
 from tubeaug.vision.camera import CameraConfig
 from tubeaug.vision.loader import build_world
+from tubeaug.vision.renderer import EGLUnavailableError, Renderer
 from tubeaug.vision.world import World, WorldConfig
 
 
@@ -34,8 +35,6 @@ def _pack(e: BaseException) -> tuple[str, str, str]:
 
 
 def _unpack(packed: tuple[str, str, str]) -> ConfigError:
-    from tubeaug.vision.renderer import EGLUnavailableError
-
     name, field, reason = packed
     cls = EGLUnavailableError if name == EGLUnavailableError.__name__ else ConfigError
     return cls(field, reason)
@@ -48,8 +47,6 @@ def _worker(conn: Connection, world: World, camera: CameraConfig, shm_name: str,
         os.environ["LP_NUM_THREADS"] = str(threads)  # llvmpipe's rasteriser threads
     shm = None
     try:
-        from tubeaug.vision.renderer import Renderer
-
         renderer = Renderer(world, camera, max_batch=capacity, **options)
         shm = shared_memory.SharedMemory(name=shm_name)
         images = np.ndarray((capacity, camera.height, camera.width), np.uint8, buffer=shm.buf)

@@ -34,6 +34,7 @@ from tubeaug.errors import ConfigError, require
 from tubeaug.vision.base import StateRendering, check_poses
 from tubeaug.vision.camera import CameraConfig, clip_from_world
 from tubeaug.vision.culling import Cells
+from tubeaug.vision.glraw import layered_target
 from tubeaug.vision.loader import build_world
 from tubeaug.vision.world import World, WorldConfig
 
@@ -270,8 +271,6 @@ class Renderer(StateRendering):
 
     def _target(self, n: int) -> object:
         """The layered target for a pass of n views: capacity the next power of two."""
-        from tubeaug.vision.glraw import layered_target
-
         cap = min(self.max_batch, 1 << max(0, n - 1).bit_length())
         if cap not in self._targets:
             self._targets[cap] = layered_target(self.ctx, self.camera.width,

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from tubeaug.errors import require
+from tubeaug.trajectories.lemniscate import Lemniscate
 from tubeaug.vision.camera import CameraConfig
 from tubeaug.vision.renderer import Renderer
 from tubeaug.vision.world import World, WorldConfig
@@ -69,8 +70,6 @@ def reference_states(traj: object | None = None, n: int = 24, t0: float | None =
 
     Defaults: the paper's figure-eight, from the end of its start ramp over one lap.
     """
-    from tubeaug.trajectories.lemniscate import Lemniscate
-
     require(n > 0, "n", f"must be a positive number of views, got {n}")
     traj = traj if traj is not None else Lemniscate()
     if t0 is None:

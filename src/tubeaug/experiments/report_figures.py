@@ -8,8 +8,10 @@ from typing import Any
 
 import numpy as np
 
-from tubeaug.eval.plots import plot_trajectory, save_figure
-from tubeaug.eval.sweep import TRAJECTORY_FILE
+from tubeaug.eval.pair import EpisodePair
+from tubeaug.eval.plots import save_figure
+from tubeaug.experiments.records import TRAJECTORY_FILE
+from tubeaug.experiments.results import MethodResults
 
 FORMATS = ("png", "svg")
 PANELS = (("noise", "noise (sensing noise, model mismatch)"),
@@ -54,24 +56,16 @@ def figure_curves(rows: list[dict[str, Any]], x_key: str, x_label: str, path: Pa
     return save_figure(fig, path, FORMATS)
 
 
-def figure_trajectory(results_dir: Path, best: Any, out: Path) -> dict[str, Any] | None:
+def figure_trajectory(results_dir: Path, best: MethodResults, out: Path
+                      ) -> dict[str, Any] | None:
     """Fig. 6: the best method's policy on the first wind evaluation episode of its first
     finished seed (and the expert on the same episode). Returns what was plotted, or None."""
     for seed in sorted(best.finished):
         path = Path(results_dir) / best.name / f"seed_{seed}" / TRAJECTORY_FILE
         if not path.is_file():
             continue
-        with np.load(path) as d:
-            t = {k: d[k] for k in d.files}
-        dt = float(t["dt"])
-        plot_trajectory(t["x"], t["x_des"], dt, t["lower"], t["upper"], wind=t["wind"],
-                        title=f"{best.name} (seed {seed}) policy, noise+wind episode "
-                              f"{int(t['seed'])}: {t['outcome']}",
-                        path=out / "figure_6", formats=FORMATS)
-        plot_trajectory(t["expert_x"], t["expert_x_des"], dt, t["lower"],
-                        t["upper"], wind=t["expert_wind"],
-                        title=f"expert, same episode {int(t['seed'])}: {t['expert_outcome']}",
-                        path=out / "figure_6_expert", formats=FORMATS)
-        return {"method": best.name, "seed": seed, "episode": int(t["seed"]),
-                "outcome": str(t["outcome"]), "expert_outcome": str(t["expert_outcome"])}
+        pair = EpisodePair.load(path)
+        pair.plot(out / "figure_6", f"{best.name} (seed {seed})", FORMATS)
+        return {"method": best.name, "seed": seed, "episode": pair.seed,
+                "outcome": pair.outcome, "expert_outcome": pair.expert_outcome}
     return None

@@ -205,10 +205,3 @@ class RayBackend:
                 yield task, ray.get(done[0])
             except Exception as err:  # noqa: BLE001 - worker crashed: reported per task
                 yield task, err
-
-
-def make_backend(cfg: Any, n_tasks: int) -> LocalBackend | RayBackend:
-    """The backend a :class:`tubeaug.eval.sweep.SweepConfig` asks for."""
-    if cfg.backend == "ray":
-        return RayBackend(cfg.ray_address, cfg.n_workers, cfg.cpus_per_task, cfg.gpus_per_task)
-    return LocalBackend(min(cfg.n_workers, max(1, n_tasks)))

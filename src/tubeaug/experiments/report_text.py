@@ -5,6 +5,9 @@ from __future__ import annotations
 
 from typing import Any
 
+from tubeaug.experiments.records import SweepRecord
+from tubeaug.experiments.results import MethodResults
+
 PAPER_T2 = """| | pos. noise | pos. noise+wind | vel. noise | vel. noise+wind |
 |---|---|---|---|---|
 | DAgger+VSA-100 (paper) | 0.332 | 0.593 | 0.579 | 0.626 |
@@ -16,24 +19,25 @@ PAPER_T3 = """| who | setup | mean [ms] | std [ms] | min [ms] | max [ms] |
 | policy (paper) | PyTorch | 0.89 | 0.03 | 0.84 | 1.02 |"""
 
 
-def _config_lines(sweep: dict[str, Any]) -> list[str]:
-    c = sweep["config"]
-    run, train = c["run"], c["run"]["train"]
-    aug, base = c["augmented"], c["baselines"]
+def _config_lines(sweep: SweepRecord) -> list[str]:
+    c = sweep.config
+    run, train = c.run, c.run.train
+    aug, base = c.augmented, c.baselines
+    duration = c.task.trajectory.duration
     return [
-        f"- preset `{c['preset']}`; methods {', '.join(sweep['methods'])}; seeds "
-        f"{', '.join(map(str, sweep['seeds']))}",
-        f"- VSA/SA: M = {aug['rounds']} rounds of K = {aug['demos_per_round']} demonstration(s),"
-        f" trained incrementally; others: M = {base['rounds']}, K = {base['demos_per_round']}, "
+        f"- preset `{c.preset}`; methods {', '.join(sweep.methods)}; seeds "
+        f"{', '.join(map(str, sweep.seeds))}",
+        f"- VSA/SA: M = {aug.rounds} rounds of K = {aug.demos_per_round} demonstration(s),"
+        f" trained incrementally; others: M = {base.rounds}, K = {base.demos_per_round}, "
         "trained from scratch on all data so far",
-        f"- training: {train['epochs']} epochs, batch {train['batch_size']}, Adam lr "
-        f"{train['lr']}; evaluation: {run['eval_episodes']} episodes per deployment domain on "
-        f"seeds shared by all methods and the expert; episodes of {c['flight']['episode_steps']}"
-        f" steps of {c['flight']['dt']} s",
+        f"- training: {train.epochs} epochs, batch {train.batch_size}, Adam lr "
+        f"{train.lr}; evaluation: {run.eval_episodes} episodes per deployment domain on "
+        f"seeds shared by all methods and the expert; episodes of {duration:g} s in steps of "
+        f"{c.task.flight.dt} s",
     ]
 
 
-def _status_lines(methods: list[Any]) -> list[str]:
+def _status_lines(methods: list[MethodResults]) -> list[str]:
     lines = []
     n_ok = sum(len(m.finished) for m in methods)
     n_fail = sum(len(m.failed) for m in methods)
@@ -42,15 +46,16 @@ def _status_lines(methods: list[Any]) -> list[str]:
                  " Failed and missing jobs are left out of every statistic.")
     for m in methods:
         for seed, job in sorted(m.failed.items()):
-            err = job.get("error") or {}
-            msg = str(err.get("message", "")).splitlines()[0][:200] if err.get("message") else ""
-            lines.append(f"- **FAILED** `{m.name}` seed {seed}: {err.get('type')}: {msg} "
-                         f"(after {len(job.get('rounds') or [])} finished round(s); see "
+            err = job.error
+            msg = err.message.splitlines()[0][:200] if err is not None and err.message else ""
+            lines.append(f"- **FAILED** `{m.name}` seed {seed}: "
+                         f"{err.type if err else 'unknown'}: {msg} "
+                         f"(after {len(job.rounds)} finished round(s); see "
                          f"`{m.name}/seed_{seed}/job.json`)")
     return lines
 
 
-def report_markdown(sweep: dict[str, Any], methods: list[Any], tables: dict[str, str],
+def report_markdown(sweep: SweepRecord, methods: list[MethodResults], tables: dict[str, str],
                     best_vsa: str | None, fig6: dict[str, Any] | None) -> str:
     """The report's text; ``tables`` holds the Markdown of t1, t2, t3 and paper."""
     fig6_text = ("No trajectory file found (no finished job)." if fig6 is None else

@@ -9,7 +9,7 @@ Domains (paper Sec. V-A):
 - ``"dr"``: domain randomisation for collection: the same process with the magnitude uniform in
   [dr_low_fraction, dr_high_fraction] times the deployment maximum (max_ratio m g).
 
-Every draw comes from a generator owned by one episode (see :mod:`tubeaug.envs.flight`), so an
+Every draw comes from a generator owned by one episode (see :mod:`tubeaug.sim.flight`), so an
 episode's disturbances depend only on its seed. The wind stream always draws the same numbers
 whatever the domain (only their scaling differs), so the same seed gives the same gust
 directions and timing in "noise+wind" and "dr".
@@ -17,6 +17,7 @@ directions and timing in "noise+wind" and "dr".
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,14 +25,26 @@ import numpy as np
 from tubeaug.dynamics.state import NX
 from tubeaug.errors import ConfigError, require
 
-DOMAINS = ("noise", "noise+wind", "dr")
+
+class Domain(enum.StrEnum):
+    """The flight domains; members compare equal to (and serialise as) their names."""
+
+    NOISE = "noise"
+    NOISE_WIND = "noise+wind"
+    DR = "dr"
 
 
-def check_domain(domain: str, field: str = "flight.domain") -> None:
-    """Raise :class:`ConfigError` unless ``domain`` is one of :data:`DOMAINS`."""
-    if domain not in DOMAINS:
+#: Where policies are evaluated (paper Sec. V-A: K_target); demonstrations come from NOISE.
+DEPLOYMENT_DOMAINS: tuple[Domain, ...] = (Domain.NOISE, Domain.NOISE_WIND)
+
+
+def check_domain(domain: str, field: str = "flight.domain") -> Domain:
+    """``domain`` as a :class:`Domain`; ConfigError naming ``field`` and the valid names."""
+    try:
+        return Domain(domain)
+    except ValueError:
         raise ConfigError(field, f"unknown domain {domain!r}; valid names: "
-                          + ", ".join(repr(d) for d in DOMAINS))
+                          + ", ".join(repr(d.value) for d in Domain)) from None
 
 
 @dataclass(frozen=True)
@@ -63,10 +76,10 @@ class WindConfig:
 
     def magnitude_range(self, domain: str, weight: float) -> tuple[float, float]:
         """(low, high) gust magnitude [N] in ``domain`` for a vehicle of weight m g [N]."""
-        check_domain(domain)
-        if domain == "noise":
+        domain = check_domain(domain)
+        if domain == Domain.NOISE:
             return 0.0, 0.0
-        if domain == "noise+wind":
+        if domain == Domain.NOISE_WIND:
             return self.min_ratio * weight, self.max_ratio * weight
         top = self.max_ratio * weight
         return self.dr_low_fraction * top, self.dr_high_fraction * top

@@ -13,16 +13,17 @@ sequences at reset. The arithmetic of the simulator is element-wise per vehicle,
 trajectory is bit-identical whether it runs alone or in a batch, and the same seed gives the same
 initial state and noise in every domain.
 
-The closed loop reads::
+The batch is stepped with commands for every episode (an ended episode ignores its row)::
 
     env = FlightEnv(FlightConfig(domain="noise+wind"))
-    obs = env.reset(seeds, x_des0)
-    while not obs.done.all():
-        obs = env.step(controller.act(obs))
+    state = env.reset(seeds, windows[0, 0])
+    while not state.done.all():
+        state = env.step(u)  # u (B, 3), e.g. from one agent per episode: see sim.loop.rollout
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -31,11 +32,15 @@ import numpy as np
 from tubeaug.dynamics.params import VehicleParams
 from tubeaug.dynamics.quadrotor import AttitudeConfig, Quadrotor
 from tubeaug.dynamics.state import NU, NX, OTHER_INDEX, full_to_linear, linear_to_full
-from tubeaug.envs.disturbances import NoiseConfig, WindConfig, check_domain, draw_wind_steps
-from tubeaug.envs.outcome import InputConstraints, Outcome, StateConstraints
 from tubeaug.errors import ConfigError, require
-from tubeaug.trajectories.base import reference_windows
-from tubeaug.trajectories.lemniscate import Lemniscate
+from tubeaug.sim.disturbances import (
+    Domain,
+    NoiseConfig,
+    WindConfig,
+    check_domain,
+    draw_wind_steps,
+)
+from tubeaug.sim.outcome import InputConstraints, Outcome, StateConstraints
 
 STREAM_INIT = 0
 STREAM_NOISE = 1
@@ -57,7 +62,7 @@ class FlightConfig:
     """Configuration of the flight environment.
 
     Attributes:
-        domain: "noise", "noise+wind" or "dr" (see :mod:`tubeaug.envs.disturbances`).
+        domain: "noise", "noise+wind" or "dr" (a :class:`~tubeaug.sim.disturbances.Domain`).
         dt: control period Ts [s].
         physics_dt: RK4 step [s]; dt and attitude_dt are integer multiples of it.
         attitude_dt: attitude controller period [s].
@@ -74,7 +79,7 @@ class FlightConfig:
         noise: sensing noise.
     """
 
-    domain: str = "noise"
+    domain: Domain = Domain.NOISE
     dt: float = 0.1
     physics_dt: float = 0.005
     attitude_dt: float = 0.01
@@ -91,7 +96,7 @@ class FlightConfig:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
 
     def __post_init__(self) -> None:
-        check_domain(self.domain)
+        object.__setattr__(self, "domain", check_domain(self.domain))
         require(self.dt > 0, "flight.dt", f"must be positive, got {self.dt}")
         require(self.physics_dt > 0, "flight.physics_dt", "must be positive")
         require(_multiple(self.attitude_dt, self.physics_dt) is not None, "flight.attitude_dt",
@@ -103,6 +108,10 @@ class FlightConfig:
         require(self.episode_steps > 0, "flight.episode_steps", "must be positive")
         for name in ("init_position_xy", "init_position_z", "init_velocity", "init_tilt"):
             require(getattr(self, name) >= 0, f"flight.{name}", "must be >= 0")
+
+    def in_domain(self, domain: str) -> FlightConfig:
+        """This configuration in another domain (validated)."""
+        return dataclasses.replace(self, domain=check_domain(domain))
 
     @property
     def init_half_width(self) -> np.ndarray:
@@ -281,10 +290,3 @@ class FlightEnv:
         return dict(step=self._step, time=self._step * self.config.dt, s=self._s.copy(),
                     x=self._x.copy(), o=self._o.copy(), outcome=self._outcome.copy(),
                     done=self._done.copy())
-
-
-def episode_reference(config: FlightConfig, horizon: int) -> tuple[Lemniscate, np.ndarray]:
-    """The figure-eight flown in episodes of ``config`` and its reference windows
-    (episode_steps + 1, horizon + 1, 8): window t holds x_des(t dt + i dt), i = 0..horizon."""
-    traj = Lemniscate(duration=config.episode_steps * config.dt, gravity=config.vehicle.gravity)
-    return traj, reference_windows(traj, config.dt, horizon, config.episode_steps + 1)

@@ -13,18 +13,26 @@ from __future__ import annotations
 
 import csv
 import io
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from tubeaug.eval.metrics import confidence_interval
-from tubeaug.eval.report_figures import figure_curves, figure_trajectory
-from tubeaug.eval.sweep import JOB_FILE, atomic_write_text, read_job, read_sweep
-from tubeaug.learning.methods import MethodSpec
+from tubeaug.eval.records import DomainMetrics
+from tubeaug.experiments.report_figures import figure_curves, figure_trajectory
+from tubeaug.experiments.report_text import report_markdown
+from tubeaug.experiments.results import (
+    DOMAINS,
+    MethodResults,
+    gap,
+    load_results,
+    nanmean,
+    success,
+)
+from tubeaug.io import atomic_write_text
+from tubeaug.sim.disturbances import Domain
 
-DOMAINS = (("noise", "noise"), ("wind", "noise+wind"))
 # The paper's Table I (SV-C): baselines after 150 demonstrations, VSA after 2.
 # (easy, safe, success noise %, success noise+wind %, gap noise %, gap noise+wind %,
 #  demonstrations to >= 90 % noise, noise+wind)
@@ -48,93 +56,6 @@ PAPER_TABLE_2 = {"policy": {"pos_noise": 0.332, "pos_wind": 0.593, "vel_noise": 
 # Table III [ms]: mean, std, min, max.
 PAPER_TABLE_3 = {"expert (CVXPY)": (15.70, 13.37, 7.37, 76.56),
                  "policy (PyTorch)": (0.89, 0.03, 0.84, 1.02)}
-SUCCESS_TARGET = 0.9
-
-
-@dataclass
-class MethodResults:
-    """The jobs of one method: finished ones (with their round records) and the others."""
-
-    name: str
-    finished: dict[int, dict[str, Any]]
-    failed: dict[int, dict[str, Any]]
-    missing: tuple[int, ...]
-
-    @property
-    def spec(self) -> MethodSpec:
-        return MethodSpec.parse(self.name)
-
-    def final(self, key: str) -> np.ndarray:
-        """``key`` of each finished job's final round (NaN where absent)."""
-        return np.array([_num(j["rounds"][-1].get(key)) for j in self.finished.values()])
-
-    def jobs_cell(self) -> str:
-        n = len(self.finished) + len(self.failed) + len(self.missing)
-        extra = [f"{len(self.failed)} failed"] * bool(self.failed) + [
-            f"{len(self.missing)} not run"] * bool(self.missing)
-        return f"{len(self.finished)}/{n}" + (f" ({', '.join(extra)})" if extra else "")
-
-    def curve(self) -> list[dict[str, Any]]:
-        """Per round: demonstrations, success mean/CI per domain, mean cumulative time."""
-        jobs = list(self.finished.values())
-        n_rounds = min((len(j["rounds"]) for j in jobs), default=0)
-        rows = []
-        for m in range(n_rounds):
-            recs = [j["rounds"][m] for j in jobs]
-            row: dict[str, Any] = {"method": self.name, "round": m,
-                                   "demonstrations": recs[0]["demonstrations"],
-                                   "seeds": len(recs)}
-            for key, _ in DOMAINS:
-                mean, lo, hi = confidence_interval(
-                    np.array([_num(r.get(f"success_rate_{key}")) for r in recs]))
-                row.update({f"success_{key}": mean, f"success_{key}_lo": lo,
-                            f"success_{key}_hi": hi})
-            row["cumulative_time_s"] = float(np.mean([r["cumulative_time_s"] for r in recs]))
-            rows.append(row)
-        return rows
-
-    def demos_to_target(self, key: str) -> str:
-        for row in self.curve():
-            if np.isfinite(row[f"success_{key}"]) and row[f"success_{key}"] >= SUCCESS_TARGET:
-                return str(row["demonstrations"])
-        return "-"
-
-    def safe(self) -> bool:
-        return all(r.get("collection_violations", 0) == 0
-                   for j in self.finished.values() for r in j["rounds"])
-
-    def rank_key(self) -> tuple[float, float, float]:
-        """Best = highest wind success, then noise success, then lowest wind expert gap."""
-        def mean(k: str) -> float:
-            v = self.final(k)
-            v = v[np.isfinite(v)]
-            return float(v.mean()) if v.size else float("nan")
-        gap = mean("expert_gap_wind")
-        return (-np.nan_to_num(mean("success_rate_wind"), nan=-1.0),
-                -np.nan_to_num(mean("success_rate_noise"), nan=-1.0),
-                gap if np.isfinite(gap) else np.inf)
-
-
-def _num(v: Any) -> float:
-    return float(v) if isinstance(v, int | float) and v is not None else float("nan")
-
-
-def load_results(results_dir: Path) -> tuple[dict[str, Any], list[MethodResults]]:
-    """``sweep.json`` and every method's jobs."""
-    sweep = read_sweep(results_dir)
-    out = []
-    for name in sweep["methods"]:
-        finished, failed, missing = {}, {}, []
-        for seed in sweep["seeds"]:
-            job = read_job(Path(results_dir) / name / f"seed_{seed}" / JOB_FILE)
-            if job is None:
-                missing.append(seed)
-            elif job.get("status") == "finished" and job.get("rounds"):
-                finished[seed] = job
-            else:
-                failed[seed] = job
-        out.append(MethodResults(name, finished, failed, tuple(missing)))
-    return sweep, out
 
 
 def _fmt(v: float, digits: int = 1) -> str:
@@ -187,13 +108,13 @@ def table_1(methods: list[MethodResults]) -> tuple[str, str]:
                             + ["", "", 0, len(mr.failed), len(mr.missing)])
             continue
         cells, nums = [], []
-        for metric, scale in (("success_rate", 100.0), ("expert_gap", 1.0)):
-            for key, _ in DOMAINS:
-                c, n = _ci_cell(mr.final(f"{metric}_{key}"), scale,
-                                bounds=(0.0, 100.0) if metric == "success_rate" else None)
+        for metric, scale in ((success, 100.0), (gap, 1.0)):
+            for _, domain in DOMAINS:
+                c, n = _ci_cell(mr.final(domain, metric), scale,
+                                bounds=(0.0, 100.0) if metric is success else None)
                 cells.append(c)
                 nums += n
-        demos = int(next(iter(mr.finished.values()))["rounds"][-1]["demonstrations"])
+        demos = next(iter(mr.finished.values())).rounds[-1].demonstrations
         safe = "Yes" if mr.safe() else "No"
         d90 = [mr.demos_to_target(k) for k, _ in DOMAINS]
         md_rows.append([mr.name, easy, safe, demos, *cells, *d90, mr.jobs_cell()])
@@ -223,11 +144,13 @@ def table_2(methods: list[MethodResults]) -> tuple[str, str, str | None]:
     if best is None:
         return _table(head, []), _csv(csv_head, []), None
     rows, crow = [], []
-    for who, prefix in ((best.name, ""), ("expert", "expert_")):
+    for who in (best.name, "expert"):
         cells, nums = [], []
-        for q in ("pos", "vel"):
-            for key, _ in DOMAINS:
-                c, n = _ci_cell(best.final(f"{prefix}{q}_mse_{key}"), digits=3)
+        for q in ("pos_mse", "vel_mse"):
+            for _, domain in DOMAINS:
+                def metric(m: DomainMetrics, q: str = q, who: str = who) -> float:
+                    return float(getattr(m.expert if who == "expert" else m.policy, q))
+                c, n = _ci_cell(best.final(domain, metric), digits=3)
                 cells.append(c)
                 nums += n
         rows.append([who, *cells])
@@ -235,16 +158,19 @@ def table_2(methods: list[MethodResults]) -> tuple[str, str, str | None]:
     return _table(head, rows), _csv(csv_head, crow), best.name
 
 
-def _pooled(methods: list[MethodResults], prefix: str) -> list[float]:
+def _pooled(methods: list[MethodResults], who: str) -> list[float]:
     """(mean, std, min, max) [ms] pooled over the final-round evaluations (both domains) of
     the given methods' finished jobs, each evaluation set weighted equally."""
-    means, stds, mins, maxs = [], [], [], []
+    means: list[float] = []
+    stds: list[float] = []
+    mins: list[float] = []
+    maxs: list[float] = []
     for mr in methods:
-        for key, _ in DOMAINS:
-            means += list(mr.final(f"{prefix}_ms_per_action_{key}"))
-            stds += list(mr.final(f"{prefix}_ms_per_action_std_{key}"))
-            mins += list(mr.final(f"{prefix}_ms_per_action_min_{key}"))
-            maxs += list(mr.final(f"{prefix}_ms_per_action_max_{key}"))
+        for _, domain in DOMAINS:
+            for stat, acc in (("mean", means), ("std", stds), ("min", mins), ("max", maxs)):
+                def metric(m: DomainMetrics, stat: str = stat) -> float:
+                    return float(getattr(getattr(m, who).ms_per_action, stat))
+                acc += list(mr.final(domain, metric))
     m, s = np.array(means), np.array(stds)
     ok = np.isfinite(m)
     if not ok.any():
@@ -288,19 +214,14 @@ def paper_comparison(methods: list[MethodResults]) -> str:
         paper = PAPER_TABLE_1.get(mr.name)
         if paper is None or not mr.finished:
             continue
-        ours = [_nanmean(mr.final("success_rate_noise")) * 100,
-                _nanmean(mr.final("success_rate_wind")) * 100,
-                _nanmean(mr.final("expert_gap_noise")), _nanmean(mr.final("expert_gap_wind"))]
+        ours = [nanmean(mr.final(Domain.NOISE, success)) * 100,
+                nanmean(mr.final(Domain.NOISE_WIND, success)) * 100,
+                nanmean(mr.final(Domain.NOISE, gap)), nanmean(mr.final(Domain.NOISE_WIND, gap))]
         cells = [f"{_fmt(o)} / {p:.1f}" for o, p in zip(ours, paper[2:6], strict=True)]
         rows.append([mr.name, f"{'Yes' if mr.safe() else 'No'} / {paper[1]}", *cells,
                      f"{mr.demos_to_target('noise')} / {paper[6]}",
                      f"{mr.demos_to_target('wind')} / {paper[7]}"])
     return _table(head, rows) if rows else ""
-
-
-def _nanmean(v: np.ndarray) -> float:
-    v = v[np.isfinite(v)]
-    return float(v.mean()) if v.size else float("nan")
 
 
 def make_report(results_dir: Path) -> Path:
@@ -309,8 +230,6 @@ def make_report(results_dir: Path) -> Path:
     Returns:
         The path of ``report.md``.
     """
-    from tubeaug.eval.report_text import report_markdown
-
     results_dir = Path(results_dir)
     sweep, methods = load_results(results_dir)
     out = results_dir / "report"

@@ -24,10 +24,8 @@ collection round into one ``with`` block).
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import fcntl
 import json
-import os
 import shutil
 import sys
 import time
@@ -42,6 +40,7 @@ import h5py
 import numpy as np
 
 from tubeaug.errors import ConfigError, require
+from tubeaug.io import atomic_path, to_jsonable
 from tubeaug.learning.records import AugmentedSamples, Demonstration
 
 FORMAT = "tubeaug.dataset"
@@ -116,27 +115,15 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def _to_json(value: Any) -> Any:
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return dataclasses.asdict(value)
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, Path):
-        return str(value)
-    raise TypeError(f"{type(value).__name__} is not JSON-serialisable")
-
-
 def _dumps(value: Any, field: str) -> str:
     try:
-        return json.dumps(value, sort_keys=True, default=_to_json)
+        return json.dumps(to_jsonable(value), sort_keys=True)
     except (TypeError, ValueError) as exc:
         raise ConfigError(field, f"cannot be stored as JSON: {exc}") from exc
 
 
 @contextlib.contextmanager
-def _guard(path: Path, what: str) -> Iterator[None]:
+def guard(path: Path, what: str) -> Iterator[None]:
     """Turn h5py's low-level errors while ``what`` into one ConfigError naming the file."""
     try:
         yield
@@ -156,7 +143,7 @@ def open_checked(path: str | Path, **kwargs: Any) -> h5py.File:
     """
     path = Path(path)
     require(path.is_file(), str(path), "dataset file does not exist")
-    with _guard(path, "open it"):
+    with guard(path, "open it"):
         f = h5py.File(path, "r", **kwargs)
     try:
         _validate(f, path)
@@ -167,7 +154,7 @@ def open_checked(path: str | Path, **kwargs: Any) -> h5py.File:
 
 
 def _validate(f: h5py.File, path: Path) -> None:
-    with _guard(path, "read its metadata"):
+    with guard(path, "read its metadata"):
         fmt = f.attrs.get("format")
         if isinstance(fmt, bytes):
             fmt = fmt.decode()
@@ -200,7 +187,7 @@ def _group_info(grp: h5py.Group) -> GroupInfo:
 def dataset_info(path: str | Path) -> DatasetInfo:
     """File-level metadata and group list of a dataset file (validated)."""
     path = Path(path)
-    with open_checked(path) as f, _guard(path, "read its metadata"):
+    with open_checked(path) as f, guard(path, "read its metadata"):
         return DatasetInfo(
             path=path, schema_version=int(f.attrs["schema_version"]),
             config=json.loads(f.attrs["config"]), seeds=tuple(json.loads(f.attrs["seeds"])),
@@ -214,7 +201,7 @@ def read_demonstrations(path: str | Path) -> list[Demonstration]:
     """All demonstrations of a file, in the order they were appended."""
     path = Path(path)
     out = []
-    with open_checked(path) as f, _guard(path, "read its demonstrations"):
+    with open_checked(path) as f, guard(path, "read its demonstrations"):
         for _, g in sorted(f.get("demos", {}).items()):
             arrays = {k: g[k][()] for k in DEMO_FIELDS}
             image = g["image"][()] if g.attrs["has_image"] else None
@@ -227,7 +214,7 @@ def read_samples(path: str | Path) -> list[AugmentedSamples]:
     """All augmented sample blocks of a file, in the order they were appended."""
     path = Path(path)
     out = []
-    with open_checked(path) as f, _guard(path, "read its samples"):
+    with open_checked(path) as f, guard(path, "read its samples"):
         for _, g in sorted(f.get("samples", {}).items()):
             arrays = {k: g[k][()] for k in SAMPLE_FIELDS}
             image = g["image"][()] if g.attrs["has_image"] else None
@@ -264,26 +251,28 @@ class DatasetWriter:
         require(len(self._config) < 60_000, "dataset.config",
                 f"JSON form is {len(self._config)} bytes; HDF5 attributes hold < 64 kB")
         self._seeds = [int(s) for s in seeds]
-        self._tmp = self.path.parent / f".{self.path.name}.tmp-{os.getpid()}"
         self._lock_path = self.path.parent / f".{self.path.name}.lock"
         self._lock: Any = None
         self._file: h5py.File | None = None
+        self._stack: contextlib.ExitStack | None = None
 
     def __enter__(self) -> DatasetWriter:
         require(self.path.parent.is_dir(), str(self.path), "parent folder does not exist")
         self._lock = open(self._lock_path, "w")  # noqa: SIM115 -- held until __exit__
         fcntl.flock(self._lock, fcntl.LOCK_EX)
+        self._stack = contextlib.ExitStack()
         try:
             # Under the lock no other writer is active: temporary files left here were
             # abandoned by a writer that crashed or was killed.
             for stale in self.path.parent.glob(f".{self.path.name}.tmp-*"):
                 stale.unlink(missing_ok=True)
+            tmp = self._stack.enter_context(atomic_path(self.path))
             if self.path.exists():
                 open_checked(self.path).close()
-                shutil.copyfile(self.path, self._tmp)
-                self._file = h5py.File(self._tmp, "a")
+                shutil.copyfile(self.path, tmp)
+                self._file = h5py.File(tmp, "a")
             else:
-                self._file = h5py.File(self._tmp, "w")
+                self._file = h5py.File(tmp, "w")
                 self._file.attrs["format"] = FORMAT
                 self._file.attrs["schema_version"] = SCHEMA_VERSION
                 self._file.attrs["created_utc"] = _utc()
@@ -293,48 +282,36 @@ class DatasetWriter:
             f.attrs["seeds"] = json.dumps(json.loads(f.attrs["seeds"]) + self._seeds)
             f.attrs["versions"] = json.dumps(_versions(), sort_keys=True)
             f.attrs["updated_utc"] = _utc()
-        except BaseException:
-            self._abort()
+        except BaseException as exc:
+            self._finish(exc)
             raise
         return self
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
-        if exc_type is not None:
-            self._abort()
-            return
+        self._finish(exc)
+
+    def _finish(self, exc: BaseException | None) -> None:
+        """Close the file; publish it (``exc`` None) or discard it; release the lock."""
+        stack, self._stack = self._stack, None
         try:
-            assert self._file is not None
-            self._file.close()
-            self._file = None
-            with open(self._tmp, "rb+") as fh:
-                os.fsync(fh.fileno())
-            os.replace(self._tmp, self.path)
-            dir_fd = os.open(self.path.parent, os.O_RDONLY)
-            try:
-                os.fsync(dir_fd)
-            finally:
-                os.close(dir_fd)
-        except BaseException:
-            self._abort()
+            if self._file is not None:
+                f, self._file = self._file, None
+                f.close()
+        except BaseException as err:
+            exc = exc or err
             raise
         finally:
-            self._unlock()
-
-    def _abort(self) -> None:
-        if self._file is not None:
-            with contextlib.suppress(Exception):
-                self._file.close()
-            self._file = None
-        with contextlib.suppress(FileNotFoundError):
-            self._tmp.unlink()
-        self._unlock()
-
-    def _unlock(self) -> None:
-        if self._lock is not None:
-            fcntl.flock(self._lock, fcntl.LOCK_UN)
-            self._lock.close()
-            self._lock = None
+            try:
+                if stack is not None and exc is None:
+                    stack.close()  # fsync and rename over the original
+                elif stack is not None:
+                    stack.__exit__(type(exc), exc, exc.__traceback__)  # delete the temporary
+            finally:
+                if self._lock is not None:
+                    fcntl.flock(self._lock, fcntl.LOCK_UN)
+                    self._lock.close()
+                    self._lock = None
 
     def _new_group(self, kind: str) -> tuple[h5py.Group, int]:
         require(self._file is not None, "dataset", "use DatasetWriter inside a `with` block")

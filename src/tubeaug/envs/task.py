@@ -1,0 +1,123 @@
+"""The tracking task: the reference, the flight environment and the expert that demonstrates it.
+
+A :class:`Task` is built once from a :class:`TaskConfig` and shared by everything of a run:
+its reference windows (computed once, checked once against the tightened constraints X_bar),
+its flight configuration, the plant facts the expert is told (:func:`tubeaug.control.plant.
+plant_of`), the expert's offline design (cached), and the stage cost of the expert gap and the
+Gymnasium reward. So the expert that labels the demonstrations is the one the evaluation
+compares against, designed once.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tubeaug.control.config import ExpertConfig
+from tubeaug.control.cost import StageCost
+from tubeaug.control.design import ExpertDesign, design_expert
+from tubeaug.control.expert import RTMPCExpert
+from tubeaug.control.plant import Plant, plant_of
+from tubeaug.errors import require
+from tubeaug.sim.flight import FlightConfig
+from tubeaug.sim.loop import Agent, EpisodeResult, ImageSource, rollout
+from tubeaug.trajectories.base import Trajectory, check_reference_feasible, reference_windows
+from tubeaug.trajectories.lemniscate import Lemniscate
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """The task.
+
+    Attributes:
+        trajectory: the reference (default: the paper's figure-eight). Its ``duration`` sets the
+            episode length: ``flight.episode_steps`` is replaced by duration / dt, and its
+            gravity by the vehicle's.
+        flight: the environment: vehicle, attitude loop, constraints, noise, wind, domain.
+        expert: the expert's tuning.
+    """
+
+    trajectory: Lemniscate = field(default_factory=Lemniscate)
+    flight: FlightConfig = field(default_factory=FlightConfig)
+    expert: ExpertConfig = field(default_factory=ExpertConfig)
+
+    def __post_init__(self) -> None:
+        steps = self.trajectory.duration / self.flight.dt
+        require(round(steps) >= 1 and abs(steps - round(steps)) < 1e-6, "trajectory.duration",
+                f"must be a positive multiple of the control period {self.flight.dt} s, got "
+                f"{self.trajectory.duration} s")
+
+
+@dataclass(frozen=True, eq=False)
+class Task:
+    """A built task (see the module docstring); make it with :func:`build_task`.
+
+    Attributes:
+        config: what it was built from.
+        trajectory: the reference x_des(t).
+        flight: the environment, with the episode length of the trajectory.
+        expert: the expert's tuning.
+        plant: what the expert is told about the plant (V, X, U, tau, ...).
+        design: the expert's offline design (shared, read-only).
+        windows: (T + 1, N + 1, 8) reference windows of an episode: window t holds
+            x_des(t dt + i dt), i = 0..N (read-only).
+        cost: the stage cost with the expert's Q, R.
+    """
+
+    config: TaskConfig
+    trajectory: Trajectory
+    flight: FlightConfig
+    expert: ExpertConfig
+    plant: Plant
+    design: ExpertDesign
+    windows: np.ndarray
+    cost: StageCost
+
+    @property
+    def horizon(self) -> int:
+        """N, the MPC's horizon; windows hold N + 1 states."""
+        return self.expert.horizon
+
+    @property
+    def episode_steps(self) -> int:
+        return self.flight.episode_steps
+
+    def new_expert(self) -> RTMPCExpert:
+        """A fresh expert agent on the shared design."""
+        return RTMPCExpert(self.design, self.expert.horizon, self.expert.qp_primal_tol)
+
+    def fly(self, agents: Sequence[Agent], seeds: Sequence[int], domain: str,
+            render: ImageSource | None = None, on_step: Callable[[int], None] | None = None,
+            keep_images: bool = False) -> list[EpisodeResult]:
+        """Fly one agent per seed in ``domain`` on this task (see :func:`tubeaug.sim.loop.
+        rollout`)."""
+        return rollout(agents, seeds, self.flight.in_domain(domain), self.windows, render,
+                       on_step, keep_images)
+
+
+@functools.lru_cache(maxsize=8)
+def build_task(config: TaskConfig | None = None) -> Task:
+    """The task of ``config`` (default: the paper's), built once per configuration.
+
+    Raises:
+        ConfigError: a trajectory that does not fit the control period, a tube that empties a
+            constraint, or a reference that leaves the tightened constraints X_bar (saying
+            where and by how much).
+    """
+    cfg = config if config is not None else TaskConfig()
+    flight = cfg.flight
+    traj = dataclasses.replace(cfg.trajectory, gravity=flight.vehicle.gravity)
+    steps = int(round(traj.duration / flight.dt))
+    flight = dataclasses.replace(flight, episode_steps=steps)
+    plant = plant_of(flight)
+    design = design_expert(cfg.expert, plant)
+    windows = reference_windows(traj, flight.dt, cfg.expert.horizon, steps + 1)
+    check_reference_feasible(windows, design.X_bar.lower, design.X_bar.upper,
+                             field="trajectory")
+    windows.setflags(write=False)
+    return Task(config=cfg, trajectory=traj, flight=flight, expert=cfg.expert, plant=plant,
+                design=design, windows=windows, cost=StageCost.of(cfg.expert))

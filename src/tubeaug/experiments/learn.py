@@ -1,0 +1,190 @@
+"""``tubeaug learn``: the main job. From ONE expert demonstration (per method), augment, train,
+and evaluate the policy against the expert in both deployment domains; write the policy, its
+ONNX file, plots, ``results.json`` and ``report.md`` into the output folder.
+
+Rerunning the same command in the same folder resumes: finished rounds are read back, an
+interrupted training continues from its last epoch (see :mod:`tubeaug.learning.pipeline`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tubeaug.envs.task import TaskConfig, build_task
+from tubeaug.errors import ConfigError, require
+from tubeaug.eval.evaluate import ExpertBaseline
+from tubeaug.eval.pair import EpisodePair
+from tubeaug.eval.records import DomainMetrics
+from tubeaug.io import atomic_write_text, dumps, write_json
+from tubeaug.learning.methods import MethodSpec
+from tubeaug.learning.pipeline import PAIR_FILE, RoundRecord, RunConfig, round_dir, run_method
+from tubeaug.machine import MachineInfo
+from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS
+from tubeaug.vision.camera import CameraConfig
+from tubeaug.vision.pool import RendererPool
+from tubeaug.vision.renderer import Renderer
+from tubeaug.vision.world import WorldConfig
+
+
+@dataclass(frozen=True)
+class LearnConfig:
+    """The main job.
+
+    Attributes:
+        preset: name of the preset these values came from (recorded in the results).
+        methods: methods to train, each from its own demonstration(s) (see
+            :mod:`tubeaug.learning.methods`); the first one's policy is the job's policy.
+        seed: method seed (collection, initialisation, sample order).
+        out: output folder.
+        run: rounds, demonstrations, evaluation episodes, training and architecture.
+        task: the task (reference, environment, expert).
+        world: the world the camera sees (default: the procedural room).
+        camera: the onboard camera.
+        render_workers: renderer processes (1: render in this process).
+    """
+
+    preset: str = "quick"
+    methods: tuple[str, ...] = ("vsa-100+bc", "bc")
+    seed: int = 0
+    out: Path = Path("runs/learn")
+    run: RunConfig = field(default_factory=RunConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
+    world: WorldConfig = field(default_factory=WorldConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    render_workers: int = 1
+
+    def __post_init__(self) -> None:
+        require(len(self.methods) > 0, "methods", "need at least one method")
+        for name in self.methods:
+            MethodSpec.parse(name)
+        require(self.seed >= 0, "seed", "must be a non-negative integer")
+        require(self.render_workers >= 1, "render_workers", "must be >= 1")
+
+
+@dataclass(frozen=True)
+class LearnResult:
+    """What the main job measured (``results.json``, ``--json``).
+
+    Attributes:
+        preset: the preset's name.
+        method: the job's policy (the first method).
+        rounds: the final round record of each method.
+        wall_time_s: wall time of this run of the job [s].
+        machine: where it ran.
+    """
+
+    preset: str
+    method: str
+    rounds: dict[str, RoundRecord]
+    wall_time_s: float
+    machine: MachineInfo
+
+
+COLUMNS = (("success %", "success_rate", 100.0), ("expert gap %", "expert_gap", 1.0),
+           ("pos MSE m^2", "pos_mse", 1.0), ("vel MSE m^2/s^2", "vel_mse", 1.0))
+
+
+def _fmt(v: float | int | None) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return "nan" if not np.isfinite(v) else f"{v:.3g}"
+    return str(v)
+
+
+def _cell(m: DomainMetrics, key: str, expert: bool) -> float:
+    if key == "expert_gap":
+        return 0.0 if expert else m.expert_gap
+    return float(getattr(m.expert if expert else m.policy, key))
+
+
+def results_table(rounds: dict[str, RoundRecord]) -> str:
+    """Markdown table of the job's results: one row per method plus the expert."""
+    head = ["method", "demos"] + [f"{k} ({d})" for k, _, _ in COLUMNS
+                                  for d in ("noise", "wind")] + ["policy ms/action"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    evaluated = {n: r for n, r in rounds.items() if r.evaluation is not None}
+    for name, rec in evaluated.items():
+        ev = rec.evaluation
+        assert ev is not None
+        cells = [name, _fmt(rec.demonstrations)]
+        cells += [_fmt(_cell(ev[d], key, False) * scale) for _, key, scale in COLUMNS
+                  for d in DEPLOYMENT_DOMAINS]
+        cells.append(_fmt(ev[DEPLOYMENT_DOMAINS[0]].policy.ms_per_action.mean))
+        lines.append("| " + " | ".join(cells) + " |")
+    if evaluated:
+        ev = next(iter(evaluated.values())).evaluation
+        assert ev is not None
+        cells = ["expert (RTMPC)", "-"]
+        cells += [_fmt(_cell(ev[d], key, True) * scale) for _, key, scale in COLUMNS
+                  for d in DEPLOYMENT_DOMAINS]
+        cells.append(_fmt(ev[DEPLOYMENT_DOMAINS[0]].expert.ms_per_action.mean))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _claim(cfg: LearnConfig) -> Path:
+    """Create ``cfg.out`` or check that it holds this configuration's results."""
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stamp = out / "config.json"
+    mine = dumps(cfg)
+    if stamp.exists() and stamp.read_text().strip() != mine:
+        raise ConfigError(str(out), "holds results of another configuration; pass a new --out "
+                                    "folder or delete this one to start over")
+    atomic_write_text(stamp, mine + "\n")
+    return out
+
+
+def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
+    """Run (or resume) the main job."""
+    log = print if progress else (lambda _msg: None)
+    out = _claim(cfg)
+    t_start = time.perf_counter()
+    task = build_task(cfg.task)
+    run_cfg = dataclasses.replace(cfg.run, train=dataclasses.replace(cfg.run.train,
+                                                                     progress=progress))
+    baseline = ExpertBaseline(task, cfg.run.eval_episodes)
+    renderer = (RendererPool(cfg.world, cfg.camera, workers=cfg.render_workers)
+                if cfg.render_workers > 1 else Renderer(cfg.world, cfg.camera))
+    rounds: dict[str, RoundRecord] = {}
+    try:
+        for name in cfg.methods:
+            spec = MethodSpec.parse(name)
+            rounds[spec.name] = run_method(spec, cfg.seed, task, run_cfg, out / spec.name,
+                                           baseline, renderer.render_states, log=log)[-1]
+    finally:
+        renderer.close()
+    first = next(iter(rounds))
+    final_dir = round_dir(out / first, cfg.run.rounds - 1)
+    shutil.copyfile(final_dir / "train" / "policy.pt", out / "policy.pt")
+    shutil.copyfile(final_dir / "policy.onnx", out / "policy.onnx")
+    EpisodePair.load(final_dir / PAIR_FILE).plot(out / "trajectory_wind", first)
+    result = LearnResult(cfg.preset, first, rounds, time.perf_counter() - t_start,
+                         MachineInfo.here())
+    table = results_table(rounds)
+    write_json(out / "results.json", result)
+    atomic_write_text(out / "report.md", _report(cfg, table, result))
+    log("\n" + table)
+    return result
+
+
+def _report(cfg: LearnConfig, table: str, result: LearnResult) -> str:
+    return "\n".join([
+        f"# tubeaug learn — preset `{cfg.preset}`", "",
+        f"Methods {', '.join(cfg.methods)}; {cfg.run.demos_per_round} demonstration(s) per round, "
+        f"{cfg.run.rounds} round(s); {cfg.run.train.epochs} epochs; "
+        f"{cfg.run.eval_episodes} evaluation episodes per domain on seeds shared with the expert.",
+        "", table, "",
+        "Success: no state-constraint violation at any physics step. Expert gap: relative "
+        "stage-cost difference to the expert on the same episodes, both successful. MSE over "
+        "successful episodes.", "",
+        "![policy under wind](trajectory_wind.png)", "",
+        f"Wall time {result.wall_time_s:.0f} s on {result.machine.cpu} "
+        f"({', '.join(result.machine.isa)}).", ""])

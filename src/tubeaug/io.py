@@ -1,0 +1,205 @@
+"""Files that survive a crash, and frozen dataclasses as JSON: the one place for both.
+
+Atomic writes: :func:`atomic_path` yields a temporary path beside the target,
+``.<name>.tmp-<pid>``; when the block exits normally the file is flushed to disk and renamed over
+the target (a rename is atomic on POSIX file systems), otherwise it is deleted. Readers therefore
+see either the previous file or the complete new one, never half of one. Every writer of the
+project (JSON records, policies and checkpoints, ONNX files, figures, videos, arrays) goes
+through it.
+
+JSON of dataclasses: :func:`to_jsonable` turns (nested) dataclasses, Enums, paths, tuples and
+numpy values into JSON types; :func:`from_dict` builds a dataclass back from such a mapping,
+following the field types (nested dataclasses, ``X | None``, tuples, lists, dicts with Enum keys,
+Enums, paths) and rejecting unknown keys with a :class:`~tubeaug.errors.ConfigError` that names
+the key, so a typo or a record of another schema never falls back to defaults silently. The
+same function loads YAML presets (:mod:`tubeaug.configs`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import enum
+import json
+import os
+import types
+import typing
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
+
+from tubeaug.errors import ConfigError
+
+T = TypeVar("T")
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """A temporary path to write ``path`` through; renamed over it when the block succeeds.
+
+    The parent folder is created if needed. Stale temporary files of a killed writer are left
+    for the next writer of the same name to overwrite (their names carry the writer's pid).
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
+    try:
+        yield tmp
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+        dir_fd = os.open(target.parent, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)  # the rename itself reaches the disk
+        finally:
+            os.close(dir_fd)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically; returns the path."""
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+    return Path(path)
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically; returns the path."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def to_jsonable(obj: Any) -> Any:
+    """JSON types for dataclasses (recursively), Enums (their value), paths (str), tuples and
+    sets (lists), numpy scalars and arrays (Python numbers, nested lists)."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: to_jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, enum.Enum):
+        return to_jsonable(obj.value)
+    if isinstance(obj, Mapping):
+        return {str(to_jsonable(k)): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple | set | frozenset):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if obj is None or isinstance(obj, bool | int | float | str):
+        return obj
+    raise TypeError(f"{type(obj).__name__} is not JSON-serialisable")
+
+
+def dumps(obj: Any) -> str:
+    """Indented, key-sorted JSON of ``obj`` (NaN written as ``NaN``, as Python's json does)."""
+    return json.dumps(to_jsonable(obj), indent=2, sort_keys=True)
+
+
+def write_json(path: str | Path, obj: Any) -> Path:
+    """Write ``obj`` (a dataclass or JSON-able value) as JSON to ``path`` atomically."""
+    return atomic_write_text(path, dumps(obj) + "\n")
+
+
+def read_json(path: str | Path, cls: type[T]) -> T:
+    """The dataclass ``cls`` stored at ``path`` by :func:`write_json`.
+
+    Raises:
+        ConfigError: missing or unreadable file, invalid JSON, or content that does not fit
+            ``cls`` (unknown or mistyped keys), naming the file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(str(path), "file does not exist")
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise ConfigError(str(path), f"is not readable JSON ({err})") from err
+    return from_dict(cls, data, str(path))
+
+
+def from_dict(cls: type[T], data: Any, where: str = "") -> T:
+    """Build dataclass ``cls`` from the mapping ``data``, converting values by the field types.
+
+    Raises:
+        ConfigError: ``data`` is not a mapping, has a key that is not a field of ``cls``
+            (naming it and the valid ones), or a value of the wrong kind.
+    """
+    if not (dataclasses.is_dataclass(cls) and isinstance(cls, type)):
+        raise TypeError(f"{cls!r} is not a dataclass")
+    if not isinstance(data, Mapping):
+        raise ConfigError(where or cls.__name__,
+                          f"expected a mapping, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls) if f.init}
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        field = f"{where}.{key}" if where else str(key)
+        if key not in names:
+            raise ConfigError(field, f"unknown field; valid fields: {', '.join(sorted(names))}")
+        kwargs[key] = _convert(hints[key], value, field)
+    try:
+        return cls(**kwargs)
+    except TypeError as err:  # a required field is missing
+        raise ConfigError(where or cls.__name__, str(err)) from err
+
+
+def _convert(hint: Any, value: Any, where: str) -> Any:
+    """``value`` converted to the type ``hint`` (JSON/YAML types in, field types out)."""
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if hint is Any:
+        return value
+    if isinstance(hint, types.UnionType) or origin is typing.Union:
+        if value is None and type(None) in args:
+            return None
+        options = [a for a in args if a is not type(None)]
+        if len(options) == 1:
+            return _convert(options[0], value, where)
+        for option in options:  # the first option the value fits
+            try:
+                return _convert(option, value, where)
+            except (ConfigError, TypeError, ValueError):
+                continue
+        raise ConfigError(where, f"{value!r} fits none of {hint}")
+    if origin is typing.Literal:
+        if value not in args:
+            raise ConfigError(where, f"must be one of {', '.join(map(repr, args))}, "
+                                     f"got {value!r}")
+        return value
+    if dataclasses.is_dataclass(hint) and isinstance(hint, type):
+        return from_dict(hint, value, where)
+    if isinstance(hint, type) and issubclass(hint, enum.Enum):
+        try:
+            return hint(value)
+        except ValueError:
+            valid = ", ".join(repr(m.value) for m in hint)
+            raise ConfigError(where, f"unknown value {value!r}; valid: {valid}") from None
+    if hint is Path:
+        return None if value is None else Path(value)
+    if origin in (tuple, list):
+        if not isinstance(value, list | tuple):
+            if origin is tuple:  # a scalar stays as given: the dataclass validates it
+                return value
+            raise ConfigError(where, f"expected a list, got {type(value).__name__}")
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            if len(args) != len(value):
+                raise ConfigError(where, f"needs {len(args)} values, got {len(value)}")
+            items = [_convert(a, v, f"{where}[{i}]") for i, (a, v) in
+                     enumerate(zip(args, value, strict=True))]
+        else:
+            item = args[0] if args else Any
+            items = [_convert(item, v, f"{where}[{i}]") for i, v in enumerate(value)]
+        return tuple(items) if origin is tuple else items
+    if origin in (dict, Mapping) or origin is typing.get_origin(Mapping[str, int]):
+        if not isinstance(value, Mapping):
+            raise ConfigError(where, f"expected a mapping, got {type(value).__name__}")
+        key_t, val_t = args if args else (Any, Any)
+        return {_convert(key_t, k, f"{where}.{k}"): _convert(val_t, v, f"{where}.{k}")
+                for k, v in value.items()}
+    if hint is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    return value
