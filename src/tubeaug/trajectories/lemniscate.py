@@ -7,21 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tubeaug.errors import require
-
-
-def _ramp(t: np.ndarray, t_ramp: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Time scaling s(t) with s'(t) a quintic smoothstep from 0 to 1 over [0, t_ramp].
-
-    Returns s, s', s'' (same shape as t).
-    """
-    if t_ramp <= 0:
-        return t.astype(float), np.ones_like(t, dtype=float), np.zeros_like(t, dtype=float)
-    u = np.clip(t / t_ramp, 0.0, 1.0)
-    sdot = 10 * u**3 - 15 * u**4 + 6 * u**5
-    sddot = np.where(t < t_ramp, (30 * u**2 - 60 * u**3 + 30 * u**4) / t_ramp, 0.0)
-    s_in = t_ramp * (2.5 * u**4 - 3 * u**5 + u**6)
-    s = np.where(t < t_ramp, s_in, 0.5 * t_ramp + (t - t_ramp))
-    return s, sdot, sddot
+from tubeaug.trajectories.timing import quintic_ramp
 
 
 @dataclass(frozen=True)
@@ -64,7 +50,7 @@ class Lemniscate:
 
     def states(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=float)
-        s, sd, sdd = _ramp(t, self.ramp)
+        s, sd, sdd = quintic_ramp(t, self.ramp)
         w, a, b = self.omega, self.a, self.b
         p = np.stack([a * np.sin(w * s), b * np.sin(2 * w * s), np.full_like(s, self.height)], -1)
         dp = np.stack([a * w * np.cos(w * s), 2 * b * w * np.cos(2 * w * s), np.zeros_like(s)], -1)
