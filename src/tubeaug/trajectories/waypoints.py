@@ -160,8 +160,9 @@ def read_waypoints_csv(path: str | Path) -> tuple[tuple[float, ...],
     """
     path = Path(path)
     if not path.is_file():
-        raise ConfigError(str(path), "waypoint file not found" if not path.exists()
-                          else "is not a file")
+        where = "" if path.is_absolute() else f" (relative to the working directory {Path.cwd()})"
+        raise ConfigError(str(path), ("waypoint file not found" if not path.exists()
+                                      else "is not a file") + where)
     with path.open(newline="") as f:
         lines = [(n, row) for n, row in enumerate(csv.reader(f), start=1)
                  if any(cell.strip() for cell in row)]
