@@ -129,7 +129,8 @@ class RTMPCExpert:
     def check_reference(self, windows: np.ndarray) -> None:
         """ConfigError unless every reference state in ``windows`` (..., 8) lies in X_bar."""
         check_reference_feasible(np.asarray(windows), self.design.X_bar.lower,
-                                 self.design.X_bar.upper, field="expert.reference")
+                                 self.design.X_bar.upper, field="expert.reference",
+                                 dt=self.config.dt)
 
     # --- step verb --------------------------------------------------------------------------
     def reset(self, o0: np.ndarray) -> None:
