@@ -10,7 +10,7 @@ from tubeaug.control.plant import Plant, plant_of
 from tubeaug.envs.task import Task, TaskConfig, build_task
 from tubeaug.sim.flight import FlightConfig
 from tubeaug.sim.loop import Observation
-from tubeaug.trajectories.lemniscate import Lemniscate
+from tubeaug.trajectories.config import LemniscateParams, TrajectoryConfig
 
 PLANT: Plant = plant_of(FlightConfig())
 
@@ -28,6 +28,11 @@ def act(expert: RTMPCExpert, o: np.ndarray, t: int, window: np.ndarray) -> np.nd
     return expert.act(obs)
 
 
+def short(seconds: float) -> TaskConfig:
+    """The default task's config with episodes of ``seconds`` (the figure-eight cut short)."""
+    return TaskConfig(trajectory=TrajectoryConfig(lemniscate=LemniscateParams(duration=seconds)))
+
+
 def short_task(seconds: float) -> Task:
     """The default task with episodes of ``seconds`` (the figure-eight cut short)."""
-    return build_task(TaskConfig(trajectory=Lemniscate(duration=seconds)))
+    return build_task(short(seconds))

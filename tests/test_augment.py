@@ -6,19 +6,18 @@ import dataclasses
 
 import numpy as np
 import pytest
+from helpers import short_task
 
-from tubeaug.envs.task import TaskConfig, build_task
 from tubeaug.errors import ConfigError
 from tubeaug.learning.augment import AugmentConfig, TubeLaw, iter_tube_samples, tube_augment
 from tubeaug.learning.collect import collect
 from tubeaug.sim.loop import Observation
-from tubeaug.trajectories.lemniscate import Lemniscate
 from tubeaug.vision.renderer import Renderer
 
 
 @pytest.fixture(scope="module")
 def setup():
-    return build_task(TaskConfig(trajectory=Lemniscate(duration=4.0)))  # 40 steps
+    return short_task(4.0)  # 40 steps
 
 
 @pytest.fixture(scope="module")

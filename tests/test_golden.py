@@ -15,13 +15,14 @@ import numpy as np
 
 from tubeaug.envs.task import TaskConfig, build_task
 from tubeaug.eval.expert import fly_expert
-from tubeaug.trajectories.lemniscate import Lemniscate
+from tubeaug.trajectories.config import LemniscateParams, TrajectoryConfig
 
 GOLDEN = Path(__file__).parent / "data" / "golden_expert_noise_wind.npz"
 
 
 def _fly() -> dict[str, np.ndarray]:
-    task = build_task(TaskConfig(trajectory=Lemniscate(duration=6.0)))  # 60 steps
+    six_seconds = TrajectoryConfig(lemniscate=LemniscateParams(duration=6.0))  # 60 steps
+    task = build_task(TaskConfig(trajectory=six_seconds))
     flown = fly_expert(task, "noise+wind", [42])[0]
     ep, rec = flown.episode, flown.record
     return {"x": ep.x, "u": ep.u, "o": ep.o, "wind": ep.wind, "x_hat": rec.x_hat,

@@ -80,16 +80,13 @@ def test_vector_env_batches_and_autoresets() -> None:
 def test_the_expert_flies_the_gym_env_through_the_loop_contract() -> None:
     """The environment's internals are the loop's: the expert, fed agent_observation(), flies
     the same episode (seed 5, noise+wind) as in sim.loop.rollout, to the same states."""
-    from helpers import short_task
+    from helpers import short, short_task
 
     from tubeaug.envs.gym_env import QuadrotorFigureEightEnv, agent_observation
-    from tubeaug.envs.task import TaskConfig
-    from tubeaug.trajectories.lemniscate import Lemniscate
 
     task = short_task(3.0)
     reference = task.fly([task.new_expert()], [5], "noise+wind")[0]
-    env = QuadrotorFigureEightEnv("noise+wind",
-                                  task=TaskConfig(trajectory=Lemniscate(duration=3.0)))
+    env = QuadrotorFigureEightEnv("noise+wind", task=short(3.0))
     try:
         obs, info = env.reset(seed=0, options={"episode_seed": 5})
         expert = task.new_expert()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import cvxpy as cp
 import numpy as np
 import pytest
-from helpers import act, expert_of
+from helpers import act, expert_of, short
 
 from tubeaug.control.expert import RTMPCExpert
 from tubeaug.control.reference_qp import ReferenceRTMPC
@@ -13,6 +13,7 @@ from tubeaug.envs.task import TaskConfig, build_task
 from tubeaug.errors import ConfigError
 from tubeaug.sim.loop import Agent
 from tubeaug.trajectories.base import reference_windows
+from tubeaug.trajectories.config import LemniscateParams, TrajectoryConfig
 from tubeaug.trajectories.lemniscate import Lemniscate
 
 HOVER = np.array([0.3, -0.2, 1.6, 0.0, 0.0, 0.0, 0.0, 0.0])
@@ -159,8 +160,8 @@ def test_record_shapes_and_expert_protocol(expert: RTMPCExpert) -> None:
 
 
 def test_a_reference_leaving_the_tightened_box_is_refused_by_the_task() -> None:
-    build_task(TaskConfig(trajectory=Lemniscate(duration=3.0)))  # the paper's fits
+    build_task(short(3.0))  # the paper's fits
     x_bar = build_task().design.X_bar
-    too_wide = Lemniscate(a=float(x_bar.upper[0]) + 0.05, duration=3.0)
-    with pytest.raises(ConfigError, match="trajectory.*on x"):
-        build_task(TaskConfig(trajectory=too_wide))
+    too_wide = LemniscateParams(a=float(x_bar.upper[0]) + 0.05, duration=3.0)
+    with pytest.raises(ConfigError, match="trajectory.*on x.*first at t = "):
+        build_task(TaskConfig(trajectory=TrajectoryConfig(lemniscate=too_wide)))

@@ -14,10 +14,10 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import short
 
 from tubeaug.cli import main
 from tubeaug.configs import load_config
-from tubeaug.envs.task import TaskConfig
 from tubeaug.errors import ConfigError
 from tubeaug.experiments.records import JOB_FILE, SWEEP_FILE, comparable, read_job
 from tubeaug.experiments.report import make_report
@@ -25,7 +25,6 @@ from tubeaug.experiments.sweep import claim_results_folder, folder_lock, run_swe
 from tubeaug.experiments.sweep_config import RoundSchedule, SweepConfig
 from tubeaug.learning.pipeline import RunConfig
 from tubeaug.learning.trainer import TrainConfig
-from tubeaug.trajectories.lemniscate import Lemniscate
 
 TINY_YAML = """\
 preset: tiny
@@ -33,7 +32,7 @@ methods: [state+bc, sa-5+bc]
 seeds: [0]
 augmented: {rounds: 2, demos_per_round: 1}
 baselines: {rounds: 2, demos_per_round: 1}
-task: {trajectory: {duration: 4.0}}
+task: {trajectory: {lemniscate: {duration: 4.0}}}
 workers: 1
 run:
   eval_episodes: 2
@@ -46,7 +45,7 @@ def tiny(out: Path, **changes) -> SweepConfig:
     cfg = SweepConfig(preset="tiny", methods=("state+bc", "sa-5+bc"), seeds=(0,),
                       augmented=RoundSchedule(2, 1), baselines=RoundSchedule(2, 1),
                       run=RunConfig(eval_episodes=2, train=TrainConfig(epochs=2)),
-                      task=TaskConfig(trajectory=Lemniscate(duration=4.0)), out=out, workers=1)
+                      task=short(4.0), out=out, workers=1)
     return dataclasses.replace(cfg, **changes)
 
 

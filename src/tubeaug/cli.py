@@ -52,23 +52,28 @@ def expert_cmd(
     episodes: int = 20,
     seed: int = 0,
     out: Path | None = None,
+    trajectory: str = "lemniscate",
     json_: Annotated[bool, tyro.conf.arg(name="json")] = False,
 ) -> None:
-    """Fly the output-feedback RTMPC expert along the figure-eight and report its metrics.
+    """Fly the output-feedback RTMPC expert along the reference and report its metrics.
 
     Args:
         domain: deployment domain: sensing noise only, or noise and wind gusts.
         episodes: number of seeded episodes (episode i uses seed + i).
         seed: seed of the first episode.
         out: folder for the plot of one episode (top view + velocity); none written if omitted.
+        trajectory: lemniscate (the paper's figure-eight), circle, or a waypoint CSV file
+            (t,x,y,z [s, m]).
         json_: print one JSON object instead of a table.
     """
-    from tubeaug.envs.task import build_task
+    from tubeaug.envs.task import TaskConfig, build_task
     from tubeaug.eval.expert import run_expert_episodes
     from tubeaug.io import to_jsonable
+    from tubeaug.trajectories.config import TrajectoryConfig
 
-    summary = run_expert_episodes(build_task(), domain=domain, episodes=episodes, seed=seed,
-                                  out=out, progress=not json_)
+    task = build_task(TaskConfig(trajectory=TrajectoryConfig().choose(trajectory)))
+    summary = run_expert_episodes(task, domain=domain, episodes=episodes, seed=seed, out=out,
+                                  progress=not json_)
     _emit(to_jsonable(summary), json_, f"expert, domain {domain}, {episodes} episodes")
 
 
@@ -188,16 +193,31 @@ def sweep_cmd() -> None:
     config_command("sweep", [])  # pragma: no cover - `main` dispatches before tyro sees it
 
 
+TRAJECTORY_HELP = ("the reference: lemniscate (the paper's figure-eight, the default), circle, "
+                   "or a waypoint CSV file with columns t,x,y,z [s, m]")
+
+
+def _with_trajectory(cfg: Any, choice: str) -> Any:
+    """``cfg`` (a LearnConfig or SweepConfig) flying the reference ``choice``."""
+    import dataclasses
+
+    task = cfg.task
+    trajectory = task.trajectory.choose(choice)
+    return dataclasses.replace(cfg, task=dataclasses.replace(task, trajectory=trajectory))
+
+
 def config_command(name: str, argv: list[str]) -> None:
-    """``tubeaug learn|sweep [--preset NAME | --config FILE] [--json] [--any.field VALUE]``."""
+    """``tubeaug learn|sweep [--preset NAME | --config FILE] [--json] [--trajectory T]
+    [--any.field VALUE]``."""
     from tubeaug.configs import config_cli
 
+    shortcuts = [("--trajectory", TRAJECTORY_HELP, _with_trajectory)]
     if name == "learn":
         from tubeaug.experiments.learn import LearnConfig, run_learn
         from tubeaug.io import dumps
 
         cfg, as_json = config_cli(LearnConfig, "learn", argv, "tubeaug learn",
-                                  CONFIG_COMMANDS[name])
+                                  CONFIG_COMMANDS[name], shortcuts)
         result = run_learn(cfg, progress=not as_json)
         if as_json:
             print(dumps(result))
@@ -205,7 +225,8 @@ def config_command(name: str, argv: list[str]) -> None:
     from tubeaug.experiments.sweep import run_sweep
     from tubeaug.experiments.sweep_config import SweepConfig
 
-    sweep, _ = config_cli(SweepConfig, "sweep", argv, "tubeaug sweep", CONFIG_COMMANDS[name])
+    sweep, _ = config_cli(SweepConfig, "sweep", argv, "tubeaug sweep", CONFIG_COMMANDS[name],
+                          shortcuts)
     run_sweep(sweep)
 
 

@@ -33,7 +33,7 @@ from tubeaug.learning.policy import VisuomotorPolicy
 from tubeaug.learning.store import write_dataset
 from tubeaug.learning.synthetic import regression_samples
 from tubeaug.learning.trainer import TrainConfig, train
-from tubeaug.trajectories.lemniscate import Lemniscate
+from tubeaug.trajectories.config import LemniscateParams, TrajectoryConfig
 from tubeaug.vision.renderer import Renderer
 
 
@@ -103,11 +103,12 @@ def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples:
     return out
 
 
-def _expert_and_augmentation(episode_steps: int = 300, samples_per_step: int = 50
+def _expert_and_augmentation(duration_s: float = 30.0, samples_per_step: int = 50
                              ) -> dict[str, float]:
     """The expert's time per action on one noise episode (Table III's other row), and the
     throughput of tube augmentation with and without rendering, in this same process."""
-    task = build_task(TaskConfig(trajectory=Lemniscate(duration=episode_steps * 0.1)))
+    trajectory = TrajectoryConfig(lemniscate=LemniscateParams(duration=duration_s))
+    task = build_task(TaskConfig(trajectory=trajectory))
     demos, _ = collect(task, "noise", [0])
     demo = demos[0]
     out = _summary("expert_ms", demo.timing_ms / 1e3)

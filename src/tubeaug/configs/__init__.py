@@ -12,7 +12,7 @@ defaults; ``tubeaug learn`` and ``tubeaug sweep`` both use it.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TypeVar
 
@@ -60,18 +60,30 @@ def load_config(cls: type[T], prefix: str, preset: str | None = None,
     return load_preset(cls, prefix, preset or default_preset)
 
 
-def config_cli(cls: type[T], prefix: str, argv: Sequence[str], prog: str, summary: str
+def config_cli(cls: type[T], prefix: str, argv: Sequence[str], prog: str, summary: str,
+               shortcuts: Sequence[tuple[str, str, Callable[[T, str], T]]] = ()
                ) -> tuple[T, bool]:
-    """(config, --json given) from the command line ``argv`` (see the module docstring)."""
+    """(config, --json given) from the command line ``argv`` (see the module docstring).
+
+    ``shortcuts``: (flag, help, apply) of options that change the loaded config before the
+    dotted overrides, e.g. ``--trajectory circle``.
+    """
     first = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
     first.add_argument("--preset", default=None)
     first.add_argument("--config", type=Path, default=None)
     first.add_argument("--json", action="store_true")
+    for flag, _, _ in shortcuts:
+        first.add_argument(flag, default=None)
     known, rest = first.parse_known_args(list(argv))
     base = load_config(cls, prefix, known.preset, known.config)
+    for flag, _, apply in shortcuts:
+        value = getattr(known, flag.lstrip("-").replace("-", "_"))
+        if value is not None:
+            base = apply(base, value)
     names = ", ".join(preset_names(prefix))
+    extra = "".join(f" {flag} {text};" for flag, text, _ in shortcuts)
     description = (f"{summary} Start from --preset NAME ({names}; default quick) or --config "
-                   f"FILE (YAML with the same fields); --json prints the result as JSON; any "
-                   f"field below overrides the loaded value.")
+                   f"FILE (YAML with the same fields); --json prints the result as JSON;{extra} "
+                   f"any field below overrides the loaded value.")
     cfg = tyro.cli(cls, default=base, args=rest, prog=prog, description=description)
     return cfg, bool(known.json)

@@ -22,11 +22,10 @@ from tubeaug.control.cost import StageCost
 from tubeaug.control.design import ExpertDesign, design_expert
 from tubeaug.control.expert import RTMPCExpert
 from tubeaug.control.plant import Plant, plant_of
-from tubeaug.errors import require
 from tubeaug.sim.flight import FlightConfig
 from tubeaug.sim.loop import Agent, EpisodeResult, ImageSource, rollout
 from tubeaug.trajectories.base import Trajectory, check_reference_feasible, reference_windows
-from tubeaug.trajectories.lemniscate import Lemniscate
+from tubeaug.trajectories.config import TrajectoryConfig
 
 
 @dataclass(frozen=True)
@@ -34,22 +33,16 @@ class TaskConfig:
     """The task.
 
     Attributes:
-        trajectory: the reference (default: the paper's figure-eight). Its ``duration`` sets the
-            episode length: ``flight.episode_steps`` is replaced by duration / dt, and its
-            gravity by the vehicle's.
+        trajectory: the reference (default: the paper's figure-eight; a circle or waypoints
+            from a CSV file). Its duration sets the episode length: ``flight.episode_steps`` is
+            replaced by the control steps that cover it; its tilts use the vehicle's gravity.
         flight: the environment: vehicle, attitude loop, constraints, noise, wind, domain.
         expert: the expert's tuning.
     """
 
-    trajectory: Lemniscate = field(default_factory=Lemniscate)
+    trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     flight: FlightConfig = field(default_factory=FlightConfig)
     expert: ExpertConfig = field(default_factory=ExpertConfig)
-
-    def __post_init__(self) -> None:
-        steps = self.trajectory.duration / self.flight.dt
-        require(round(steps) >= 1 and abs(steps - round(steps)) < 1e-6, "trajectory.duration",
-                f"must be a positive multiple of the control period {self.flight.dt} s, got "
-                f"{self.trajectory.duration} s")
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,15 +102,14 @@ def build_task(config: TaskConfig | None = None) -> Task:
             where and by how much).
     """
     cfg = config if config is not None else TaskConfig()
-    flight = cfg.flight
-    traj = dataclasses.replace(cfg.trajectory, gravity=flight.vehicle.gravity)
-    steps = int(round(traj.duration / flight.dt))
-    flight = dataclasses.replace(flight, episode_steps=steps)
+    traj = cfg.trajectory.build(cfg.flight.vehicle.gravity)
+    steps = cfg.trajectory.episode_steps(cfg.flight.dt)
+    flight = dataclasses.replace(cfg.flight, episode_steps=steps)
     plant = plant_of(flight)
     design = design_expert(cfg.expert, plant)
     windows = reference_windows(traj, flight.dt, cfg.expert.horizon, steps + 1)
     check_reference_feasible(windows, design.X_bar.lower, design.X_bar.upper,
-                             field="trajectory")
+                             field="trajectory", dt=flight.dt)
     windows.setflags(write=False)
     return Task(config=cfg, trajectory=traj, flight=flight, expert=cfg.expert, plant=plant,
                 design=design, windows=windows, cost=StageCost.of(cfg.expert))

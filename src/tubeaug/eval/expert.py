@@ -15,6 +15,7 @@ from tubeaug.eval.plots import plot_trajectory
 from tubeaug.eval.records import EpisodeStats
 from tubeaug.sim.disturbances import Domain
 from tubeaug.sim.loop import EpisodeResult, ImageSource
+from tubeaug.trajectories.config import TrajectoryConfig
 
 
 @dataclass(frozen=True, eq=False)
@@ -31,6 +32,7 @@ class ExpertSummary:
 
     domain: Domain
     stats: EpisodeStats
+    trajectory: TrajectoryConfig
     plot: str | None = None
 
 
@@ -68,4 +70,4 @@ def run_expert_episodes(task: Task, domain: str, episodes: int, seed: int, out: 
                                 title=f"expert, {domain}, seed {ep.seed}: {ep.outcome.name}",
                                 path=Path(out) / f"expert_{domain.replace('+', '_')}")
         plot = str(files[0])
-    return ExpertSummary(Domain(domain), stats, plot)
+    return ExpertSummary(Domain(domain), stats, task.config.trajectory, plot)
