@@ -14,10 +14,19 @@ procedural room (:mod:`tubeaug.vision.room`) or a mesh file (:mod:`tubeaug.visio
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
 from tubeaug.errors import require
+from tubeaug.vision.placement import (
+    UP_AXES,
+    Matrix4,
+    as_matrix4,
+    file_to_world,
+    similarity_matrix,
+    similarity_parts,
+)
 from tubeaug.vision.texture import MosaicConfig
 
 Vec3 = tuple[float, float, float]
@@ -29,17 +38,24 @@ class WorldConfig:
 
     Attributes:
         source: ``"default"`` for the procedural room, or a path to a mesh file (OBJ with MTL and
-            textures, PLY with vertex colours, GLB/glTF), e.g. a Meshroom, COLMAP or Kimera export.
+            textures or diffuse colours, PLY with vertex colours or textures, GLB/glTF), e.g. a
+            Meshroom, COLMAP, OpenMVS or Kimera export (see ``docs/meshes.md``).
         seed: seed of the default room's textures (ignored for files).
         room_size: default room's inner size (length x, width y, height z) [m], centred on the
             world origin in x and y, floor at z = 0.
         texels_per_m: default room's floor texture resolution [texels/m] (walls: half of it).
+        up: the mesh file's up axis, ``"z"`` or ``"y"`` (glTF by specification, Blender's and
+            most apps' OBJ exports); ``"y"`` rotates the file by +90 deg about x,
+            (x, y, z) -> (x, -z, y), before the similarity below (:mod:`~.placement`).
         scale: uniform scale applied to a mesh file's coordinates (e.g. a reconstruction's
             unknown scale) [m per file unit]; must be positive.
         rotation_deg: rotation of the file's coordinates, ZYX Euler [roll about x, pitch about y,
-            yaw about z] [deg]; e.g. (90, 0, 0) turns a y-up file (glTF) into this world's z-up.
+            yaw about z] [deg], R = Rz Ry Rx, applied after ``up``.
         translation: translation applied after scale and rotation [m, world frame]:
-            p_world = R (scale p_file) + translation.
+            p_world = R (scale U p_file) + translation, U the ``up`` rotation.
+        matrix: instead of scale, rotation_deg and translation: a 4 x 4 similarity M (rows;
+            or 16 numbers row by row), p_world = M U p_file in homogeneous coordinates. It must
+            be a uniform positive scale times a rotation plus a translation, last row 0 0 0 1.
         max_texture_size: textures larger than this (either side) are downscaled [texels].
         warn_triangles: warn when a mesh has more triangles than this (the CPU rasteriser's cost
             grows with the triangle count; the renderer culls large meshes per view).
@@ -50,9 +66,11 @@ class WorldConfig:
     seed: int = 0
     room_size: Vec3 = (12.0, 8.0, 3.5)
     texels_per_m: float = 128.0
+    up: Literal["z", "y"] = "z"
     scale: float = 1.0
     rotation_deg: Vec3 = (0.0, 0.0, 0.0)
     translation: Vec3 = (0.0, 0.0, 0.0)
+    matrix: Matrix4 | None = None
     max_texture_size: int = 2048
     warn_triangles: int = 20_000
     mosaic: MosaicConfig = field(default_factory=MosaicConfig)
@@ -69,6 +87,18 @@ class WorldConfig:
                 "world.rotation_deg", "must be three finite angles [deg]")
         require(len(self.translation) == 3 and bool(np.all(np.isfinite(self.translation))),
                 "world.translation", "must be three finite coordinates [m]")
+        require(self.up in UP_AXES, "world.up", f"must be one of {UP_AXES}, got {self.up!r}")
+        if self.matrix is not None:
+            # YAML gives lists, the CLI 16 numbers: store 4 rows of 4 floats (hashable)
+            object.__setattr__(self, "matrix", as_matrix4(self.matrix, "world.matrix"))
+            similarity_parts(self.matrix, "world.matrix")
+            others = {k: getattr(self, k) for k, v in (("scale", 1.0),
+                                                        ("rotation_deg", (0.0, 0.0, 0.0)),
+                                                        ("translation", (0.0, 0.0, 0.0)))
+                      if tuple(np.atleast_1d(getattr(self, k))) != tuple(np.atleast_1d(v))}
+            require(not others, "world.matrix",
+                    "give either a matrix or scale/rotation_deg/translation, not both (also "
+                    f"set: {', '.join(f'{k}={v}' for k, v in others.items())})")
         require(16 <= self.max_texture_size <= 16384, "world.max_texture_size",
                 f"must lie in [16, 16384], got {self.max_texture_size}")
         require(self.warn_triangles > 0, "world.warn_triangles", "must be positive")
@@ -77,6 +107,18 @@ class WorldConfig:
     def is_default(self) -> bool:
         """Whether this is the procedural room."""
         return self.source == "default"
+
+    @property
+    def similarity(self) -> np.ndarray:
+        """M (4, 4): ``matrix``, or [scale R | translation] of the three separate fields."""
+        if self.matrix is not None:
+            return np.asarray(self.matrix, dtype=float)
+        return similarity_matrix(self.scale, self.rotation_deg, self.translation)
+
+    @property
+    def file_to_world(self) -> np.ndarray:
+        """The placement (4, 4) of a mesh file: p_world = M U p_file (``up``, then M)."""
+        return file_to_world(self.up, self.similarity)
 
 
 def _frozen(a: np.ndarray, dtype: type) -> np.ndarray:
@@ -137,6 +179,12 @@ class World:
     def bounds(self) -> np.ndarray:
         """Axis-aligned bounding box (2, 3) [min; max] [m]."""
         return np.stack([self.vertices.min(0), self.vertices.max(0)])
+
+    @property
+    def face_areas(self) -> np.ndarray:
+        """(F,) float64 triangle areas [m^2]."""
+        t = self.vertices[self.faces].astype(float)
+        return 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
 
 
 def concatenate(parts: list[World], name: str = "world") -> World:
