@@ -112,9 +112,17 @@ def render_cmd(
     along_reference: bool = False,
     views: int = 24,
     size: int = 64,
+    up: Literal["z", "y"] = "z",
     scale: float = 1.0,
+    rotation_deg: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    translation: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    matrix: tuple[float, ...] | None = None,
 ) -> None:
     """Render what the onboard camera sees: one view, or a contact sheet along the figure-eight.
+
+    A mesh file is placed by p_world = M U p_file: U from --up, M from --scale, --rotation-deg
+    and --translation, or from --matrix. A mesh that covers (almost) none of the flight area is
+    refused with its bounds after the transform.
 
     Args:
         out: PNG file to write.
@@ -123,18 +131,28 @@ def render_cmd(
         along_reference: write a contact sheet of views along the reference instead.
         views: number of views of the contact sheet.
         size: image side [px].
+        up: the mesh file's up axis ("y" for glTF and most Y-up OBJ exports).
         scale: scale of a mesh file's coordinates [m per unit].
+        rotation_deg: roll, pitch, yaw [deg] (ZYX Euler) applied after scaling.
+        translation: x, y, z [m] applied last.
+        matrix: instead of the three above: a 4 x 4 similarity, 16 numbers row by row.
     """
     from tubeaug.vision.camera import CameraConfig
+    from tubeaug.vision.coverage import require_flight_area_coverage
+    from tubeaug.vision.loader import build_world
     from tubeaug.vision.sheets import along_reference_sheet, render_single
     from tubeaug.vision.world import WorldConfig
 
-    wcfg = WorldConfig(source=world, scale=scale)
+    wcfg = WorldConfig(source=world, up=up, scale=scale, rotation_deg=rotation_deg,
+                       translation=translation, matrix=matrix)
     cam = CameraConfig(width=size, height=size)
+    scene = build_world(wcfg)
+    if not wcfg.is_default:
+        require_flight_area_coverage(scene)
     if along_reference:
-        path = along_reference_sheet(out, wcfg, n=views, camera=cam)
+        path = along_reference_sheet(out, scene, n=views, camera=cam)
     else:
-        render_single(wcfg, state, camera=cam, out=out)
+        render_single(scene, state, camera=cam, out=out)
         path = out
     print(f"wrote {path}")
 
