@@ -84,8 +84,8 @@ class Coverage:
         return (f"{name}: covers {100 * self.fraction:.1f} % of the flight area "
                 f"({self.area.describe()}); after its transform the mesh spans "
                 f"x [{x0:.3g}, {x1:.3g}], y [{y0:.3g}, {y1:.3g}], z [{z0:.3g}, {z1:.3g}] m: "
-                "check world.scale, world.up, world.rotation_deg and world.translation "
-                "(or world.matrix)")
+                "check world.scale, world.up ('y' for glTF and other y-up files), "
+                "world.rotation_deg and world.translation (or world.matrix)")
 
 
 def flight_area_coverage(world: World, area: FlightArea | None = None) -> Coverage:

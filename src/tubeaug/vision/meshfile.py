@@ -52,6 +52,11 @@ _TRIMESH_DEFAULT_RGB = (102, 102, 102)
 
 def check_mesh_file(path: Path) -> None:
     """Raise ConfigError unless ``path`` is a non-empty mesh file whose references all exist."""
+    _references(path)
+
+
+def _references(path: Path) -> tuple[dict[str, MtlMaterial], list[Path]]:
+    """Check ``path`` (see :func:`check_mesh_file`); its OBJ materials and PLY texture files."""
     if not path.exists():
         raise fail(path, "does not exist")
     if not path.is_file():
@@ -63,12 +68,10 @@ def check_mesh_file(path: Path) -> None:
         raise fail(path, f"unsupported format '{suffix}'; expected one of "
                          f"{', '.join(MESH_SUFFIXES)} (OBJ+MTL, PLY with vertex colours or a "
                          "texture, GLB)")
-    if suffix == ".obj":
-        obj_materials(path)
-    elif suffix == ".gltf":
+    if suffix == ".gltf":
         check_gltf_references(path)
-    elif suffix == ".ply":
-        ply_texture_files(path)
+    materials = obj_materials(path) if suffix == ".obj" else {}
+    return materials, ply_texture_files(path) if suffix == ".ply" else []
 
 
 class _Textures:
@@ -292,10 +295,8 @@ def load_mesh_world(cfg: WorldConfig) -> World:
     import trimesh
 
     path = Path(cfg.source).expanduser()
-    check_mesh_file(path)
+    materials, ply_files = _references(path)
     suffix = path.suffix.lower()
-    materials = obj_materials(path) if suffix == ".obj" else {}
-    ply_files = ply_texture_files(path) if suffix == ".ply" else []
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

@@ -16,6 +16,7 @@ per-face ``texcoord`` lists and, with several textures, a per-face ``texnumber``
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -132,11 +133,9 @@ def obj_materials(obj: Path) -> dict[str, MtlMaterial]:
         ConfigError: a missing library or texture, naming both files.
     """
     materials: dict[str, MtlMaterial] = {}
-    for line in obj.read_text(errors="replace").splitlines():
-        tokens = line.split(None, 1)
-        if len(tokens) != 2 or tokens[0] != "mtllib":
-            continue
-        rest = tokens[1].strip()
+    # only the mtllib lines (a reconstruction's OBJ has millions of others)
+    for match in re.finditer(rb"^[ \t]*mtllib[ \t]+([^\r\n]+)", obj.read_bytes(), re.MULTILINE):
+        rest = match.group(1).decode("utf-8", errors="replace").strip()
         # one name with spaces, or several names (the OBJ specification allows both)
         names = [rest] if _resolve(obj.parent, rest) is not None else rest.split()
         for name in names:

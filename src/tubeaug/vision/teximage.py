@@ -72,7 +72,8 @@ def luminance_image(image: object) -> np.ndarray:
 
 
 def read_exr_linear(path: Path) -> np.ndarray:
-    """The linear colour (H, W, 3) or luminance (H, W) float32 of an OpenEXR file's first part."""
+    """The linear colour (H, W, 3) or luminance (H, W) of an OpenEXR file's first part, in the
+    file's pixel type (float16 or float32)."""
     try:
         import OpenEXR
     except ImportError:  # pragma: no cover - a declared dependency
@@ -85,20 +86,24 @@ def read_exr_linear(path: Path) -> np.ndarray:
         raise TextureReadError(f"is not a readable OpenEXR file ({e})") from None
     for key in ("RGBA", "RGB"):
         if key in channels:
-            return channels[key][..., :3].astype(np.float32)
+            return channels[key][..., :3]
     if all(c in channels for c in "RGB"):
-        return np.stack([channels[c] for c in "RGB"], -1).astype(np.float32)
+        return np.stack([channels[c] for c in "RGB"], -1)
     if "Y" in channels:
-        return channels["Y"].astype(np.float32)
+        return channels["Y"]
     raise TextureReadError(f"has no RGB or Y channels (channels: {', '.join(sorted(channels))})")
 
 
-def exr_luminance(linear: np.ndarray) -> np.ndarray:
-    """8-bit luminance (H, W) of linear EXR values: sRGB-encode to 8 bits, then Rec. 601."""
-    encoded = np.rint(linear_to_srgb(linear) * 255.0).astype(np.uint8)
-    if encoded.ndim == 2:
-        return encoded
-    return _l_of_rgb8(encoded)
+def exr_luminance(linear: np.ndarray, rows: int = 256) -> np.ndarray:
+    """8-bit luminance (H, W) of linear EXR values: sRGB-encode to 8 bits, then Rec. 601.
+
+    Converted ``rows`` image rows at a time, so an 8k texture needs no float64 copy of itself.
+    """
+    out = np.empty(linear.shape[:2], np.uint8)
+    for r in range(0, len(linear), rows):
+        encoded = np.rint(linear_to_srgb(linear[r:r + rows]) * 255.0).astype(np.uint8)
+        out[r:r + rows] = encoded if encoded.ndim == 2 else _l_of_rgb8(encoded)
+    return out
 
 
 def read_texture(path: Path) -> np.ndarray:
