@@ -135,8 +135,9 @@ def render_cmd(
     rotation_deg: tuple[float, float, float] = (0.0, 0.0, 0.0),
     translation: tuple[float, float, float] = (0.0, 0.0, 0.0),
     matrix: tuple[float, ...] | None = None,
+    trajectory: str = "lemniscate",
 ) -> None:
-    """Render what the onboard camera sees: one view, or a contact sheet along the figure-eight.
+    """Render what the onboard camera sees: one view, or a contact sheet along the reference.
 
     A mesh file is placed by p_world = M U p_file: U from --up, M from --scale, --rotation-deg
     and --translation, or from --matrix. A mesh that covers (almost) none of the flight area is
@@ -154,7 +155,11 @@ def render_cmd(
         rotation_deg: roll, pitch, yaw [deg] (ZYX Euler) applied after scaling.
         translation: x, y, z [m] applied last.
         matrix: instead of the three above: a 4 x 4 similarity, 16 numbers row by row.
+        trajectory: the reference of --along-reference: lemniscate, circle, or a waypoint CSV
+            file (t,x,y,z [s, m]).
     """
+    from tubeaug.sim.flight import FlightConfig
+    from tubeaug.trajectories.config import TrajectoryConfig
     from tubeaug.vision.camera import CameraConfig
     from tubeaug.vision.coverage import require_flight_area_coverage
     from tubeaug.vision.loader import build_world
@@ -168,7 +173,8 @@ def render_cmd(
     if not wcfg.is_default:
         require_flight_area_coverage(scene)
     if along_reference:
-        path = along_reference_sheet(out, scene, n=views, camera=cam)
+        traj = TrajectoryConfig().choose(trajectory).build(FlightConfig().vehicle.gravity)
+        path = along_reference_sheet(out, scene, n=views, camera=cam, traj=traj)
     else:
         render_single(scene, state, camera=cam, out=out)
         path = out

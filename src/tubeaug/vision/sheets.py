@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from tubeaug.errors import require
+from tubeaug.trajectories.base import Trajectory
 from tubeaug.trajectories.lemniscate import Lemniscate
 from tubeaug.vision.camera import CameraConfig
 from tubeaug.vision.renderer import Renderer
@@ -64,7 +65,7 @@ def render_single(world: World | WorldConfig | Renderer | None, state: Sequence[
     return image
 
 
-def reference_states(traj: object | None = None, n: int = 24, t0: float | None = None,
+def reference_states(traj: Trajectory | None = None, n: int = 24, t0: float | None = None,
                      t1: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """n reference states (n, 8) and their times (n,) [s], evenly spaced along one lap.
 
@@ -82,7 +83,7 @@ def reference_states(traj: object | None = None, n: int = 24, t0: float | None =
 
 
 def render_along_reference(world: World | WorldConfig | Renderer | None = None,
-                           traj: object | None = None, n: int = 24,
+                           traj: Trajectory | None = None, n: int = 24,
                            camera: CameraConfig | None = None
                            ) -> tuple[np.ndarray, list[str]]:
     """Views (n, H, W) uint8 along a reference and a label per view (time and position).
@@ -141,8 +142,9 @@ def contact_sheet(images: np.ndarray, labels: Sequence[str] | None = None, cols:
 
 
 def along_reference_sheet(out: str | Path, world: World | WorldConfig | None = None,
-                          n: int = 24, camera: CameraConfig | None = None, cols: int = 6
-                          ) -> Path:
-    """Render views along the figure-eight and write their contact sheet to ``out`` (PNG)."""
-    images, labels = render_along_reference(world, n=n, camera=camera)
+                          n: int = 24, camera: CameraConfig | None = None, cols: int = 6,
+                          traj: Trajectory | None = None) -> Path:
+    """Render views along a reference (default: the figure-eight) and write their contact sheet
+    to ``out`` (PNG)."""
+    images, labels = render_along_reference(world, traj=traj, n=n, camera=camera)
     return save_png(contact_sheet(images, labels, cols=cols), out)
