@@ -1,0 +1,59 @@
+"""Export a tubeaug dataset to the layouts of robot-learning tools: LeRobot v3.0 and robomimic.
+
+``export_dataset(path, out, "lerobot")`` reads the demonstrations and the tube-augmented sample
+blocks of one dataset file (:mod:`tubeaug.export.common` maps both onto one column set) and
+writes them into the folder ``out`` (:mod:`tubeaug.export.lerobot`,
+:mod:`tubeaug.export.robomimic`). The folder appears complete or not at all. See
+``docs/data.md``, "Exporting to LeRobot and robomimic".
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+from tubeaug.export.common import atomic_folder, check_format, load_source
+
+FORMATS = ("lerobot", "robomimic")
+
+__all__ = ["FORMATS", "export_dataset"]
+
+
+def export_dataset(dataset: str | Path, out: str | Path, format: str, *, overwrite: bool = False,
+                   camera: str = "image", video_crf: int = 0,
+                   valid_fraction: float = 0.1) -> dict[str, Any]:
+    """Export ``dataset`` (a tubeaug HDF5 file) into the folder ``out``.
+
+    Args:
+        dataset: the tubeaug dataset file.
+        out: the folder to create; it must not exist or be empty unless ``overwrite``.
+        format: "lerobot" (v3.0 folder) or "robomimic" (``out/dataset.hdf5``).
+        overwrite: replace a non-empty ``out``.
+        camera: LeRobot only: "image" (PNG frames inside the parquet files, lossless) or
+            "video" (H.264 MP4).
+        video_crf: LeRobot video only: 0 for lossless, 1..51 for lossy H.264.
+        valid_fraction: robomimic only: share of demonstrations in mask/valid.
+
+    Returns:
+        A summary (episodes, frames, files, bytes, seconds).
+
+    Raises:
+        ConfigError: unknown format, missing/corrupt dataset, an ``out`` that is a file or a
+            non-empty folder, bad options.
+    """
+    check_format(format, FORMATS)
+    t0 = time.perf_counter()
+    source = load_source(dataset)
+    with atomic_folder(out, overwrite=overwrite) as tmp:
+        if format == "lerobot":
+            from tubeaug.export import lerobot
+
+            summary = lerobot.write(source, tmp, camera=camera, video_crf=video_crf)
+        else:
+            from tubeaug.export import robomimic
+
+            summary = robomimic.write(source, tmp, valid_fraction=valid_fraction)
+        size = sum(p.stat().st_size for p in tmp.rglob("*") if p.is_file())
+    return {"format": format, "out": str(out), **summary, "bytes": size,
+            "seconds": round(time.perf_counter() - t0, 3)}
