@@ -241,6 +241,37 @@ def report_cmd(results_dir: tyro.conf.Positional[Path]) -> None:
     print(f"wrote {make_report(results_dir)}")
 
 
+@app.command(name="export")
+def export_cmd(
+    dataset: Annotated[Path, tyro.conf.Positional, tyro.conf.arg(metavar="DATASET")],
+    format: Literal["lerobot", "robomimic"],
+    out: Path,
+    overwrite: bool = False,
+    camera: Literal["image", "video"] = "image",
+    video_crf: int = 0,
+    json_: Annotated[bool, tyro.conf.arg(name="json")] = False,
+) -> None:
+    """Export a tubeaug dataset (demonstrations and tube-augmented samples) for other tools.
+
+    Formats: "lerobot" (a LeRobot v3.0 dataset folder) or "robomimic" (OUT/dataset.hdf5).
+
+    Args:
+        dataset: the tubeaug HDF5 dataset file.
+        format: "lerobot" or "robomimic".
+        out: folder to create (must not exist or be empty, unless --overwrite).
+        overwrite: replace a non-empty OUT.
+        camera: lerobot only: "image" (lossless PNG frames in the parquet files) or "video"
+            (H.264 MP4).
+        video_crf: lerobot video only: 0 lossless, 1..51 lossy.
+        json_: print one JSON object.
+    """
+    from tubeaug.export import export_dataset
+
+    result = export_dataset(dataset, out, format, overwrite=overwrite, camera=camera,
+                            video_crf=video_crf)
+    _emit(result, json_, f"export {format}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``tubeaug`` command."""
     argv = list(sys.argv[1:] if argv is None else argv)

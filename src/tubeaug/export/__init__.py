@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tubeaug.export.common import atomic_folder, check_format, load_source
+from tubeaug.export.common import atomic_folder, check_format, check_out, load_source
 
 FORMATS = ("lerobot", "robomimic")
 
@@ -43,6 +43,7 @@ def export_dataset(dataset: str | Path, out: str | Path, format: str, *, overwri
             non-empty folder, bad options.
     """
     check_format(format, FORMATS)
+    check_out(Path(out), overwrite)  # before reading a possibly large dataset
     t0 = time.perf_counter()
     source = load_source(dataset)
     with atomic_folder(out, overwrite=overwrite) as tmp:

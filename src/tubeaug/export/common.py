@@ -169,6 +169,16 @@ def load_source(path: str | Path) -> Source:
                   schema_version=info.schema_version, episodes=tuple(episodes))
 
 
+def check_out(out: Path, overwrite: bool) -> None:
+    """Refuse an ``out`` that is a file, a non-empty folder (unless ``overwrite``) or has no
+    parent folder."""
+    require(out.parent.is_dir(), str(out), "parent folder does not exist")
+    if out.exists():
+        require(out.is_dir(), str(out), "exists and is not a folder")
+        require(overwrite or not any(out.iterdir()), str(out),
+                "folder exists and is not empty (pass --overwrite to replace it)")
+
+
 @contextlib.contextmanager
 def atomic_folder(out: str | Path, overwrite: bool = False) -> Iterator[Path]:
     """Yield a fresh temporary folder beside ``out``; on success it replaces ``out``.
@@ -181,11 +191,7 @@ def atomic_folder(out: str | Path, overwrite: bool = False) -> Iterator[Path]:
             parent folder does not exist.
     """
     out = Path(out)
-    require(out.parent.is_dir(), str(out), "parent folder does not exist")
-    if out.exists():
-        require(out.is_dir(), str(out), "exists and is not a folder")
-        require(overwrite or not any(out.iterdir()), str(out),
-                "folder exists and is not empty (pass --overwrite to replace it)")
+    check_out(out, overwrite)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
     try:
         yield tmp

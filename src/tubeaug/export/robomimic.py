@@ -38,11 +38,11 @@ from typing import Any
 import h5py
 import numpy as np
 
-from tubeaug.envs.gym_env import ENV_ID
 from tubeaug.errors import require
 from tubeaug.export.common import DEMO, TUBE, Source
 
 FILE_NAME = "dataset.hdf5"
+ENV_ID = "tubeaug/QuadrotorFigureEight-v0"  # tubeaug.envs.gym_env.ENV_ID (a slow import)
 GYM_ENV_TYPE = 2  # robomimic's EnvType.GYM_TYPE
 EXTRA = ("x_hat", "x_bar", "u_bar", "timing_ms")
 
@@ -78,7 +78,8 @@ def write(source: Source, root: Path, valid_fraction: float = 0.1) -> dict[str, 
         "valid_demonstrations")}
     total = 0
     path = root / FILE_NAME
-    with h5py.File(path, "w") as f:
+    # libver "latest": robomimic opens files with swmr=True, which needs the newest superblock
+    with h5py.File(path, "w", libver="latest") as f:
         data = f.create_group("data")
         for k, ep in enumerate(source.episodes):
             n = len(ep)
