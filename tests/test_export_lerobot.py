@@ -218,3 +218,16 @@ def test_lerobot_dataset_reads_the_export(exported: tuple[Path, str], source: Pa
     assert np.array_equal(last["observation.reference"].numpy(), blocks[-1].reference[-1])
     image = np.round(last[KEY].numpy() * 255).astype(np.uint8)  # (C, H, W) in [0, 1]
     assert np.array_equal(image[0], blocks[-1].image[-1, 0])
+
+
+def test_image_statistics_match_numpy_on_the_pixels() -> None:
+    from tubeaug.export.lerobot import QUANTILES, _image_stats
+
+    images = np.random.default_rng(0).integers(0, 200, (7, 1, 9, 11), dtype=np.uint8)
+    st = _image_stats(images)
+    px = images[:, 0].reshape(-1) / 255.0
+    for key, want in (("min", px.min()), ("max", px.max()), ("mean", px.mean()),
+                      ("std", px.std())):
+        assert st[key].shape == (1, 1, 1) and st[key].item() == pytest.approx(want)
+    got = [st[f"q{round(q * 100):02d}"].item() for q in QUANTILES]
+    assert np.allclose(got, np.quantile(px, QUANTILES))

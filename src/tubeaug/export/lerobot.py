@@ -132,24 +132,51 @@ def _frame_columns(ep: Episode, ep_index: int, start: int, task_index: int,
     return cols
 
 
-def _stats(arr: np.ndarray, image: bool = False) -> dict[str, np.ndarray]:
-    """LeRobot's per-feature statistics: over frames (images: per channel, scaled to [0, 1])."""
+def _quantile_keys() -> list[str]:
+    return [f"q{int(round(q * 100)):02d}" for q in QUANTILES]
+
+
+def _stats(arr: np.ndarray) -> dict[str, np.ndarray]:
+    """LeRobot's per-feature statistics over frames: min, max, mean, std, count, q01..q99."""
     a = arr.astype(np.float64)
-    if image:  # (n, C, H, W) -> (n*H*W, C)
-        a = np.moveaxis(a, 1, -1).reshape(-1, arr.shape[1]) / 255.0
-    elif a.ndim == 1:
+    if a.ndim == 1:
         a = a[:, None]
     rows = np.isfinite(a).all(axis=tuple(range(1, a.ndim)))
     finite = int(rows.sum())
     a = a[rows] if finite else np.zeros((1, *a.shape[1:]))  # NaN rows (tube timing) left out
     out = {"min": a.min(axis=0), "max": a.max(axis=0), "mean": a.mean(axis=0),
            "std": a.std(axis=0)}
-    for q, v in zip(QUANTILES, np.quantile(a, QUANTILES, axis=0), strict=True):
-        out[f"q{int(round(q * 100)):02d}"] = v
-    if image:
-        out = {k: v.reshape(-1, 1, 1) for k, v in out.items()}
+    for key, v in zip(_quantile_keys(), np.quantile(a, QUANTILES, axis=0), strict=True):
+        out[key] = v
     out["count"] = np.array([arr.shape[0]])
     out["_finite"] = np.array([finite])  # weight when merging; not written
+    return out
+
+
+def _image_stats(images: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-channel statistics of uint8 images (n, C, H, W), scaled to [0, 1], shaped (C, 1, 1)
+    as LeRobot stores them; exact, from each channel's 256-bin histogram."""
+    values = np.arange(256) / 255.0
+    per: dict[str, list[float]] = {k: [] for k in ("min", "max", "mean", "std",
+                                                   *_quantile_keys())}
+    for c in range(images.shape[1]):
+        hist = np.bincount(images[:, c].reshape(-1), minlength=256).astype(np.float64)
+        total = hist.sum()
+        mean = float(hist @ values / total)
+        present = np.flatnonzero(hist)
+        per["min"].append(values[present[0]])
+        per["max"].append(values[present[-1]])
+        per["mean"].append(mean)
+        per["std"].append(float(np.sqrt(max(hist @ values**2 / total - mean**2, 0.0))))
+        cum = np.cumsum(hist)
+        for key, q in zip(_quantile_keys(), QUANTILES, strict=True):
+            pos = q * (total - 1)  # numpy's default (linear) quantile on the sorted pixels
+            lo = values[np.searchsorted(cum, np.floor(pos), side="right")]
+            hi = values[np.searchsorted(cum, np.ceil(pos), side="right")]
+            per[key].append(lo + (pos - np.floor(pos)) * (hi - lo))
+    out = {k: np.array(v).reshape(-1, 1, 1) for k, v in per.items()}
+    out["count"] = np.array([images.shape[0]])
+    out["_finite"] = np.array([images.shape[0]])
     return out
 
 
@@ -168,8 +195,7 @@ def _merge_stats(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
            "max": np.max([p["max"] for p in used], axis=0),
            "mean": mean, "std": np.sqrt(np.maximum(var, 0.0)),
            "count": np.array([sum(int(p["count"][0]) for p in parts)])}
-    for q in QUANTILES:
-        k = f"q{int(round(q * 100)):02d}"
+    for k in _quantile_keys():
         out[k] = wsum(k)
     return out
 
@@ -316,7 +342,7 @@ def write(source: Source, root: Path, camera: str = "image", video_crf: int = 0,
         ep_stats = {key: _stats(cols[key]) for key in feats
                     if feats[key]["dtype"] not in ("image", "video")}
         if has_image:
-            ep_stats[CAMERA_KEY] = _stats(ep.image, image=True)
+            ep_stats[CAMERA_KEY] = _image_stats(ep.image)
             if use_video:  # decoded video frames are RGB with equal channels
                 ep_stats[CAMERA_KEY] = {k: (v if k in ("count", "_finite")
                                             else np.repeat(v, 3, axis=0))

@@ -49,7 +49,7 @@ EXTRA = ("x_hat", "x_bar", "u_bar", "timing_ms")
 
 def _put(g: h5py.Group, name: str, arr: np.ndarray) -> h5py.Dataset:
     rows = max(1, min(256, arr.shape[0]))
-    opts: dict[str, Any] = {"compression": "lzf"} if arr.dtype == np.uint8 else {}
+    opts: dict[str, Any] = {"compression": "lzf", "shuffle": arr.dtype.itemsize > 1}
     return g.create_dataset(name, data=arr, chunks=(rows, *arr.shape[1:]), **opts)
 
 
