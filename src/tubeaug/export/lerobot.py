@@ -22,9 +22,10 @@ neighbouring frames (``delta_timestamps``) in tube episodes. ``tube.source_step`
 ``tube.source_episode`` say which demonstration step each sample was drawn around.
 
 Camera: ``camera="image"`` (default) stores each frame as a PNG inside the parquet rows
-(lossless, exact round trip, no video decoder needed); ``camera="video"`` encodes one H.264 MP4
-stream per data file (``video_crf=0``: lossless full-range 4:4:4, exact; ``> 0``: lossy 4:2:0,
-about 3.5x smaller on rendered views, errors of tens of grey levels).
+(lossless, exact round trip, no video decoder needed); ``camera="video"`` encodes the frames of
+all episodes into one H.264 MP4 stream (a new file once one passes 200 MB); ``video_crf=0``:
+lossless full-range 4:4:4, exact; ``> 0``: lossy 4:2:0 (crf 30: 7x smaller than lossless on
+rendered views, errors of tens of grey levels). Measurements in ``docs/data.md``.
 """
 
 from __future__ import annotations
