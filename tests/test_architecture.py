@@ -3,7 +3,7 @@
 Layers, lowest first (a package may import itself and any package of a lower layer):
 
     errors < io, machine < configs < dynamics < trajectories < vision < sim < control < envs < eval
-    < learning < reconstruction < experiments < bench < cli
+    < learning < export, reconstruction < experiments < bench < cli
 
 Imports inside functions of tubeaug's own modules are allowed only in ``cli.py``, whose
 subcommands load their layer on demand so that ``tubeaug --help`` and the light commands do not
@@ -29,7 +29,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("envs",),
     ("eval",),
     ("learning",),
-    ("reconstruction",),
+    ("export", "reconstruction"),
     ("experiments",),
     ("bench",),
     ("cli",),
@@ -65,7 +65,10 @@ def imports_of(path: Path) -> list[tuple[str, bool]]:
                 else:
                     target = child.module or ""
                 if target.startswith("tubeaug"):
-                    out.append((target, inner))
+                    subs = [f"{target}.{a.name}" for a in child.names
+                            if (PACKAGE.parent / f"{target}.{a.name}".replace(".", "/")
+                                ).with_suffix(".py").is_file()]
+                    out.extend((t, inner) for t in (subs or [target]))
             visit(child, inner)
 
     visit(tree, False)
@@ -81,9 +84,8 @@ def file_graph() -> dict[str, set[str]]:
     modules = {module_name(p): p for p in PACKAGE.rglob("*.py")}
     graph: dict[str, set[str]] = {m: set() for m in modules}
     for m, p in modules.items():
-        for target, _ in imports_of(p):
-            # "from tubeaug.x import y" may name a submodule y or an attribute of x
-            graph[m].add(target if target in modules else target)
+        for target, _ in imports_of(p):  # "from tubeaug.x import y" resolved to x.y if a module
+            graph[m].add(target)
     return {m: {t for t in ts if t in modules and t != m} for m, ts in graph.items()}
 
 
