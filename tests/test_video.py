@@ -177,6 +177,9 @@ def test_builder_from_plain_arrays() -> None:
     assert np.array_equal(built.images, ref.images)
     assert built.wind.shape == (T, 3) and built.outcome == "WALL" and built.end_step == T
     assert np.array_equal(built.lower, [-5.25, -3.25, 0.5])  # the room by default
+    state_box = episode_frames(ref.x, ref.x_des, DT, images=ref.images,
+                               lower=-np.arange(1.0, 9.0), upper=np.arange(1.0, 9.0))
+    assert np.array_equal(state_box.upper, [1.0, 2.0, 3.0])  # a state box's position part
     assert episode_frames(ref.x, ref.x_des, DT, images=ref.images, outcome=3).outcome == "FLOOR"
 
     class Box:  # e.g. the expert's Tube.z

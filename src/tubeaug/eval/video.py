@@ -214,7 +214,8 @@ def episode_frames(
             list of those per state. Give either ``images`` or ``render``.
         render: called once on the finite states of ``x`` (B, 8) to render their images
             (B, H, W) uint8; non-finite states (a diverged episode) get a white image.
-        lower, upper: position constraint box (3,) [m]; default the flight environment's room.
+        lower, upper: position constraint box (3,) [m], or a state box (8,) whose first three
+            entries are used; default the flight environment's room.
         wind: wind force (T, 3) [N] per step, or (T+1, 3) per state (the last row dropped).
         x_bar_plan: the expert's nominal plans (T, N+1, 8).
         tube_z: tube half-widths (8,), or a box with ``lower``/``upper`` (e.g. the expert's
@@ -247,13 +248,16 @@ def episode_frames(
         box = StateConstraints()
         lower = box.position_lower if lower is None else lower
         upper = box.position_upper if upper is None else upper
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    if lower.ndim == 1 and lower.shape == upper.shape and len(lower) > 3:
+        lower, upper = lower[:3], upper[:3]  # a state box: its position part
     if wind is not None:
         wind = np.asarray(wind, dtype=float)
         if wind.ndim == 2 and len(wind) == len(x):
             wind = wind[:-1]
     return EpisodeFrames(
         x=x, x_des=np.asarray(x_des, dtype=float), images=imgs, dt=dt,
-        lower=np.asarray(lower, dtype=float), upper=np.asarray(upper, dtype=float), wind=wind,
+        lower=lower, upper=upper, wind=wind,
         x_bar_plan=x_bar_plan, tube_z=None if tube_z is None else _half_widths(tube_z),
         outcome=_outcome_name(outcome), end_step=end_step, title=title)
 
