@@ -18,6 +18,7 @@ Pillow, so a 300-step episode takes seconds.
 
 from __future__ import annotations
 
+import numbers
 import os
 import tempfile
 from collections.abc import Callable, Iterator, Sequence
@@ -337,9 +338,10 @@ def compose_frames(frames: EpisodeFrames, fps: float = 10, options: VideoOptions
 
 
 def _check_fps(fps: float) -> Fraction:
-    require(isinstance(fps, int | float | Fraction) and np.isfinite(float(fps))
-            and 0 < float(fps) <= 240, "fps", f"must be in (0, 240] frames/s, got {fps!r}")
-    return Fraction(fps).limit_denominator(1001)
+    require(isinstance(fps, numbers.Real) and not isinstance(fps, bool)
+            and np.isfinite(float(fps)) and 0 < float(fps) <= 240, "fps",
+            f"must be in (0, 240] frames/s, got {fps!r}")
+    return Fraction(float(fps)).limit_denominator(1001)
 
 
 def write_episode_video(frames: EpisodeFrames, path: str | Path, fps: float = 10,

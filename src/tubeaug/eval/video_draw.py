@@ -97,7 +97,7 @@ class GlyphText:
                   Image.fromarray(line))
 
 
-Box = tuple[int, int, int, int]
+PixelBox = tuple[int, int, int, int]
 """(left, top, right, bottom) in frame pixels, right and bottom exclusive."""
 
 
@@ -118,9 +118,9 @@ class VideoLayout:
 
     width: int
     height: int
-    camera_box: Box
-    top_view_box: Box
-    gauge_box: Box
+    camera_box: PixelBox
+    top_view_box: PixelBox
+    gauge_box: PixelBox
     px_per_m: float
     view_min: tuple[float, float]
     view_max: tuple[float, float]
