@@ -10,14 +10,13 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
 import pytest
 from export_data import CONFIG, SEEDS, make_dataset
 
 from tubeaug.export.write import export_dataset
 from tubeaug.learning.store import read_demonstrations, read_samples
-
-pq = pytest.importorskip("pyarrow.parquet")
-pd = pytest.importorskip("pandas")
 
 KEY = "observation.image"
 DEFAULT_FEATURES = {"timestamp": "float32", "frame_index": "int64", "episode_index": "int64",
@@ -38,7 +37,6 @@ def source(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module", params=["image", "video"])
 def exported(request, source: Path, tmp_path_factory) -> tuple[Path, str]:
-    pytest.importorskip("av")
     out = tmp_path_factory.mktemp("lr") / f"export-{request.param}"
     export_dataset(source, out, "lerobot", camera=request.param)
     return out, request.param
@@ -183,7 +181,6 @@ def test_video_decodes_to_the_right_number_of_frames(exported: tuple[Path, str])
 
 
 def test_lossy_video_is_smaller_and_close(source: Path, tmp_path: Path) -> None:
-    pytest.importorskip("av")
     export_dataset(source, tmp_path / "lossless", "lerobot", camera="video")
     export_dataset(source, tmp_path / "lossy", "lerobot", camera="video", video_crf=30)
     rel = f"videos/{KEY}/chunk-000/file-000.mp4"

@@ -274,7 +274,7 @@ class Quadrotor:
         Args:
             s: initial full states (B, 13).
             u: commands (B, 3), held over the whole interval (not clipped here: the caller
-                owns the actuator range, see :class:`tubeaug.envs.flight.FlightEnv`).
+                owns the actuator range, see :class:`tubeaug.sim.flight.FlightEnv`).
             f_ext: external world force (B, 3) [N], held; zero if None.
             n_physics_steps: number of RK4 steps (default: one controller period); a multiple
                 of ``substeps_per_control``.

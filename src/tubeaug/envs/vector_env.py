@@ -1,6 +1,6 @@
 """A native vector version of the figure-eight environment: one renderer call per step.
 
-Each sub-environment keeps its own :class:`~tubeaug.envs.flight.FlightEnv` (so it can reset on
+Each sub-environment keeps its own :class:`~tubeaug.sim.flight.FlightEnv` (so it can reset on
 its own), while the camera views of all sub-environments are drawn in ONE batched renderer call
 per step, which is where the time goes. Autoreset follows Gymnasium's default "next step" mode:
 the step after a sub-environment ends resets it and returns its first observation (reward 0).
