@@ -4,8 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from tubeaug.errors import require
 
 
@@ -48,8 +46,3 @@ class VehicleParams:
     def weight(self) -> float:
         """m g [N]."""
         return self.mass * self.gravity
-
-    @property
-    def inertia_matrix(self) -> np.ndarray:
-        """Diagonal inertia matrix (3, 3) [kg m^2]."""
-        return np.diag(np.asarray(self.inertia, dtype=float))

@@ -23,7 +23,7 @@ from tubeaug.eval.records import DomainMetrics
 from tubeaug.experiments.report_figures import figure_curves, figure_trajectory
 from tubeaug.experiments.report_text import report_markdown
 from tubeaug.experiments.results import (
-    DOMAINS,
+    DOMAIN_COLUMNS,
     MethodResults,
     gap,
     load_results,
@@ -95,7 +95,7 @@ def table_1(methods: list[MethodResults]) -> tuple[str, str]:
                "gap noise %", "gap noise+wind %", "demos ≥90 % noise", "demos ≥90 % noise+wind",
                "jobs"]
     csv_head = ["method", "easy", "safe", "demonstrations"] + [
-        f"{m}_{k}_{s}" for m in ("success", "expert_gap") for k, _ in DOMAINS
+        f"{m}_{k}_{s}" for m in ("success", "expert_gap") for k, _ in DOMAIN_COLUMNS
         for s in ("mean", "ci_low", "ci_high")] + [
         "demos_to_90_noise", "demos_to_90_wind", "finished", "failed", "not_run"]
     md_rows, csv_rows = [], []
@@ -109,14 +109,14 @@ def table_1(methods: list[MethodResults]) -> tuple[str, str]:
             continue
         cells, nums = [], []
         for metric, scale in ((success, 100.0), (gap, 1.0)):
-            for _, domain in DOMAINS:
+            for _, domain in DOMAIN_COLUMNS:
                 c, n = _ci_cell(mr.final(domain, metric), scale,
                                 bounds=(0.0, 100.0) if metric is success else None)
                 cells.append(c)
                 nums += n
         demos = next(iter(mr.finished.values())).rounds[-1].demonstrations
         safe = "Yes" if mr.safe() else "No"
-        d90 = [mr.demos_to_target(k) for k, _ in DOMAINS]
+        d90 = [mr.demos_to_target(k) for k, _ in DOMAIN_COLUMNS]
         md_rows.append([mr.name, easy, safe, demos, *cells, *d90, mr.jobs_cell()])
         csv_rows.append([mr.name, easy, safe, demos, *nums, *d90, len(mr.finished),
                          len(mr.failed), len(mr.missing)])
@@ -139,7 +139,7 @@ def table_2(methods: list[MethodResults]) -> tuple[str, str, str | None]:
     best = best_method(methods)
     head = ["", "pos. noise [m²]", "pos. noise+wind [m²]", "vel. noise [m²/s²]",
             "vel. noise+wind [m²/s²]"]
-    csv_head = ["who"] + [f"{q}_mse_{k}_{s}" for q in ("pos", "vel") for k, _ in DOMAINS
+    csv_head = ["who"] + [f"{q}_mse_{k}_{s}" for q in ("pos", "vel") for k, _ in DOMAIN_COLUMNS
                           for s in ("mean", "ci_low", "ci_high")]
     if best is None:
         return _table(head, []), _csv(csv_head, []), None
@@ -147,7 +147,7 @@ def table_2(methods: list[MethodResults]) -> tuple[str, str, str | None]:
     for who in (best.name, "expert"):
         cells, nums = [], []
         for q in ("pos_mse", "vel_mse"):
-            for _, domain in DOMAINS:
+            for _, domain in DOMAIN_COLUMNS:
                 def metric(m: DomainMetrics, q: str = q, who: str = who) -> float:
                     return float(getattr(m.expert if who == "expert" else m.policy, q))
                 c, n = _ci_cell(best.final(domain, metric), digits=3)
@@ -166,7 +166,7 @@ def _pooled(methods: list[MethodResults], who: str) -> list[float]:
     mins: list[float] = []
     maxs: list[float] = []
     for mr in methods:
-        for _, domain in DOMAINS:
+        for _, domain in DOMAIN_COLUMNS:
             for stat, acc in (("mean", means), ("std", stds), ("min", mins), ("max", maxs)):
                 def metric(m: DomainMetrics, stat: str = stat) -> float:
                     return float(getattr(getattr(m, who).ms_per_action, stat))
@@ -198,7 +198,8 @@ def curves(methods: list[MethodResults]) -> tuple[str, str, list[dict[str, Any]]
     """Figures 4 and 5 data as (Markdown, CSV, rows)."""
     rows = [row for m in methods for row in m.curve()]
     head = ["method", "round", "demonstrations", "seeds"] + [
-        f"success_{k}{s}" for k, _ in DOMAINS for s in ("", "_lo", "_hi")] + ["cumulative_time_s"]
+        f"success_{k}{s}" for k, _ in DOMAIN_COLUMNS for s in ("", "_lo", "_hi")] + [
+        "cumulative_time_s"]
     table_rows = [[r[h] for h in head] for r in rows]
     md = _table(head, [[c if not isinstance(c, float) else _fmt(c, 3) for c in r]
                        for r in table_rows])

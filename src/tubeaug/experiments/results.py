@@ -18,7 +18,7 @@ from tubeaug.learning.pipeline import RoundRecord
 from tubeaug.sim.disturbances import Domain
 
 #: (column key, domain) of the two deployment domains in tables and CSV headers.
-DOMAINS = (("noise", Domain.NOISE), ("wind", Domain.NOISE_WIND))
+DOMAIN_COLUMNS = (("noise", Domain.NOISE), ("wind", Domain.NOISE_WIND))
 SUCCESS_TARGET = 0.9
 Metric = Callable[[DomainMetrics], float]
 
@@ -72,7 +72,7 @@ class MethodResults:
             row: dict[str, Any] = {"method": self.name, "round": m,
                                    "demonstrations": recs[0].demonstrations,
                                    "seeds": len(recs)}
-            for key, domain in DOMAINS:
+            for key, domain in DOMAIN_COLUMNS:
                 mean, lo, hi = confidence_interval(
                     np.array([value(r, domain, success) for r in recs]))
                 row.update({f"success_{key}": mean, f"success_{key}_lo": lo,
