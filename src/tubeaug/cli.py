@@ -254,6 +254,40 @@ def config_command(name: str, argv: list[str]) -> None:
     run_sweep(sweep)
 
 
+@app.command(name="replay")
+def replay_cmd(
+    out: Path,
+    policy: Path | None = None,
+    domain: Literal["noise", "noise+wind", "dr"] = "noise+wind",
+    seed: int = 1_000_000,
+    trajectory: str = "lemniscate",
+    world: str = "default",
+) -> None:
+    """One episode as an MP4 video: the onboard camera beside the top view with the reference,
+    the MPC's plan and tube, the wind, the time and the outcome.
+
+    Args:
+        out: the .mp4 file to write.
+        policy: a policy file (policy.pt or policy.onnx) to fly; none: the expert flies. A policy
+            is shadowed by the expert, whose plan and tube the video shows.
+        domain: the domain of the episode.
+        seed: the episode's seed (1000000 is the first evaluation episode).
+        trajectory: lemniscate (the paper's figure-eight), circle, or a waypoint CSV file
+            (t,x,y,z [s, m]).
+        world: "default" (the procedural room) or a mesh file.
+    """
+    from tubeaug.envs.task import TaskConfig, build_task
+    from tubeaug.experiments.replay import replay
+    from tubeaug.trajectories.config import TrajectoryConfig
+    from tubeaug.vision.renderer import Renderer
+    from tubeaug.vision.world import WorldConfig
+
+    task = build_task(TaskConfig(trajectory=TrajectoryConfig().choose(trajectory)))
+    with Renderer(WorldConfig(source=world)) as renderer:
+        path, episode = replay(task, renderer, out, domain, seed, policy)
+    print(f"wrote {path} ({episode.n_steps} steps, {episode.outcome.name})")
+
+
 @app.command(name="report")
 def report_cmd(results_dir: tyro.conf.Positional[Path]) -> None:
     """Tables I-III and Figures 4-6 (Markdown, CSV, PNG, SVG) of a sweep's results folder.

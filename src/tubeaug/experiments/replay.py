@@ -1,0 +1,70 @@
+"""``tubeaug replay``: one episode as a video — what the camera saw beside the top view with the
+reference, the MPC's plan and its tube, the wind, the time and the outcome.
+
+The expert flies by default; with a policy file (``policy.pt`` or ``policy.onnx``) the policy
+flies and the expert shadows it: at every step the expert computes its plan from the same noisy
+measurements and the commands actually applied (as when it labels DAgger data), so the video
+shows the tube the MPC would keep around the policy's flight.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from tubeaug.envs.task import Task
+from tubeaug.errors import require
+from tubeaug.eval.video import write_episode_video
+from tubeaug.eval.video_frames import episode_frames
+from tubeaug.learning.agents import LabellingAgent, PolicyAgent
+from tubeaug.learning.inference import OnnxPolicy, PolicyRunner, TorchPolicy
+from tubeaug.learning.policy import load_policy
+from tubeaug.sim.disturbances import Domain
+from tubeaug.sim.loop import Agent, EpisodeResult
+from tubeaug.vision.base import ViewRenderer
+
+
+def policy_runner(path: Path) -> PolicyRunner:
+    """A runner of the policy file ``path``: ONNX Runtime for ``.onnx``, torch otherwise."""
+    path = Path(path)
+    require(path.is_file(), str(path), "policy file does not exist")
+    if path.suffix == ".onnx":
+        return OnnxPolicy(path)
+    return TorchPolicy(load_policy(path))
+
+
+def replay(task: Task, renderer: ViewRenderer, out: Path, domain: str = "noise+wind",
+           seed: int = 1_000_000, policy: Path | None = None, title: str | None = None
+           ) -> tuple[Path, EpisodeResult]:
+    """Fly one episode (the expert, or ``policy`` shadowed by the expert) and write its video.
+
+    Args:
+        task: the task.
+        renderer: the camera's renderer (the policy's input and the video's left panel).
+        out: the MP4 file to write.
+        domain: "noise", "noise+wind" or "dr".
+        seed: the episode's seed (1_000_000 is the first evaluation episode).
+        policy: a policy file; None: the expert flies.
+        title: the video's title (default: who flies, the domain and the seed).
+
+    Returns:
+        The video's path and the flown episode.
+    """
+    require(Path(out).suffix == ".mp4", "out", f"must be an .mp4 file, got {out}")
+    require(seed >= 0, "seed", f"must be a non-negative integer, got {seed}")
+    expert = task.new_expert()
+    learner: Agent | None = None
+    who = "expert"
+    if policy is not None:
+        runner = policy_runner(policy)
+        observer = task.design.observer() if "state" in runner.input_keys else None
+        learner = PolicyAgent(runner, observer)
+        who = f"policy {Path(policy).name}"
+    agent = LabellingAgent(expert, learner)
+    episode = task.fly([agent], [seed], domain, render=renderer.render_states)[0]
+    lo, hi = task.flight.constraints.as_box()
+    frames = episode_frames(
+        episode.x, episode.x_des, task.flight.dt, render=renderer.render_states, lower=lo[:3],
+        upper=hi[:3], wind=episode.wind, x_bar_plan=expert.record().x_bar_plan,
+        tube_z=task.design.tube.z, outcome=episode.outcome, end_step=episode.n_steps,
+        title=title or f"{who}, {Domain(domain)}, seed {seed}")
+    return write_episode_video(frames, out, fps=1.0 / task.flight.dt), episode
