@@ -31,5 +31,9 @@ if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   echo "[setup] installing tubeaug[$EXTRAS] into $VENV (first time: a few minutes)"
   "$VENV/bin/python" -m pip install -q --upgrade pip
   "$VENV/bin/python" -m pip install -q -e ".[$EXTRAS]"
+  # robomimic's own dataset loader, for the export round-trip test: its pinned requirements
+  # (torchvision, egl_probe, ...) do not install beside this project's CPU torch, and its
+  # dataset class needs none of them, so it is installed without them.
+  "$VENV/bin/python" -m pip install -q --no-deps "robomimic==0.3.0" "termcolor>=2,<4"
   touch "$stamp"
 fi

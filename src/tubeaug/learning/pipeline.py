@@ -30,6 +30,7 @@ from tubeaug.eval.records import PolicyEvaluation
 from tubeaug.io import read_json, write_json
 from tubeaug.learning.agents import PolicyAgent
 from tubeaug.learning.augment import AugmentConfig, TubeLaw, iter_tube_samples
+from tubeaug.learning.board import Board
 from tubeaug.learning.collect import collect
 from tubeaug.learning.inference import OnnxPolicy, TorchPolicy, export_onnx
 from tubeaug.learning.methods import MethodSpec
@@ -67,6 +68,8 @@ class RunConfig:
         min_train_samples: train for at least this many samples (epochs are raised to reach
             it), so that a method with little data (plain BC: 300 rows per demonstration) is
             not under-trained compared with an augmented one; 0 keeps ``train.epochs``.
+        tensorboard: write per-round scalars (success, expert gap, MSE, times; step: the
+            demonstrations so far) as TensorBoard events into the run's ``tensorboard/``.
     """
 
     rounds: int = 1
@@ -77,6 +80,7 @@ class RunConfig:
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     evaluate_every_round: bool = True
     min_train_samples: int = 0
+    tensorboard: bool = True
 
     def __post_init__(self) -> None:
         require(self.rounds >= 1, "run.rounds", f"must be >= 1, got {self.rounds}")
@@ -199,8 +203,25 @@ def run_method(spec: MethodSpec, seed: int, task: Task, cfg: RunConfig, out: Pat
             final_val_loss=None if last is None else last.val_loss, evaluation=evaluation)
         write_json(rdir / ROUND_FILE, record)
         records.append(record)
+        _board_round(out, record, cfg.tensorboard)
         log(f"[{spec.name} seed {seed}] round {m}:{_summary(record)}")
     return records
+
+
+def _board_round(out: Path, record: RoundRecord, enabled: bool) -> None:
+    """The round's scalars as TensorBoard events, at step = demonstrations so far."""
+    values: dict[str, float | None] = {
+        "round/train_rows": record.train_rows, "round/round_time_s": record.round_time_s,
+        "round/cumulative_time_s": record.cumulative_time_s,
+        "round/collection_violations": record.collection_violations}
+    if record.evaluation is not None:
+        for domain, m in record.evaluation.domains.items():
+            values.update({f"{domain}/success_rate": m.policy.success_rate,
+                           f"{domain}/expert_gap": m.expert_gap,
+                           f"{domain}/pos_mse": m.policy.pos_mse,
+                           f"{domain}/vel_mse": m.policy.vel_mse})
+    with Board(out / "tensorboard", enabled, purge_step=record.demonstrations) as board:
+        board.scalars(record.demonstrations, values)
 
 
 def _summary(record: RoundRecord) -> str:
