@@ -18,7 +18,10 @@ from tubeaug.errors import ConfigError
 
 app = SubcommandApp()
 bench = SubcommandApp()
-app.command(bench, name="bench")
+app.command(bench, name="bench", help=(
+    "Benchmarks, each measured in one process against its reference, as ratios: expert (the "
+    "fast QP vs CVXPY), render (images/s vs pybullet), policy (inference latency vs the "
+    "expert, training samples/s fast vs fp32), sim (steps/s vs RotorPy). `--json` for numbers."))
 
 Domain = Literal["noise", "noise+wind"]
 

@@ -21,11 +21,12 @@ from tubeaug.errors import ConfigError, require
 from tubeaug.eval.evaluate import ExpertBaseline
 from tubeaug.eval.pair import EpisodePair
 from tubeaug.eval.records import DomainMetrics
+from tubeaug.experiments.replay import replay
 from tubeaug.io import atomic_write_text, dumps, write_json
 from tubeaug.learning.methods import MethodSpec
 from tubeaug.learning.pipeline import PAIR_FILE, RoundRecord, RunConfig, round_dir, run_method
 from tubeaug.machine import MachineInfo
-from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS
+from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS, Domain
 from tubeaug.vision.camera import CameraConfig
 from tubeaug.vision.pool import RendererPool
 from tubeaug.vision.renderer import Renderer
@@ -47,6 +48,8 @@ class LearnConfig:
         world: the world the camera sees (default: the procedural room).
         camera: the onboard camera.
         render_workers: renderer processes (1: render in this process).
+        video: write ``replay_wind.mp4``, the job's policy on the first noise+wind evaluation
+            episode (camera, top view, the expert's shadow plan and tube).
     """
 
     preset: str = "quick"
@@ -58,6 +61,7 @@ class LearnConfig:
     world: WorldConfig = field(default_factory=WorldConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     render_workers: int = 1
+    video: bool = True
 
     def __post_init__(self) -> None:
         require(len(self.methods) > 0, "methods", "need at least one method")
@@ -159,13 +163,17 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
             spec = MethodSpec.parse(name)
             rounds[spec.name] = run_method(spec, cfg.seed, task, run_cfg, out / spec.name,
                                            baseline, renderer.render_states, log=log)[-1]
+        first = next(iter(rounds))
+        final_dir = round_dir(out / first, cfg.run.rounds - 1)
+        shutil.copyfile(final_dir / "train" / "policy.pt", out / "policy.pt")
+        shutil.copyfile(final_dir / "policy.onnx", out / "policy.onnx")
+        pair = EpisodePair.load(final_dir / PAIR_FILE)
+        pair.plot(out / "trajectory_wind", first)
+        if cfg.video:
+            replay(task, renderer, out / "replay_wind.mp4", Domain.NOISE_WIND, pair.seed,
+                   out / "policy.onnx", title=f"{first} policy, noise+wind, seed {pair.seed}")
     finally:
         renderer.close()
-    first = next(iter(rounds))
-    final_dir = round_dir(out / first, cfg.run.rounds - 1)
-    shutil.copyfile(final_dir / "train" / "policy.pt", out / "policy.pt")
-    shutil.copyfile(final_dir / "policy.onnx", out / "policy.onnx")
-    EpisodePair.load(final_dir / PAIR_FILE).plot(out / "trajectory_wind", first)
     result = LearnResult(cfg.preset, first, rounds, time.perf_counter() - t_start,
                          MachineInfo.here())
     table = results_table(rounds)
@@ -186,5 +194,7 @@ def _report(cfg: LearnConfig, table: str, result: LearnResult) -> str:
         "stage-cost difference to the expert on the same episodes, both successful. MSE over "
         "successful episodes.", "",
         "![policy under wind](trajectory_wind.png)", "",
+        "Video of that episode: `replay_wind.mp4` (camera, top view, the expert's shadow plan "
+        "and tube). Training curves: `tensorboard --logdir " + str(cfg.out) + "`.", "",
         f"Wall time {result.wall_time_s:.0f} s on {result.machine.cpu} "
         f"({', '.join(result.machine.isa)}).", ""])
