@@ -183,12 +183,21 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
     return result
 
 
+def _trajectory_text(cfg: LearnConfig) -> str:
+    t = cfg.task.trajectory
+    if t.kind == "waypoints":
+        return f"waypoints from {t.waypoints}"
+    params = t.lemniscate if t.kind == "lemniscate" else t.circle
+    return f"{t.kind} ({', '.join(f'{k} {v}' for k, v in params.__dict__.items())})"
+
+
 def _report(cfg: LearnConfig, table: str, result: LearnResult) -> str:
     return "\n".join([
         f"# tubeaug learn — preset `{cfg.preset}`", "",
         f"Methods {', '.join(cfg.methods)}; {cfg.run.demos_per_round} demonstration(s) per round, "
         f"{cfg.run.rounds} round(s); {cfg.run.train.epochs} epochs; "
-        f"{cfg.run.eval_episodes} evaluation episodes per domain on seeds shared with the expert.",
+        f"{cfg.run.eval_episodes} evaluation episodes per domain on seeds shared with the expert."
+        f" Reference: {_trajectory_text(cfg)}.",
         "", table, "",
         "Success: no state-constraint violation at any physics step. Expert gap: relative "
         "stage-cost difference to the expert on the same episodes, both successful. MSE over "

@@ -33,7 +33,8 @@ def _config_lines(sweep: SweepRecord) -> list[str]:
         f"- training: {train.epochs} epochs, batch {train.batch_size}, Adam lr "
         f"{train.lr}; evaluation: {run.eval_episodes} episodes per deployment domain on "
         f"seeds shared by all methods and the expert; episodes of {duration:g} s in steps of "
-        f"{c.task.flight.dt} s",
+        f"{c.task.flight.dt} s along the {c.task.trajectory.kind} reference"
+        + (f" ({c.task.trajectory.waypoints})" if c.task.trajectory.waypoints else ""),
     ]
 
 

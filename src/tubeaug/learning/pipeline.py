@@ -27,7 +27,7 @@ from tubeaug.errors import require
 from tubeaug.eval.evaluate import ExpertBaseline, evaluate_policy
 from tubeaug.eval.pair import EpisodePair
 from tubeaug.eval.records import PolicyEvaluation
-from tubeaug.io import read_json, write_json
+from tubeaug.io import read_json, to_jsonable, write_json
 from tubeaug.learning.agents import PolicyAgent
 from tubeaug.learning.augment import AugmentConfig, TubeLaw, iter_tube_samples
 from tubeaug.learning.board import Board
@@ -259,7 +259,10 @@ def _augment_and_store(spec: MethodSpec, seed: int, m: int, task: Task, cfg: Run
     partial = path.with_name("partial-" + path.name)
     partial.unlink(missing_ok=True)
     n_samples = 0
-    with DatasetWriter(partial, config={"method": spec.name, "seed": seed, "round": m},
+    config = {"method": spec.name, "seed": seed, "round": m,
+              "trajectory": to_jsonable(task.config.trajectory),
+              "samples_per_step": spec.samples_per_step, "tube_z": task.design.tube.z.upper}
+    with DatasetWriter(partial, config=config,
                        seeds=collection_seeds(seed, m, cfg.demos_per_round)) as w:
         for d in demos:
             gid = w.add_demonstration(d)
