@@ -1,0 +1,210 @@
+"""Configuration of the reconstruction, one frozen record per stage."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+from typing import Literal
+
+from tubeaug.errors import require
+
+SfmMode = Literal["mapping", "triangulation"]
+SFM_MODES: tuple[str, ...] = ("mapping", "triangulation")
+
+
+@dataclass(frozen=True)
+class SfmConfig:
+    """Sparse structure from motion (pycolmap, CPU) and the alignment to the estimated poses.
+
+    Attributes:
+        mode: ``"mapping"``: incremental mapping recovers all poses, then a similarity transform
+            (Sim3) aligns them to the estimated camera centres; ``"triangulation"``: the
+            estimated poses are held fixed and only points are triangulated (no Sim3).
+        first_octave: SIFT's first octave; -1 upsamples the image twice (more, finer features,
+            about 4x slower), 0 works on the image as it is.
+        max_features: most SIFT features per image.
+        peak_threshold: SIFT's contrast threshold (lower: more features).
+        overlap: sequential matching: each image is matched with this many following images.
+        quadratic_overlap: also match images at quadratically growing index distances.
+        min_features: median SIFT features per image below which the images are rejected as too
+            little textured to register.
+        min_registered_fraction: fewer registered images than this fraction is an error;
+            between it and 1 the reconstruction continues and the report states the fraction.
+        ransac_max_error_m: inlier threshold of the robust Sim3 on camera centres [m]; about
+            3-4 times the estimated positions' noise (the observer's is ~0.07 m per axis).
+        min_inlier_fraction: the Sim3 must explain at least this fraction of the registered
+            images' centres within ``ransac_max_error_m``.
+        seed: RANSAC and mapper seed.
+        log_level: pycolmap's least logged severity (0 info, 1 warning, 2 error).
+    """
+
+    mode: SfmMode = "mapping"
+    first_octave: int = 0
+    max_features: int = 4096
+    peak_threshold: float = 0.0066
+    overlap: int = 10
+    quadratic_overlap: bool = False
+    min_features: int = 50
+    min_registered_fraction: float = 0.5
+    ransac_max_error_m: float = 0.4
+    min_inlier_fraction: float = 0.5
+    seed: int = 0
+    log_level: int = 2
+
+    def __post_init__(self) -> None:
+        require(self.log_level in (0, 1, 2, 3), "sfm.log_level", "must be 0, 1, 2 or 3")
+        require(self.mode in SFM_MODES, "sfm.mode", f"must be one of {SFM_MODES}, got "
+                                                    f"{self.mode!r}")
+        require(self.first_octave in (-1, 0, 1), "sfm.first_octave", "must be -1, 0 or 1")
+        require(self.max_features >= 100, "sfm.max_features", "must be at least 100")
+        require(0 < self.peak_threshold < 1, "sfm.peak_threshold", "must lie in (0, 1)")
+        require(self.overlap >= 1, "sfm.overlap", "must be at least 1")
+        require(self.min_features >= 8, "sfm.min_features", "must be at least 8")
+        require(0 < self.min_registered_fraction <= 1, "sfm.min_registered_fraction",
+                "must lie in (0, 1]")
+        require(self.ransac_max_error_m > 0, "sfm.ransac_max_error_m", "must be positive [m]")
+        require(0 < self.min_inlier_fraction <= 1, "sfm.min_inlier_fraction",
+                "must lie in (0, 1]")
+
+
+@dataclass(frozen=True)
+class StereoConfig:
+    """Dense depth by semi-global matching (OpenCV StereoSGBM) on rectified pairs of frames.
+
+    Attributes:
+        baseline_m: (min, target, max) distance between the two cameras of a pair [m]; each
+            registered image is paired with the registered image within ``search_window``
+            whose baseline is closest to the target, inside [min, max].
+        search_window: partners are searched among this many images before and after.
+        max_axis_angle_deg: most angle between the two optical axes of a pair [deg].
+        partners: stereo pairs per reference image (the best ones by baseline).
+        min_depth_m: closest depth the disparity range covers [m].
+        block_size: SGBM's matching block size [px] (odd).
+        uniqueness_ratio: SGBM's uniqueness margin [%].
+        speckle_window: SGBM's speckle filter window [px] (0 disables it).
+    """
+
+    baseline_m: tuple[float, float, float] = (0.2, 0.45, 0.8)
+    search_window: int = 25
+    max_axis_angle_deg: float = 20.0
+    partners: int = 1
+    min_depth_m: float = 0.5
+    block_size: int = 5
+    uniqueness_ratio: int = 10
+    speckle_window: int = 100
+
+    def __post_init__(self) -> None:
+        lo, mid, hi = self.baseline_m
+        require(0 < lo <= mid <= hi, "stereo.baseline_m",
+                f"must be (min, target, max) with 0 < min <= target <= max, got {self.baseline_m}")
+        require(self.search_window >= 1, "stereo.search_window", "must be at least 1")
+        require(0 < self.max_axis_angle_deg < 90, "stereo.max_axis_angle_deg",
+                "must lie in (0, 90) degrees")
+        require(self.partners >= 1, "stereo.partners", "must be at least 1")
+        require(self.min_depth_m > 0, "stereo.min_depth_m", "must be positive [m]")
+        require(self.block_size >= 1 and self.block_size % 2 == 1, "stereo.block_size",
+                "must be a positive odd number of pixels")
+        require(0 <= self.uniqueness_ratio <= 100, "stereo.uniqueness_ratio", "must be in 0..100")
+        require(self.speckle_window >= 0, "stereo.speckle_window", "must be >= 0")
+
+
+@dataclass(frozen=True)
+class FusionConfig:
+    """TSDF fusion (Open3D VoxelBlockGrid), marching cubes, clean-up and decimation.
+
+    Attributes:
+        voxel_m: TSDF voxel size [m].
+        trunc_voxels: truncation distance in voxels.
+        max_depth_m: depths beyond this are not fused [m] (far, oblique, noisy).
+        min_weight: voxels observed by fewer depth maps than this are not meshed.
+        min_component_m2: connected components with less area than this are dropped [m^2].
+        target_triangles: triangles after quadric decimation (the renderer's cost grows with
+            them; the detail is kept in the texture).
+        min_coverage: a mesh covering less than this fraction of the flight footprint is an
+            error, raised before any mesh is written.
+    """
+
+    voxel_m: float = 0.04
+    trunc_voxels: float = 4.0
+    max_depth_m: float = 7.0
+    min_weight: float = 3.0
+    min_component_m2: float = 0.25
+    target_triangles: int = 3000
+    min_coverage: float = 0.05
+
+    def __post_init__(self) -> None:
+        require(0.005 <= self.voxel_m <= 0.5, "fusion.voxel_m", "must lie in [0.005, 0.5] m")
+        require(self.trunc_voxels >= 1, "fusion.trunc_voxels", "must be at least 1 voxel")
+        require(self.max_depth_m > 0, "fusion.max_depth_m", "must be positive [m]")
+        require(self.min_weight > 0, "fusion.min_weight", "must be positive")
+        require(self.min_component_m2 >= 0, "fusion.min_component_m2", "must be >= 0 [m^2]")
+        require(self.target_triangles >= 12, "fusion.target_triangles", "must be at least 12")
+        require(0 <= self.min_coverage <= 1, "fusion.min_coverage", "must lie in [0, 1]")
+
+
+@dataclass(frozen=True)
+class TextureConfig:
+    """Texture atlas (Open3D UVAtlas) and projective baking of the images into it.
+
+    Attributes:
+        size: side of the square texture [texels].
+        gutter: UVAtlas gutter between charts [texels]; texels next to a chart are filled with
+            its border's values for mipmapping.
+        weight_power: each image's contribution to a texel is weighted by
+            (cos(angle) / distance)^weight_power, favouring close, head-on views.
+        depth_tolerance: a texel is visible in an image when its depth is within this fraction
+            (plus one voxel) of the mesh's depth at its pixel.
+        hole_value: grey level of texels no image saw (255: white, like empty space).
+    """
+
+    size: int = 2048
+    gutter: float = 4.0
+    weight_power: float = 4.0
+    depth_tolerance: float = 0.03
+    hole_value: int = 255
+
+    def __post_init__(self) -> None:
+        require(64 <= self.size <= 8192, "texture.size", "must lie in [64, 8192] texels")
+        require(self.gutter >= 0, "texture.gutter", "must be >= 0")
+        require(self.weight_power >= 0, "texture.weight_power", "must be >= 0")
+        require(0 < self.depth_tolerance < 1, "texture.depth_tolerance", "must lie in (0, 1)")
+        require(0 <= self.hole_value <= 255, "texture.hole_value", "must be a grey level 0..255")
+
+
+@dataclass(frozen=True)
+class ReconstructionConfig:
+    """All stages of :func:`tubeaug.reconstruction.reconstruct`.
+
+    Attributes:
+        min_images: fewer images than this is an error (structure from motion needs overlap).
+        num_threads: threads of pycolmap, OpenCV and Open3D (1: one core per process).
+        coverage_grid_m: spacing of the floor grid on which coverage is sampled [m].
+        coverage_tolerance_m: a grid point is covered when the mesh is hit within this distance
+            of the floor [m].
+        progress: log a line per stage (and per block of images) with times.
+    """
+
+    sfm: SfmConfig = field(default_factory=SfmConfig)
+    stereo: StereoConfig = field(default_factory=StereoConfig)
+    fusion: FusionConfig = field(default_factory=FusionConfig)
+    texture: TextureConfig = field(default_factory=TextureConfig)
+    min_images: int = 10
+    num_threads: int = 1
+    coverage_grid_m: float = 0.05
+    coverage_tolerance_m: float = 0.1
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        require(self.min_images >= 3, "min_images", "must be at least 3")
+        require(1 <= self.num_threads <= 256, "num_threads", "must lie in 1..256")
+        require(0 < self.coverage_grid_m <= 1, "coverage_grid_m", "must lie in (0, 1] m")
+        require(self.coverage_tolerance_m > 0, "coverage_tolerance_m", "must be positive [m]")
+
+    def digest(self, *parts: str) -> str:
+        """A digest of the named sub-configs (all when none is named), for resuming stages."""
+        d = dataclasses.asdict(self)
+        keys = parts or tuple(sorted(d))
+        blob = json.dumps({k: d[k] for k in keys}, sort_keys=True, default=str)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]

@@ -1,0 +1,137 @@
+"""Glue to the rest of the project: the expert's demonstration as reconstruction input.
+
+This is the one module of the package that flies the expert (``tubeaug.eval``) or knows the
+controller's design; the rest takes plain arrays. It flies the expert's demonstration
+(``domain``, episode ``seed``), renders the images from the TRUE world at the TRUE states (what
+the camera saw), and gives the reconstruction the ESTIMATED camera poses: observer position
+x_hat[t, 0:3] and measured roll and pitch o[t, 6:8] (never the true state).
+
+Reconstruction camera: ``width`` x ``height`` (default 320 x 240, 4:3, like the paper's 640 x 480
+camera at half size), same mounting as the policy's camera. Its horizontal field of view is by
+default chosen so that its VERTICAL field of view equals the policy camera's (100 deg): then every
+policy view from a demonstration state lies inside the demonstration image (115.6 deg horizontal
+for 4:3), so the walls the policy sees at the edges of its views were photographed too.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tubeaug.errors import require
+from tubeaug.reconstruction.records import EvaluationInputs, FlightImages
+from tubeaug.vision.camera import CameraConfig, camera_poses
+from tubeaug.vision.world import WorldConfig
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """Which demonstration to reconstruct from and how its images are taken.
+
+    Attributes:
+        domain: the expert's flight domain (``"noise"``: sensor noise, no wind).
+        seed: episode seed.
+        steps: control steps of the demonstration used (10 Hz); at most the episode's length.
+        every: one image every this many steps.
+        width, height: reconstruction image size [px].
+        fov_deg: horizontal field of view [deg]; None: the one whose vertical field of view
+            equals the policy camera's horizontal one (see the module docstring).
+        world: the true world the images are rendered from.
+        policy_camera: the policy's camera (footprint and photometric views of the report).
+        tube_half_widths: (8,) tube half-widths for the tube-sample views; None: the expert's
+            tube (its design's box Z).
+        tube_samples: tube-sample views in the report.
+    """
+
+    domain: str = "noise"
+    seed: int = 0
+    steps: int = 300
+    every: int = 2
+    width: int = 320
+    height: int = 240
+    fov_deg: float | None = None
+    world: WorldConfig = field(default_factory=WorldConfig)
+    policy_camera: CameraConfig = field(default_factory=CameraConfig)
+    tube_half_widths: tuple[float, ...] | None = None
+    tube_samples: int = 600
+
+    def __post_init__(self) -> None:
+        require(self.steps >= 2, "demo.steps", "must be at least 2 control steps")
+        require(self.every >= 1, "demo.every", "must be at least 1")
+        require(self.width >= 16 and self.height >= 16, "demo.width",
+                "width and height must be at least 16 px")
+        require(self.fov_deg is None or 0 < self.fov_deg < 180, "demo.fov_deg",
+                "must lie in (0, 180) degrees or be None")
+        require(self.tube_half_widths is None or len(self.tube_half_widths) == 8,
+                "demo.tube_half_widths", "must have 8 values or be None")
+
+    def camera(self) -> CameraConfig:
+        """The reconstruction camera (the policy camera's mounting, this size and FOV)."""
+        pol = self.policy_camera
+        fov = self.fov_deg
+        if fov is None:
+            half = math.tan(math.radians(pol.fov_deg) / 2) * self.width / self.height
+            fov = math.degrees(2 * math.atan(half))
+        return CameraConfig(fov, self.width, self.height, pol.near, pol.far, pol.T_BC)
+
+
+@dataclass(frozen=True, eq=False)
+class Demonstration:
+    """The flown demonstration's arrays (see :func:`fly_demonstration`).
+
+    Attributes:
+        x: (T, 8) true states at the imaged steps; x_est: (T, 8) estimated states
+            [x_hat position and velocity, measured roll and pitch]; reference: (S, 8) the
+            episode's reference at every control step used; times: (T,) [s];
+            tube_half_widths: (8,).
+    """
+
+    x: np.ndarray
+    x_est: np.ndarray
+    reference: np.ndarray
+    times: np.ndarray
+    tube_half_widths: np.ndarray
+
+
+def fly_demonstration(cfg: DemoConfig) -> Demonstration:
+    """Fly the expert once and pick the imaged steps."""
+    from tubeaug.control.design import design_expert
+    from tubeaug.eval.expert_run import fly_expert
+    from tubeaug.eval.setup import default_setup
+
+    setup = default_setup()
+    require(cfg.steps <= setup.flight.episode_steps, "demo.steps",
+            f"must be at most the episode's {setup.flight.episode_steps} steps")
+    ep = fly_expert(setup, cfg.domain, [cfg.seed])[0]
+    steps = np.arange(0, cfg.steps, cfg.every)
+    x_hat = np.asarray(ep.expert.x_hat)
+    x_est = np.concatenate([x_hat[steps, 0:6], ep.o[steps, 6:8]], axis=1)
+    half = (np.asarray(cfg.tube_half_widths, float) if cfg.tube_half_widths is not None
+            else design_expert(setup.expert).tube.z.upper.copy())
+    return Demonstration(x=ep.x[steps], x_est=x_est, reference=ep.x_des[:cfg.steps],
+                         times=steps * setup.flight.dt, tube_half_widths=half)
+
+
+def demonstration_images(cfg: DemoConfig | None = None
+                         ) -> tuple[FlightImages, EvaluationInputs]:
+    """The default reconstruction input (images at true states, estimated poses) and the
+    report's evaluation inputs (the episode's reference, the expert's tube, the true world)."""
+    from tubeaug.vision.loader import build_world
+    from tubeaug.vision.renderer import Renderer
+
+    cfg = cfg if cfg is not None else DemoConfig()
+    demo = fly_demonstration(cfg)
+    cam = cfg.camera()
+    world = build_world(cfg.world)
+    with Renderer(world, cam, max_batch=64) as r:
+        images = r.render_states(demo.x)
+    flight = FlightImages(images=images, intrinsics=cam.intrinsics,
+                          poses_estimated=camera_poses(demo.x_est, cam),
+                          poses_true=camera_poses(demo.x, cam), timestamps=demo.times)
+    evaluation = EvaluationInputs(reference=demo.reference,
+                                  tube_half_widths=demo.tube_half_widths,
+                                  policy_camera=cfg.policy_camera, true_world=world,
+                                  tube_samples=cfg.tube_samples, seed=cfg.seed)
+    return flight, evaluation
