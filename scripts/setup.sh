@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # One-time set-up on a fresh Debian/Ubuntu machine with Python >= 3.11:
-#  1. Debian packages for headless EGL rendering (Mesa llvmpipe), installed when missing;
+#  1. Debian packages for headless EGL rendering (Mesa llvmpipe) and libusb (which Open3D's
+#     wheel links), installed when missing;
 #  2. a virtual environment in $VENV (default .venv) with tubeaug and all its extras.
 # Idempotent: reruns only what changed (pyproject.toml newer than the stamp).
 set -euo pipefail
@@ -9,7 +10,7 @@ VENV=${VENV:-.venv}
 PYTHON=${PYTHON:-python3}
 EXTRAS=${EXTRAS:-all}
 
-debs=(libegl1 libegl-mesa0 libgl1-mesa-dri libgl1)
+debs=(libegl1 libegl-mesa0 libgl1-mesa-dri libgl1 libusb-1.0-0)
 missing=()
 for d in "${debs[@]}"; do
   dpkg-query -W -f='${Status}' "$d" 2>/dev/null | grep -q "install ok installed" || missing+=("$d")
