@@ -1,0 +1,161 @@
+"""Reconstruction on a small synthetic flight with known truth, resuming, and bad inputs."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pycolmap", reason="the recon extra (pycolmap, open3d-cpu) is not installed")
+pytest.importorskip("open3d", reason="the recon extra (pycolmap, open3d-cpu) is not installed")
+
+from tubeaug.errors import ConfigError  # noqa: E402
+from tubeaug.reconstruction import (  # noqa: E402
+    EvaluationInputs,
+    FlightImages,
+    ReconstructionConfig,
+    TextureConfig,
+    reconstruct,
+)
+from tubeaug.vision.camera import CameraConfig, camera_poses  # noqa: E402
+from tubeaug.vision.loader import build_world  # noqa: E402
+from tubeaug.vision.meshfile import load_mesh_world  # noqa: E402
+from tubeaug.vision.renderer import Renderer  # noqa: E402
+from tubeaug.vision.world import WorldConfig  # noqa: E402
+
+N_IMAGES = 30
+NOISE_M = 0.03
+CAMERA = CameraConfig(fov_deg=115.6, width=160, height=120)
+SMALL = ReconstructionConfig(texture=TextureConfig(size=512), progress=False)
+
+
+def path_states(n: int) -> np.ndarray:
+    """n states along a small figure-eight (x +-2 m, y +-1 m) at 1.5 m, level, slow."""
+    s = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    x = np.zeros((n, 8))
+    x[:, 0], x[:, 1], x[:, 2] = 2.0 * np.sin(s), 1.0 * np.sin(2 * s), 1.5
+    return x
+
+
+def small_flight(seed: int = 0) -> FlightImages:
+    """30 images 160 x 120 of the default room; estimated centres with 3 cm noise per axis."""
+    x = path_states(N_IMAGES)
+    with Renderer(WorldConfig(), CAMERA) as r:
+        images = r.render_states(x)
+    est = x.copy()
+    est[:, :3] += np.random.default_rng(seed).normal(0, NOISE_M, (N_IMAGES, 3))
+    return FlightImages(images, CAMERA.intrinsics, camera_poses(est, CAMERA),
+                        camera_poses(x, CAMERA), np.arange(N_IMAGES) * 0.2)
+
+
+def small_evaluation(offset: float = 0.0) -> EvaluationInputs:
+    ref = path_states(60)
+    ref[:, 0] += offset
+    return EvaluationInputs(reference=ref, tube_half_widths=np.array([0.3, 0.3, 0.2, 0, 0, 0,
+                                                                      0.1, 0.1]),
+                            true_world=build_world(WorldConfig()), tube_samples=60)
+
+
+@pytest.fixture(scope="module")
+def flight() -> FlightImages:
+    return small_flight()
+
+
+@pytest.fixture(scope="module")
+def done(flight: FlightImages, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
+    out = tmp_path_factory.mktemp("recon") / "out"
+    return out, reconstruct(flight, SMALL, out, small_evaluation())
+
+
+def test_small_flight_registers_aligns_and_covers(done: tuple[Path, object]) -> None:
+    out, rep = done
+    assert rep.registered_fraction >= 0.9
+    # the Sim3 averages the estimates' 3 cm noise over 30 centres
+    assert rep.camera_centre_error_median_m < 0.03
+    assert rep.camera_centre_error_max_m < 0.08
+    # 30 sparse images see the footprint's rim in few stereo pairs (measured: 0.80)
+    assert rep.coverage >= 0.7
+    assert rep.accuracy_median_m < 0.03
+    assert rep.completeness > 0.7
+    assert 12 <= rep.triangles <= SMALL.fusion.target_triangles
+    # along the reference the reconstruction looks like the room
+    assert rep.reference_views["mae_grey_nonwhite"] < 12
+    assert rep.reference_views["white_fraction"] < 0.1
+    assert set(rep.stage_seconds) >= {"sfm", "stereo", "surface", "texture", "evaluation"}
+    saved = json.loads((out / "report.json").read_text())
+    assert saved["coverage"] == pytest.approx(rep.coverage)
+    assert (out / "report.md").read_text().startswith("# Reconstruction report")
+    assert (out / "contact_sheet.png").is_file()
+
+
+def test_written_mesh_loads_as_a_textured_world(done: tuple[Path, object]) -> None:
+    _, rep = done
+    world = load_mesh_world(WorldConfig(source=rep.mesh))
+    assert world.n_triangles == rep.triangles
+    assert len(world.textures) == 1 and world.textures[0].shape == (512, 512)
+    assert int(world.layer.min()) == 0  # every vertex textured
+    lo, hi = world.bounds
+    assert lo[2] > -0.3 and hi[2] < 3.6  # inside the room's height (floor 0, ceiling 3.5)
+
+
+def test_rerun_resumes_finished_stages(flight: FlightImages, done: tuple[Path, object]) -> None:
+    out, _ = done
+    records = {p.name: p.stat().st_mtime_ns for p in (out / "stages").glob("*.json")}
+    again = reconstruct(flight, SMALL, out, small_evaluation())
+    assert all(again.resumed.values()), again.resumed
+    for name in ("sfm", "stereo", "surface", "texture"):
+        assert (out / "stages" / f"{name}.json").stat().st_mtime_ns == records[f"{name}.json"]
+    # a changed texture setting redoes the texture only
+    cfg = dataclasses.replace(SMALL, texture=TextureConfig(size=256))
+    third = reconstruct(flight, cfg, out, small_evaluation())
+    assert third.resumed == {"sfm": True, "stereo": True, "surface": True, "texture": False}
+    assert third.texture_size == 256
+
+
+def test_mesh_covering_nothing_of_the_flight_area_is_an_error(
+        flight: FlightImages, done: tuple[Path, object], tmp_path: Path) -> None:
+    out, _ = done
+    copy = tmp_path / "out"
+    shutil.copytree(out, copy, ignore=shutil.ignore_patterns("mesh", "texture.json"))
+    with pytest.raises(ConfigError, match="covers 0.0% of the reference footprint"):
+        reconstruct(flight, SMALL, copy, small_evaluation(offset=40.0))
+    assert not (copy / "mesh").exists()
+
+
+def test_too_few_images_is_an_error(flight: FlightImages, tmp_path: Path) -> None:
+    few = FlightImages(flight.images[:5], flight.intrinsics, flight.poses_estimated[:5])
+    with pytest.raises(ConfigError, match="5 images are too few"):
+        reconstruct(few, SMALL, tmp_path)
+
+
+def test_textureless_images_are_an_error(flight: FlightImages, tmp_path: Path) -> None:
+    grey = FlightImages(np.full_like(flight.images, 128), flight.intrinsics,
+                        flight.poses_estimated)
+    with pytest.raises(ConfigError, match="too little texture"):
+        reconstruct(grey, SMALL, tmp_path)
+    assert not (tmp_path / "sparse.npz").exists()
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_missing_or_non_finite_poses_are_an_error(flight: FlightImages, bad: float) -> None:
+    poses = flight.poses_estimated.copy()
+    poses[7, 0, 3] = bad
+    with pytest.raises(ConfigError, match="image 7"):
+        FlightImages(flight.images, flight.intrinsics, poses)
+
+
+def test_pose_count_must_match_images(flight: FlightImages) -> None:
+    with pytest.raises(ConfigError, match="poses_estimated"):
+        FlightImages(flight.images, flight.intrinsics, flight.poses_estimated[:-1])
+
+
+def test_inconsistent_estimated_poses_fail_the_alignment(flight: FlightImages,
+                                                         tmp_path: Path) -> None:
+    shuffled = flight.poses_estimated[np.random.default_rng(1).permutation(N_IMAGES)]
+    bad = FlightImages(flight.images, flight.intrinsics, shuffled)
+    with pytest.raises(ConfigError, match="Sim3 alignment"):
+        reconstruct(bad, SMALL, tmp_path)
