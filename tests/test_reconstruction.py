@@ -159,3 +159,16 @@ def test_inconsistent_estimated_poses_fail_the_alignment(flight: FlightImages,
     bad = FlightImages(flight.images, flight.intrinsics, shuffled)
     with pytest.raises(ConfigError, match="Sim3 alignment"):
         reconstruct(bad, SMALL, tmp_path)
+
+
+def test_triangulation_mode_keeps_the_estimated_poses(flight: FlightImages,
+                                                      tmp_path: Path) -> None:
+    from tubeaug.reconstruction.config import SfmConfig
+    from tubeaug.reconstruction.sfm import run_sfm
+
+    model = run_sfm(flight, SfmConfig(mode="triangulation"), tmp_path)
+    assert model.registered.all()
+    np.testing.assert_allclose(model.poses, flight.poses_estimated, atol=1e-6)
+    assert model.info["points"] > 50
+    # the estimates' 3 cm noise shows up as reprojection error (pixels of ~2.5 cm at 1.5 m)
+    assert 0.2 < model.info["reprojection_error_px"] < 4.0

@@ -79,7 +79,8 @@ class StereoConfig:
             whose baseline is closest to the target, inside [min, max].
         search_window: partners are searched among this many images before and after.
         max_axis_angle_deg: most angle between the two optical axes of a pair [deg].
-        partners: stereo pairs per reference image (the best ones by baseline).
+        partners: stereo pairs per reference image, alternately an earlier and a later image
+            (each fills the strip the other leaves unmatched).
         min_depth_m: closest depth the disparity range covers [m].
         block_size: SGBM's matching block size [px] (odd).
         uniqueness_ratio: SGBM's uniqueness margin [%].

@@ -82,6 +82,34 @@ def seen_true_surface(true_scene: object, true_poses: np.ndarray, k: np.ndarray,
     return np.concatenate(pts) if pts else np.zeros((0, 3))
 
 
+def seen_by_images(points: np.ndarray, true_scene: object, poses: np.ndarray, k: np.ndarray,
+                   size: tuple[int, int], tolerance_m: float = 0.05) -> np.ndarray:
+    """Which points (Q, 3) of the true surface some image at ``poses`` (true) saw: inside its
+    image, in front, and not occluded (the true surface's depth at that pixel matches)."""
+    import open3d.core as o3c
+
+    from tubeaug.reconstruction.texture import pixel_rays
+
+    w, h = size
+    seen = np.zeros(len(points), bool)
+    for t_ic in poses:
+        todo = np.flatnonzero(~seen)
+        if len(todo) == 0:
+            break
+        t_ci = invert_rigid(t_ic)
+        pc = points[todo] @ t_ci[:3, :3].T + t_ci[:3, 3]
+        z = pc[:, 2]
+        front = z > 1e-3
+        todo, pc, z = todo[front], pc[front], z[front]
+        u = np.round(k[0, 0] * pc[:, 0] / z + k[0, 2]).astype(int)
+        v = np.round(k[1, 1] * pc[:, 1] / z + k[1, 2]).astype(int)
+        inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        todo, u, v, z = todo[inside], u[inside], v[inside], z[inside]
+        depth = true_scene.cast_rays(o3c.Tensor(pixel_rays(t_ic, k, w, h)))["t_hit"].numpy()
+        seen[todo[np.abs(depth[v, u] - z) <= tolerance_m + 0.01 * z]] = True
+    return seen
+
+
 def geometric_errors(mesh: SurfaceMesh, true_vertices: np.ndarray, true_faces: np.ndarray,
                      true_poses: np.ndarray, k: np.ndarray, size: tuple[int, int],
                      tolerance_m: float = 0.05, n_samples: int = 200_000) -> dict:
@@ -156,11 +184,20 @@ def tube_states(reference: np.ndarray, half_widths: np.ndarray, n: int, seed: in
     return base + rng.uniform(-1.0, 1.0, (n, 8)) * half_widths
 
 
-def photometric_errors(recon_view: np.ndarray, true_view: np.ndarray) -> dict:
-    """Grey-level errors of two stacks of views (B, H, W) uint8 of the same states."""
+def photometric_errors(recon_view: np.ndarray, true_view: np.ndarray,
+                       white_seen: np.ndarray | None = None) -> dict:
+    """Grey-level errors of two stacks of views (B, H, W) uint8 of the same states.
+
+    ``white_seen`` (B, H, W) bool, when given, marks the white reconstruction pixels whose true
+    surface point some demonstration image saw (``white_fraction_seen_by_demo``: white although
+    photographed; the rest of the white was never photographed).
+    """
     a, b = recon_view.astype(float), true_view.astype(float)
     full = recon_view < 255
-    return {"mae_grey": float(np.mean(np.abs(a - b))),
+    extra = {}
+    if white_seen is not None:
+        extra["white_fraction_seen_by_demo"] = float(np.mean(white_seen & ~full))
+    return {**extra,"mae_grey": float(np.mean(np.abs(a - b))),
             "mae_grey_nonwhite": float(np.mean(np.abs(a - b)[full])) if full.any() else None,
             "white_fraction": float(np.mean(recon_view == 255)),
             "white_fraction_true": float(np.mean(true_view == 255)),

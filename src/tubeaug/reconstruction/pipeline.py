@@ -206,7 +206,9 @@ def reconstruct(images: FlightImages, cfg: ReconstructionConfig | None = None,
     if evaluation is not None and true_world is not None:
         from tubeaug.reconstruction.views import compare_views
 
-        views, sheet = compare_views(recon_world, true_world, evaluation, out / "contact_sheet.png")
+        demo = ((images.poses_true, k, images.size) if images.poses_true is not None else None)
+        views, sheet = compare_views(recon_world, true_world, evaluation,
+                                     out / "contact_sheet.png", demo)
         fields.update(views)
         files["contact_sheet"] = sheet.name
     store.log(f"evaluation: done in {time.perf_counter() - t_eval:.1f} s")

@@ -33,8 +33,9 @@ class ReconstructionReport:
             without a true world); completeness: fraction of the seen true surface within
             ``completeness_tolerance_m`` of the mesh.
         reference_views, tube_views: photometric errors of policy-camera views (mae_grey,
-            mae_grey_nonwhite, white_fraction, white_fraction_true, views); None when not
-            evaluated.
+            mae_grey_nonwhite, white_fraction, white_fraction_true, views, and with true poses
+            white_fraction_seen_by_demo: white pixels whose true surface some demonstration image
+            saw); None when not evaluated.
         stage_seconds: wall time per stage [s] (of the run that produced it).
         resumed: per stage, whether it was reused from an earlier run.
         total_seconds: wall time of this call [s].
@@ -116,6 +117,9 @@ def markdown(r: ReconstructionReport) -> str:
                          f"white fraction (true) | {views['mae_grey']:.1f} / "
                          f"{_f(views['mae_grey_nonwhite'], '{:.1f}')}, "
                          f"{views['white_fraction']:.3f} ({views['white_fraction_true']:.3f}) |")
+            if "white_fraction_seen_by_demo" in views:
+                lines.append(f"| {name} views: white although a demonstration image saw it | "
+                             f"{views['white_fraction_seen_by_demo']:.3f} |")
     lines += ["", "| stage | seconds | resumed |", "| --- | --- | --- |"]
     lines += [f"| {k} | {v:.1f} | {r.resumed.get(k, False)} |" for k, v in r.stage_seconds.items()]
     lines += ["", f"Total wall time of this run: {r.total_seconds:.1f} s; load average "

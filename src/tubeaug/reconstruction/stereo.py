@@ -48,7 +48,9 @@ def select_pairs(poses: np.ndarray, registered: np.ndarray, cfg: StereoConfig) -
 
     A partner lies within ``cfg.search_window`` images, its baseline within
     ``cfg.baseline_m[0]..[2]`` and its optical axis within ``cfg.max_axis_angle_deg``; the
-    partners with baselines closest to ``cfg.baseline_m[1]`` are taken.
+    partners with baselines closest to ``cfg.baseline_m[1]`` are taken, alternately from the
+    images before and after: SGBM leaves the strip of the reference image beyond its disparity
+    range unmatched, on the side away from the partner, so opposite partners fill each other's.
     """
     lo, target, hi = cfg.baseline_m
     cos_max = math.cos(math.radians(cfg.max_axis_angle_deg))
@@ -62,8 +64,14 @@ def select_pairs(poses: np.ndarray, registered: np.ndarray, cfg: StereoConfig) -
         base = np.linalg.norm(poses[j, :3, 3] - poses[i, :3, 3], axis=1)
         axis = poses[j, :3, 2] @ poses[i, :3, 2]
         ok = (base >= lo) & (base <= hi) & (axis >= cos_max)
-        for k in j[ok][np.argsort(np.abs(base[ok] - target))][:cfg.partners]:
-            pairs.append((int(i), int(k)))
+        cand, score = j[ok], np.abs(base[ok] - target)
+        ranked = [list(cand[m][np.argsort(score[m])]) for m in (cand < i, cand > i)]
+        chosen: list[int] = []
+        while len(chosen) < cfg.partners and (ranked[0] or ranked[1]):
+            for side in ranked:  # alternate earlier / later partners
+                if side and len(chosen) < cfg.partners:
+                    chosen.append(int(side.pop(0)))
+        pairs += [(int(i), k) for k in chosen]
     return np.asarray(pairs, dtype=int).reshape(-1, 2)
 
 
