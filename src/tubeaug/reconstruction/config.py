@@ -90,7 +90,7 @@ class StereoConfig:
     baseline_m: tuple[float, float, float] = (0.2, 0.45, 0.8)
     search_window: int = 25
     max_axis_angle_deg: float = 20.0
-    partners: int = 1
+    partners: int = 2
     min_depth_m: float = 0.5
     block_size: int = 5
     uniqueness_ratio: int = 10
@@ -122,7 +122,10 @@ class FusionConfig:
         min_weight: voxels observed by fewer depth maps than this are not meshed.
         min_component_m2: connected components with less area than this are dropped [m^2].
         target_triangles: triangles after quadric decimation (the renderer's cost grows with
-            them; the detail is kept in the texture).
+            them; the detail is kept in the texture). Measured on the default demonstration:
+            1,000 / 1,500 / 3,000 triangles render 1,200 / 980 / 670 images/s at 64 x 64 in one
+            process on the loaded 2-core machine (the 12-triangle true room: 3,100) with
+            tube-view white fractions of 4.7 / 4.6 / 4.5 % and equal grey-level errors.
         min_coverage: a mesh covering less than this fraction of the flight footprint is an
             error, raised before any mesh is written.
     """
@@ -130,9 +133,9 @@ class FusionConfig:
     voxel_m: float = 0.04
     trunc_voxels: float = 4.0
     max_depth_m: float = 7.0
-    min_weight: float = 3.0
+    min_weight: float = 2.0
     min_component_m2: float = 0.25
-    target_triangles: int = 3000
+    target_triangles: int = 1500
     min_coverage: float = 0.05
 
     def __post_init__(self) -> None:
@@ -150,7 +153,10 @@ class TextureConfig:
     """Texture atlas (Open3D UVAtlas) and projective baking of the images into it.
 
     Attributes:
-        size: side of the square texture [texels].
+        size: side of the square texture [texels]; 1024 gives ~1.2 cm texels on the default
+            demonstration's ~110 m^2 of mesh, about the images' own ground resolution
+            (1.5-2.6 cm per pixel) and 4x finer than a 64 x 64 policy pixel; 2048 measured no
+            better and bakes 3x slower.
         gutter: UVAtlas gutter between charts [texels]; texels next to a chart are filled with
             its border's values for mipmapping.
         weight_power: each image's contribution to a texel is weighted by
@@ -160,7 +166,7 @@ class TextureConfig:
         hole_value: grey level of texels no image saw (255: white, like empty space).
     """
 
-    size: int = 2048
+    size: int = 1024
     gutter: float = 4.0
     weight_power: float = 4.0
     depth_tolerance: float = 0.03

@@ -7,10 +7,13 @@ the camera saw), and gives the reconstruction the ESTIMATED camera poses: observ
 x_hat[t, 0:3] and measured roll and pitch o[t, 6:8] (never the true state).
 
 Reconstruction camera: ``width`` x ``height`` (default 320 x 240, 4:3, like the paper's 640 x 480
-camera at half size), same mounting as the policy's camera. Its horizontal field of view is by
-default chosen so that its VERTICAL field of view equals the policy camera's (100 deg): then every
-policy view from a demonstration state lies inside the demonstration image (115.6 deg horizontal
-for 4:3), so the walls the policy sees at the edges of its views were photographed too.
+camera at half size), same mounting as the policy's camera, and by default a 130 deg horizontal
+field of view (116 deg vertical). It is wider than the policy's 100 deg on purpose: tube samples
+tilt the policy camera by up to ~0.4 rad and shift it by up to ~0.9 m, so their views reach wall
+parts that a narrower demonstration camera never photographs, and those parts would be white (no
+surface) in the mesh. Measured on the default demonstration (``docs/reconstruction.md``): with the
+vertical field of view equal to the policy's 100 deg (115.6 deg horizontal) 8.8 % of the
+tube-sample views' pixels are white, with 130 deg 4.5 %; SfM and alignment are as good.
 """
 
 from __future__ import annotations
@@ -36,8 +39,8 @@ class DemoConfig:
         steps: control steps of the demonstration used (10 Hz); at most the episode's length.
         every: one image every this many steps.
         width, height: reconstruction image size [px].
-        fov_deg: horizontal field of view [deg]; None: the one whose vertical field of view
-            equals the policy camera's horizontal one (see the module docstring).
+        fov_deg: horizontal field of view [deg] (see the module docstring); None: the one whose
+            vertical field of view equals the policy camera's horizontal one.
         world: the true world the images are rendered from.
         policy_camera: the policy's camera (footprint and photometric views of the report).
         tube_half_widths: (8,) tube half-widths for the tube-sample views; None: the expert's
@@ -51,7 +54,7 @@ class DemoConfig:
     every: int = 2
     width: int = 320
     height: int = 240
-    fov_deg: float | None = None
+    fov_deg: float | None = 130.0
     world: WorldConfig = field(default_factory=WorldConfig)
     policy_camera: CameraConfig = field(default_factory=CameraConfig)
     tube_half_widths: tuple[float, ...] | None = None

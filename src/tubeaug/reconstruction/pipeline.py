@@ -225,7 +225,7 @@ def reconstruct(images: FlightImages, cfg: ReconstructionConfig | None = None,
         footprint_source=source, stage_seconds=stage_seconds,
         resumed={n: s.resumed for n, s in stages.items()},
         total_seconds=time.perf_counter() - t_start,
-        sfm={**sfm.info, **stereo.info, **{f"surface_{a}": b for a, b in surface.info.items()}},
+        sfm=sfm.info, stereo=stereo.info, surface=surface.info,
         files=files, load_average=(load0, os.getloadavg()[0]), **fields)
     report.write(out)
     save_json(out / "stages" / "footprint.json", {"points": len(points), "source": source})

@@ -40,6 +40,8 @@ class ReconstructionReport:
         resumed: per stage, whether it was reused from an earlier run.
         total_seconds: wall time of this call [s].
         sfm: the structure-from-motion summary (features, points, reprojection error, Sim3).
+        stereo: stereo pairs and the fraction of valid depth pixels.
+        surface: triangles after marching cubes and after decimation, components, area [m^2].
         files: other written files (contact sheet, report) relative to ``out_dir``.
         load_average: the machine's 1-minute load average at the start and end.
     """
@@ -66,6 +68,8 @@ class ReconstructionReport:
     resumed: dict = field(default_factory=dict)
     total_seconds: float = 0.0
     sfm: dict = field(default_factory=dict)
+    stereo: dict = field(default_factory=dict)
+    surface: dict = field(default_factory=dict)
     files: dict = field(default_factory=dict)
     load_average: tuple[float, float] = (0.0, 0.0)
 
@@ -105,6 +109,10 @@ def markdown(r: ReconstructionReport) -> str:
         f"{_f(r.sfm.get('reprojection_error_px'))} |",
         f"| Sim3 scale, inliers | {_f(r.sfm.get('sim3_scale'), '{:.4f}')}, "
         f"{r.sfm.get('sim3_inliers', 'n/a')} |",
+        f"| stereo pairs, valid depth pixels | {r.stereo.get('pairs', 'n/a')}, "
+        f"{_f(r.stereo.get('valid_depth_fraction'), '{:.1%}')} |",
+        f"| triangles after marching cubes, written | "
+        f"{r.surface.get('triangles_marching_cubes', 'n/a')}, {r.triangles} |",
         f"| accuracy median / p90 [m] | {_f(r.accuracy_median_m, '{:.4f}')} / "
         f"{_f(r.accuracy_p90_m, '{:.4f}')} |",
         f"| completeness (within {_f(r.completeness_tolerance_m, '{:.2f}')} m) | "
