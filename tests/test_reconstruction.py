@@ -77,8 +77,8 @@ def test_small_flight_registers_aligns_and_covers(done: tuple[Path, object]) -> 
     # the Sim3 averages the estimates' 3 cm noise over 30 centres
     assert rep.camera_centre_error_median_m < 0.03
     assert rep.camera_centre_error_max_m < 0.08
-    # 30 sparse images see the footprint's rim in few stereo pairs (measured: 0.80)
-    assert rep.coverage >= 0.7
+    # 30 sparse images see the footprint's rim in few stereo pairs (measured: 0.92)
+    assert rep.coverage >= 0.85
     assert rep.accuracy_median_m < 0.03
     assert rep.completeness > 0.7
     assert 12 <= rep.triangles <= SMALL.fusion.target_triangles

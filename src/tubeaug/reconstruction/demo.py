@@ -12,8 +12,8 @@ field of view (116 deg vertical). It is wider than the policy's 100 deg on purpo
 tilt the policy camera by up to ~0.4 rad and shift it by up to ~0.9 m, so their views reach wall
 parts that a narrower demonstration camera never photographs, and those parts would be white (no
 surface) in the mesh. Measured on the default demonstration (``docs/reconstruction.md``): with the
-vertical field of view equal to the policy's 100 deg (115.6 deg horizontal) 8.8 % of the
-tube-sample views' pixels are white, with 130 deg 4.5 %; SfM and alignment are as good.
+vertical field of view equal to the policy's 100 deg (115.6 deg horizontal) 8.9 % of the
+tube-sample views' pixels are white, with 130 deg 4.6 %; SfM and alignment are as good.
 """
 
 from __future__ import annotations
