@@ -98,23 +98,46 @@ class Demonstration:
     tube_half_widths: np.ndarray
 
 
-def fly_demonstration(cfg: DemoConfig) -> Demonstration:
-    """Fly the expert once and pick the imaged steps."""
+def _fly(domain: str, seed: int) -> tuple[np.ndarray, ...]:
+    """Fly the expert once: x (T+1, 8), o (T+1, 8), x_hat (T, 8), x_des (T+1, 8), dt [s],
+    episode steps, tube half-widths (8,).
+
+    Works with the task API (``tubeaug.envs.task``) and with the earlier set-up API
+    (``tubeaug.eval.setup``), whichever this code base has.
+    """
+    try:
+        from tubeaug.envs.task import build_task
+    except ImportError:
+        build_task = None
+    if build_task is not None:
+        from tubeaug.eval.expert import fly_expert as fly_task
+
+        task = build_task()
+        flown = fly_task(task, domain, [seed])[0]
+        ep = flown.episode
+        return (ep.x, ep.o, np.asarray(flown.record.x_hat), ep.x_des, task.flight.dt,
+                task.episode_steps, task.design.tube.z.upper.copy())
     from tubeaug.control.design import design_expert
     from tubeaug.eval.expert_run import fly_expert
     from tubeaug.eval.setup import default_setup
 
     setup = default_setup()
-    require(cfg.steps <= setup.flight.episode_steps, "demo.steps",
-            f"must be at most the episode's {setup.flight.episode_steps} steps")
-    ep = fly_expert(setup, cfg.domain, [cfg.seed])[0]
+    ep = fly_expert(setup, domain, [seed])[0]
+    return (ep.x, ep.o, np.asarray(ep.expert.x_hat), ep.x_des, setup.flight.dt,
+            setup.flight.episode_steps, design_expert(setup.expert).tube.z.upper.copy())
+
+
+def fly_demonstration(cfg: DemoConfig) -> Demonstration:
+    """Fly the expert once and pick the imaged steps."""
+    x, o, x_hat, x_des, dt, episode_steps, tube = _fly(cfg.domain, cfg.seed)
+    require(cfg.steps <= episode_steps, "demo.steps",
+            f"must be at most the episode's {episode_steps} steps")
     steps = np.arange(0, cfg.steps, cfg.every)
-    x_hat = np.asarray(ep.expert.x_hat)
-    x_est = np.concatenate([x_hat[steps, 0:6], ep.o[steps, 6:8]], axis=1)
+    x_est = np.concatenate([x_hat[steps, 0:6], o[steps, 6:8]], axis=1)
     half = (np.asarray(cfg.tube_half_widths, float) if cfg.tube_half_widths is not None
-            else design_expert(setup.expert).tube.z.upper.copy())
-    return Demonstration(x=ep.x[steps], x_est=x_est, reference=ep.x_des[:cfg.steps],
-                         times=steps * setup.flight.dt, tube_half_widths=half)
+            else tube)
+    return Demonstration(x=x[steps], x_est=x_est, reference=x_des[:cfg.steps],
+                         times=steps * dt, tube_half_widths=half)
 
 
 def demonstration_images(cfg: DemoConfig | None = None
