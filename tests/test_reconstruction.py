@@ -102,8 +102,10 @@ def test_written_mesh_loads_as_a_textured_world(done: tuple[Path, object]) -> No
     assert lo[2] > -0.3 and hi[2] < 3.6  # inside the room's height (floor 0, ceiling 3.5)
 
 
-def test_rerun_resumes_finished_stages(flight: FlightImages, done: tuple[Path, object]) -> None:
-    out, _ = done
+def test_rerun_resumes_finished_stages(flight: FlightImages, done: tuple[Path, object],
+                                      tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    shutil.copytree(done[0], out)
     records = {p.name: p.stat().st_mtime_ns for p in (out / "stages").glob("*.json")}
     again = reconstruct(flight, SMALL, out, small_evaluation())
     assert all(again.resumed.values()), again.resumed
@@ -172,3 +174,16 @@ def test_triangulation_mode_keeps_the_estimated_poses(flight: FlightImages,
     assert model.info["points"] > 50
     # the estimates' 3 cm noise shows up as reprojection error (pixels of ~2.5 cm at 1.5 m)
     assert 0.2 < model.info["reprojection_error_px"] < 4.0
+
+
+def test_without_evaluation_inputs_coverage_uses_the_demonstration_footprint(
+        flight: FlightImages, done: tuple[Path, object], tmp_path: Path) -> None:
+    out, _ = done
+    copy = tmp_path / "out"
+    shutil.copytree(out, copy)
+    rep = reconstruct(flight, SMALL, copy)
+    assert all(rep.resumed.values())
+    assert rep.footprint_source == "demonstration"
+    assert rep.coverage >= 0.7  # the demonstration camera's own (wider) footprint
+    assert rep.accuracy_median_m is None and rep.tube_views is None
+    assert rep.camera_centre_error_median_m < 0.03  # true poses alone give the centre error
