@@ -160,7 +160,9 @@ class TextureConfig:
         gutter: UVAtlas gutter between charts [texels]; texels next to a chart are filled with
             its border's values for mipmapping.
         weight_power: each image's contribution to a texel is weighted by
-            (cos(angle) / distance)^weight_power, favouring close, head-on views.
+            (cos(angle) / distance)^weight_power, favouring close, head-on views (measured
+            on the default demonstration: 1 / 4 / 8 / 16 give tube-view grey errors of
+            4.02 / 4.04 / 4.07 / 4.16, so the choice hardly matters there).
         depth_tolerance: a texel is visible in an image when its depth is within this fraction
             (plus one voxel) of the mesh's depth at its pixel.
         hole_value: grey level of texels no image saw (255: white, like empty space).
