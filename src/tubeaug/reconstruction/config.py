@@ -22,8 +22,8 @@ class SfmConfig:
         mode: ``"mapping"``: incremental mapping recovers all poses, then a similarity transform
             (Sim3) aligns them to the estimated camera centres; ``"triangulation"``: the
             estimated poses are held fixed and only points are triangulated (no Sim3).
-        first_octave: SIFT's first octave; -1 upsamples the image twice (more, finer features,
-            about 4x slower), 0 works on the image as it is.
+        first_octave: SIFT's first octave; -1 upsamples the image twice (4x the features,
+            a somewhat better alignment, 3-4x the stage's time), 0 works on the image as it is.
         max_features: most SIFT features per image.
         peak_threshold: SIFT's contrast threshold (lower: more features).
         overlap: sequential matching: each image is matched with this many following images.
