@@ -10,22 +10,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("pycolmap", reason="the recon extra (pycolmap, open3d-cpu) is not installed")
-pytest.importorskip("open3d", reason="the recon extra (pycolmap, open3d-cpu) is not installed")
-
-from tubeaug.errors import ConfigError  # noqa: E402
-from tubeaug.reconstruction import (  # noqa: E402
-    EvaluationInputs,
-    FlightImages,
-    ReconstructionConfig,
-    TextureConfig,
-    reconstruct,
-)
-from tubeaug.vision.camera import CameraConfig, camera_poses  # noqa: E402
-from tubeaug.vision.loader import build_world  # noqa: E402
-from tubeaug.vision.meshfile import load_mesh_world  # noqa: E402
-from tubeaug.vision.renderer import Renderer  # noqa: E402
-from tubeaug.vision.world import WorldConfig  # noqa: E402
+from tubeaug.errors import ConfigError
+from tubeaug.reconstruction.config import ReconstructionConfig, TextureConfig
+from tubeaug.reconstruction.pipeline import reconstruct
+from tubeaug.reconstruction.records import EvaluationInputs, FlightImages
+from tubeaug.vision.camera import CameraConfig, camera_poses
+from tubeaug.vision.loader import build_world
+from tubeaug.vision.meshfile import load_mesh_world
+from tubeaug.vision.renderer import Renderer
+from tubeaug.vision.world import WorldConfig
 
 N_IMAGES = 30
 NOISE_M = 0.03

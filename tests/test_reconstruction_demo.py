@@ -6,14 +6,12 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("pycolmap", reason="the recon extra (pycolmap, open3d-cpu) is not installed")
-pytest.importorskip("open3d", reason="the recon extra (pycolmap, open3d-cpu) is not installed")
-
 
 @pytest.mark.slow
 def test_default_demonstration_meets_the_acceptance_bounds(tmp_path: Path) -> None:
-    from tubeaug.reconstruction import ReconstructionConfig, reconstruct
+    from tubeaug.reconstruction.config import ReconstructionConfig
     from tubeaug.reconstruction.demo import demonstration_images
+    from tubeaug.reconstruction.pipeline import reconstruct
     from tubeaug.vision.meshfile import load_mesh_world
     from tubeaug.vision.world import WorldConfig
 

@@ -15,6 +15,7 @@ import tyro
 from tyro.extras import SubcommandApp
 
 from tubeaug.errors import ConfigError
+from tubeaug.reconstruction.config import Imaging, ReconstructionConfig
 
 app = SubcommandApp()
 bench = SubcommandApp()
@@ -233,12 +234,37 @@ def _with_trajectory(cfg: Any, choice: str) -> Any:
     return dataclasses.replace(cfg, task=dataclasses.replace(task, trajectory=trajectory))
 
 
+def _with_augment_world(cfg: Any, path: str) -> Any:
+    """``cfg`` rendering its tube samples from the mesh file ``path``."""
+    import dataclasses
+
+    from tubeaug.vision.world import WorldConfig
+
+    return dataclasses.replace(cfg, augment_world=WorldConfig(source=path))
+
+
+def _without_tensorboard(cfg: Any, _: str) -> Any:
+    """``cfg`` writing no TensorBoard events."""
+    import dataclasses
+
+    run = dataclasses.replace(cfg.run, tensorboard=False,
+                              train=dataclasses.replace(cfg.run.train, tensorboard=False))
+    return dataclasses.replace(cfg, run=run)
+
+
 def config_command(name: str, argv: list[str]) -> None:
     """``tubeaug learn|sweep [--preset NAME | --config FILE] [--json] [--trajectory T]
     [--any.field VALUE]``."""
-    from tubeaug.configs import config_cli
+    from tubeaug.configs import Shortcut, config_cli
 
-    shortcuts = [("--trajectory", TRAJECTORY_HELP, _with_trajectory)]
+    shortcuts = [
+        Shortcut("--trajectory", TRAJECTORY_HELP, _with_trajectory),
+        Shortcut("--augment-world", "PATH: render the tube samples from this mesh (e.g. "
+                 "`tubeaug reconstruct`'s); demonstrations and evaluation stay in the deployment "
+                 "world", _with_augment_world),
+        Shortcut("--no-tensorboard", "write no TensorBoard event files", _without_tensorboard,
+                 takes_value=False),
+    ]
     if name == "learn":
         from tubeaug.experiments.learn import LearnConfig, run_learn
         from tubeaug.io import dumps
@@ -289,6 +315,53 @@ def replay_cmd(
     with Renderer(WorldConfig(source=world)) as renderer:
         path, episode = replay(task, renderer, out, domain, seed, policy)
     print(f"wrote {path} ({episode.n_steps} steps, {episode.outcome.name})")
+
+
+@app.command(name="reconstruct")
+def reconstruct_cmd(
+    out: Path,
+    dataset: Path | None = None,
+    demonstration: int = 0,
+    seed: int = 0,
+    trajectory: str = "lemniscate",
+    world: str = "default",
+    imaging: Imaging = Imaging(),  # noqa: B008 - a frozen config, read only
+    settings: ReconstructionConfig = ReconstructionConfig(),  # noqa: B008 - frozen, read only
+    json_: Annotated[bool, tyro.conf.arg(name="json")] = False,
+) -> None:
+    """The room as a textured mesh from one demonstration's camera images: structure from motion
+    (pycolmap) aligned to the expert's ESTIMATED poses, stereo depth, TSDF fusion, a baked
+    texture; with report.json/report.md and a contact sheet of true vs reconstructed views.
+
+    Args:
+        out: the output folder (a rerun resumes from its finished stages).
+        dataset: reconstruct from demonstration --demonstration of this dataset file instead of
+            flying the expert's source-domain demonstration of episode seed --seed.
+        demonstration: which demonstration of --dataset.
+        seed: the episode seed of the flown demonstration (0: the main job's).
+        trajectory: lemniscate (the paper's figure-eight), circle, or a waypoint CSV file.
+        world: the deployment world the demonstration's images are rendered from.
+        imaging: the reconstruction camera (320x240 by default) and the report's tube views.
+        settings: the stages' settings.
+        json_: print the report as one JSON object.
+    """
+    from tubeaug.envs.task import TaskConfig
+    from tubeaug.io import to_jsonable
+    from tubeaug.reconstruction.config import ReconstructionSetup
+    from tubeaug.reconstruction.demo import DemoConfig, reconstruct_demonstration
+    from tubeaug.trajectories.config import TrajectoryConfig
+    from tubeaug.vision.world import WorldConfig
+
+    task = TaskConfig(trajectory=TrajectoryConfig().choose(trajectory))
+    demo = DemoConfig(task=task, seed=seed, world=WorldConfig(source=world))
+    report = reconstruct_demonstration(ReconstructionSetup(imaging, settings), demo, out,
+                                       dataset=dataset, index=demonstration)
+    if json_:
+        print(json.dumps(to_jsonable(report), sort_keys=True))
+    else:
+        print(f"wrote {report.mesh}: {report.registered}/{report.images} images registered, "
+              f"camera centres {report.camera_centre_error_median_m} m (median) from the true "
+              f"ones, coverage {report.coverage:.3f}; see {Path(out) / 'report.md'}")
 
 
 @app.command(name="report")

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import tyro
 import yaml
@@ -60,28 +61,42 @@ def load_config(cls: type[T], prefix: str, preset: str | None = None,
     return load_preset(cls, prefix, preset or default_preset)
 
 
-def config_cli(cls: type[T], prefix: str, argv: Sequence[str], prog: str, summary: str,
-               shortcuts: Sequence[tuple[str, str, Callable[[T, str], T]]] = ()
-               ) -> tuple[T, bool]:
-    """(config, --json given) from the command line ``argv`` (see the module docstring).
+@dataclass(frozen=True)
+class Shortcut:
+    """A short option that changes the loaded config before the dotted overrides.
 
-    ``shortcuts``: (flag, help, apply) of options that change the loaded config before the
-    dotted overrides, e.g. ``--trajectory circle``.
+    Attributes:
+        flag: e.g. "--trajectory"; help: its description.
+        apply: (config, value) -> config; value is the option's argument, or "" for a flag.
+        takes_value: whether the option has an argument (else it is a plain flag).
     """
+
+    flag: str
+    help: str
+    apply: Callable[[Any, str], Any]
+    takes_value: bool = True
+
+
+def config_cli(cls: type[T], prefix: str, argv: Sequence[str], prog: str, summary: str,
+               shortcuts: Sequence[Shortcut] = ()) -> tuple[T, bool]:
+    """(config, --json given) from the command line ``argv`` (see the module docstring)."""
     first = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
     first.add_argument("--preset", default=None)
     first.add_argument("--config", type=Path, default=None)
     first.add_argument("--json", action="store_true")
-    for flag, _, _ in shortcuts:
-        first.add_argument(flag, default=None)
+    for sc in shortcuts:
+        if sc.takes_value:
+            first.add_argument(sc.flag, default=None)
+        else:
+            first.add_argument(sc.flag, action="store_const", const="", default=None)
     known, rest = first.parse_known_args(list(argv))
     base = load_config(cls, prefix, known.preset, known.config)
-    for flag, _, apply in shortcuts:
-        value = getattr(known, flag.lstrip("-").replace("-", "_"))
+    for sc in shortcuts:
+        value = getattr(known, sc.flag.lstrip("-").replace("-", "_"))
         if value is not None:
-            base = apply(base, value)
+            base = sc.apply(base, value)
     names = ", ".join(preset_names(prefix))
-    extra = "".join(f" {flag} {text};" for flag, text, _ in shortcuts)
+    extra = "".join(f" {sc.flag} {sc.help};" for sc in shortcuts)
     description = (f"{summary} Start from --preset NAME ({names}; default quick) or --config "
                    f"FILE (YAML with the same fields); --json prints the result as JSON;{extra} "
                    f"any field below overrides the loaded value.")

@@ -24,8 +24,18 @@ from tubeaug.eval.records import DomainMetrics
 from tubeaug.experiments.replay import replay
 from tubeaug.io import atomic_write_text, dumps, write_json
 from tubeaug.learning.methods import MethodSpec
-from tubeaug.learning.pipeline import PAIR_FILE, RoundRecord, RunConfig, round_dir, run_method
+from tubeaug.learning.pipeline import (
+    PAIR_FILE,
+    RoundRecord,
+    RunConfig,
+    collection_seeds,
+    round_dir,
+    run_method,
+)
 from tubeaug.machine import MachineInfo
+from tubeaug.reconstruction.config import ReconstructionSetup
+from tubeaug.reconstruction.demo import DemoConfig, reconstruct_demonstration
+from tubeaug.reconstruction.report import ReconstructionReport
 from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS, Domain
 from tubeaug.vision.camera import CameraConfig
 from tubeaug.vision.pool import RendererPool
@@ -50,6 +60,13 @@ class LearnConfig:
         render_workers: renderer processes (1: render in this process).
         video: write ``replay_wind.mp4``, the job's policy on the first noise+wind evaluation
             episode (camera, top view, the expert's shadow plan and tube).
+        augment_world: render the tube samples' images from this world (e.g. a mesh
+            reconstructed from the demonstration's images) instead of ``world``; the
+            demonstrations and every evaluation still fly in ``world``, the deployment world.
+        reconstruct: reconstruct the augmentation world from the job's own demonstration first
+            (the paper's chain; the mesh and its report land in ``out/reconstruction``).
+        compare_true_room: with an augmentation world, also train the first method augmented
+            from the deployment world, and put it beside in the table.
     """
 
     preset: str = "quick"
@@ -62,8 +79,13 @@ class LearnConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
     render_workers: int = 1
     video: bool = True
+    augment_world: WorldConfig | None = None
+    reconstruct: ReconstructionSetup | None = None
+    compare_true_room: bool = False
 
     def __post_init__(self) -> None:
+        require(self.augment_world is None or self.reconstruct is None, "augment_world",
+                "give an augmentation world or reconstruct one, not both")
         require(len(self.methods) > 0, "methods", "need at least one method")
         for name in self.methods:
             MethodSpec.parse(name)
@@ -81,6 +103,9 @@ class LearnResult:
         rounds: the final round record of each method.
         wall_time_s: wall time of this run of the job [s].
         machine: where it ran.
+        augment_world: the mesh the tube samples were rendered from (None: the deployment
+            world).
+        reconstruction: the reconstruction's report, when the job made one.
     """
 
     preset: str
@@ -88,6 +113,8 @@ class LearnResult:
     rounds: dict[str, RoundRecord]
     wall_time_s: float
     machine: MachineInfo
+    augment_world: str | None = None
+    reconstruction: ReconstructionReport | None = None
 
 
 COLUMNS = (("success %", "success_rate", 100.0), ("expert gap %", "expert_gap", 1.0),
@@ -155,15 +182,29 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
     run_cfg = dataclasses.replace(cfg.run, train=dataclasses.replace(cfg.run.train,
                                                                      progress=progress))
     baseline = ExpertBaseline(task, cfg.run.eval_episodes)
-    renderer = (RendererPool(cfg.world, cfg.camera, workers=cfg.render_workers)
-                if cfg.render_workers > 1 else Renderer(cfg.world, cfg.camera))
+    report, augment_world = None, cfg.augment_world
+    if cfg.reconstruct is not None:
+        demo = DemoConfig(task=cfg.task, domain=Domain.NOISE, world=cfg.world,
+                          policy_camera=cfg.camera,
+                          seed=collection_seeds(cfg.seed, 0, cfg.run.demos_per_round)[0])
+        report = reconstruct_demonstration(cfg.reconstruct, demo, out / "reconstruction")
+        augment_world = WorldConfig(source=report.mesh)
+    renderer = _renderer(cfg.world, cfg)
+    augment = _renderer(augment_world, cfg) if augment_world is not None else None
     rounds: dict[str, RoundRecord] = {}
     try:
         for name in cfg.methods:
             spec = MethodSpec.parse(name)
-            rounds[spec.name] = run_method(spec, cfg.seed, task, run_cfg, out / spec.name,
-                                           baseline, renderer.render_states, log=log)[-1]
+            rounds[spec.name] = run_method(
+                spec, cfg.seed, task, run_cfg, out / spec.name, baseline,
+                renderer.render_states, log=log,
+                augment_render=augment.render_states if augment is not None else None)[-1]
         first = next(iter(rounds))
+        if augment is not None and cfg.compare_true_room:
+            spec = MethodSpec.parse(first)
+            rounds[f"{first}, true room"] = run_method(
+                spec, cfg.seed, task, run_cfg, out / f"{first}-true-room", baseline,
+                renderer.render_states, log=log)[-1]
         final_dir = round_dir(out / first, cfg.run.rounds - 1)
         shutil.copyfile(final_dir / "train" / "policy.pt", out / "policy.pt")
         shutil.copyfile(final_dir / "policy.onnx", out / "policy.onnx")
@@ -174,13 +215,22 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
                    out / "policy.onnx", title=f"{first} policy, noise+wind, seed {pair.seed}")
     finally:
         renderer.close()
+        if augment is not None:
+            augment.close()
     result = LearnResult(cfg.preset, first, rounds, time.perf_counter() - t_start,
-                         MachineInfo.here())
+                         MachineInfo.here(),
+                         None if augment_world is None else augment_world.source, report)
     table = results_table(rounds)
     write_json(out / "results.json", result)
     atomic_write_text(out / "report.md", _report(cfg, table, result))
     log("\n" + table)
     return result
+
+
+def _renderer(world: WorldConfig, cfg: LearnConfig) -> Renderer | RendererPool:
+    if cfg.render_workers > 1:
+        return RendererPool(world, cfg.camera, workers=cfg.render_workers)
+    return Renderer(world, cfg.camera)
 
 
 def _trajectory_text(cfg: LearnConfig) -> str:
@@ -191,6 +241,22 @@ def _trajectory_text(cfg: LearnConfig) -> str:
     return f"{t.kind} ({', '.join(f'{k} {v}' for k, v in params.__dict__.items())})"
 
 
+def _augmentation_lines(result: LearnResult) -> list[str]:
+    if result.augment_world is None:
+        return []
+    lines = ["", f"Tube samples rendered from `{result.augment_world}`; the demonstrations and "
+                 "every evaluation fly in the deployment world."]
+    rep = result.reconstruction
+    if rep is not None:
+        lines.append(
+            f"Reconstructed from the demonstration's {rep.images} images: "
+            f"{rep.registered_fraction:.2f} registered, camera centres within "
+            f"{rep.camera_centre_error_median_m or float('nan'):.3f} m (median) of the true "
+            f"ones, coverage {rep.coverage:.3f}, {rep.triangles} triangles "
+            f"(`reconstruction/report.md`).")
+    return lines
+
+
 def _report(cfg: LearnConfig, table: str, result: LearnResult) -> str:
     return "\n".join([
         f"# tubeaug learn — preset `{cfg.preset}`", "",
@@ -198,7 +264,7 @@ def _report(cfg: LearnConfig, table: str, result: LearnResult) -> str:
         f"{cfg.run.rounds} round(s); {cfg.run.train.epochs} epochs; "
         f"{cfg.run.eval_episodes} evaluation episodes per domain on seeds shared with the expert."
         f" Reference: {_trajectory_text(cfg)}.",
-        "", table, "",
+        *_augmentation_lines(result), "", table, "",
         "Success: no state-constraint violation at any physics step. Expert gap: relative "
         "stage-cost difference to the expert on the same episodes, both successful. MSE over "
         "successful episodes.", "",

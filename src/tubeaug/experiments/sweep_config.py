@@ -53,8 +53,10 @@ class SweepConfig:
         run: the per-job template: evaluation episodes, training and architecture (its rounds
             and demos_per_round are replaced by the family's schedule).
         task: the task (reference, environment, expert) of collection and evaluation.
-        world: the world the camera sees.
+        world: the world the camera sees (the deployment world).
         camera: the onboard camera.
+        augment_world: render the tube samples of VSA from this world instead (e.g. a
+            reconstructed mesh); demonstrations and evaluations stay in ``world``.
         out: results folder.
         backend: "local" (a process pool on this machine) or "ray" (Ray tasks).
         ray_address: an existing Ray cluster ("host:port", "ray://host:port", "auto"); None
@@ -74,6 +76,7 @@ class SweepConfig:
     task: TaskConfig = field(default_factory=TaskConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
+    augment_world: WorldConfig | None = None
     out: Path = Path("runs/sweep")
     backend: str = "local"
     ray_address: str | None = None

@@ -151,7 +151,8 @@ def make_agent_factory(spec: MethodSpec, policy: PolicyNet, task: Task, onnx_pat
 
 def run_method(spec: MethodSpec, seed: int, task: Task, cfg: RunConfig, out: Path,
                baseline: ExpertBaseline, render: ImageSource | None,
-               log: Callable[[str], None] = print) -> list[RoundRecord]:
+               log: Callable[[str], None] = print,
+               augment_render: ImageSource | None = None) -> list[RoundRecord]:
     """Run (or resume) the rounds of one method and seed into ``out``; one record per round.
 
     Args:
@@ -161,11 +162,16 @@ def run_method(spec: MethodSpec, seed: int, task: Task, cfg: RunConfig, out: Pat
         cfg: rounds, K, training and architecture.
         out: this run's folder.
         baseline: the expert's episodes on the evaluation seeds.
-        render: state renderer (B, 8) -> (B, H, W) uint8 for visuomotor methods.
+        render: state renderer (B, 8) -> (B, H, W) uint8 of the deployment world, for
+            visuomotor methods: the demonstrations' images and every evaluation.
         log: progress messages.
+        augment_render: renderer of the tube samples' images (default ``render``), e.g. of a
+            mesh reconstructed from the demonstration's images.
     """
     out.mkdir(parents=True, exist_ok=True)
     render = render if spec.uses_images else None
+    augment_render = (augment_render if augment_render is not None else render) \
+        if spec.uses_images else None
     records: list[RoundRecord] = []
     policy: PolicyNet | None = None
     for m in range(cfg.rounds):
@@ -178,7 +184,8 @@ def run_method(spec: MethodSpec, seed: int, task: Task, cfg: RunConfig, out: Pat
         rdir.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()
         demos, violations = _collect(spec, seed, m, task, cfg, policy, render)
-        n_samples = _augment_and_store(spec, seed, m, task, cfg, demos, rdir / DATA_FILE, render)
+        n_samples = _augment_and_store(spec, seed, m, task, cfg, demos, rdir / DATA_FILE,
+                                       augment_render)
         t_collect = time.perf_counter() - t0
         new_rows = n_samples + sum(len(d) for d in demos)
         rows = new_rows if spec.incremental else new_rows + sum(r.new_rows for r in records)

@@ -6,22 +6,8 @@ ESTIMATED poses; dense stereo depth (OpenCV SGBM) fused in a TSDF (Open3D); a de
 with a texture atlas baked from the images; written as OBJ + MTL + PNG for
 ``tubeaug.vision.meshfile``.
 
-Entry point: :func:`reconstruct` (plain arrays in a :class:`FlightImages`);
-:func:`tubeaug.reconstruction.demo.demonstration_images` makes the default input from the expert.
+Entry point: :func:`tubeaug.reconstruction.pipeline.reconstruct` (plain arrays in a
+:class:`~tubeaug.reconstruction.records.FlightImages`);
+:func:`tubeaug.reconstruction.demo.reconstruct_demonstration` from the expert's demonstration or a
+dataset's (``tubeaug reconstruct``).
 """
-
-from tubeaug.reconstruction.config import (
-                                           FusionConfig,
-                                           ReconstructionConfig,
-                                           SfmConfig,
-                                           StereoConfig,
-                                           TextureConfig,
-)
-from tubeaug.reconstruction.pipeline import reconstruct
-from tubeaug.reconstruction.records import EvaluationInputs, FlightImages
-from tubeaug.reconstruction.report import ReconstructionReport
-
-__all__ = [
-    "EvaluationInputs", "FlightImages", "FusionConfig", "ReconstructionConfig",
-    "ReconstructionReport", "SfmConfig", "StereoConfig", "TextureConfig", "reconstruct",
-]

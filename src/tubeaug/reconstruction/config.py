@@ -217,3 +217,48 @@ class ReconstructionConfig:
         keys = parts or tuple(sorted(d))
         blob = json.dumps({k: d[k] for k in keys}, sort_keys=True, default=str)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Imaging:
+    """How the demonstration's images are taken for the reconstruction.
+
+    Attributes:
+        every: one image every this many control steps.
+        width, height: reconstruction image size [px].
+        fov_deg: horizontal field of view [deg] (see the module docstring); None: the one whose
+            vertical field of view equals the policy camera's horizontal one.
+        tube_samples: tube-sample views in the report.
+        tube_half_widths: (8,) tube half-widths for the tube-sample views; None: the expert's
+            tube (its design's box Z).
+    """
+
+    every: int = 2
+    width: int = 320
+    height: int = 240
+    fov_deg: float | None = 130.0
+    tube_samples: int = 600
+    tube_half_widths: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        require(self.every >= 1, "imaging.every", "must be at least 1")
+        require(self.width >= 16 and self.height >= 16, "imaging.width",
+                "width and height must be at least 16 px")
+        require(self.fov_deg is None or 0 < self.fov_deg < 180, "imaging.fov_deg",
+                "must lie in (0, 180) degrees or be None")
+        require(self.tube_half_widths is None or len(self.tube_half_widths) == 8,
+                "imaging.tube_half_widths", "must have 8 values or be None")
+        require(self.tube_samples >= 1, "imaging.tube_samples", "must be at least 1")
+
+
+@dataclass(frozen=True)
+class ReconstructionSetup:
+    """How a job reconstructs its augmentation world from its own demonstration.
+
+    Attributes:
+        imaging: the reconstruction camera and the report's tube views.
+        settings: the stages' settings.
+    """
+
+    imaging: Imaging = field(default_factory=Imaging)
+    settings: ReconstructionConfig = field(default_factory=ReconstructionConfig)

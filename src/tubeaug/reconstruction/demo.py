@@ -1,10 +1,11 @@
 """Glue to the rest of the project: the expert's demonstration as reconstruction input.
 
-This is the one module of the package that flies the expert (``tubeaug.eval``) or knows the
-controller's design; the rest takes plain arrays. It flies the expert's demonstration
-(``domain``, episode ``seed``), renders the images from the TRUE world at the TRUE states (what
-the camera saw), and gives the reconstruction the ESTIMATED camera poses: observer position
-x_hat[t, 0:3] and measured roll and pitch o[t, 6:8] (never the true state).
+This is the one module of the package that flies the expert (``tubeaug.eval``) or reads a
+dataset (``tubeaug.learning.store``); the rest takes plain arrays. It flies the expert's
+demonstration of the task (``domain``, episode ``seed``) — or takes one stored in a dataset —
+renders the images from the TRUE world at the TRUE states (what the camera saw), and gives the
+reconstruction the ESTIMATED camera poses: observer position x_hat[t, 0:3] and measured roll and
+pitch o[t, 6:8] (never the true state).
 
 Reconstruction camera: ``width`` x ``height`` (default 320 x 240, 4:3, like the paper's 640 x 480
 camera at half size), same mounting as the policy's camera, and by default a 130 deg horizontal
@@ -18,14 +19,24 @@ tube-sample views' pixels are white, with 130 deg 4.6 %; SfM and alignment are a
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
+from tubeaug.envs.task import TaskConfig, build_task
 from tubeaug.errors import require
+from tubeaug.eval.expert import fly_expert
+from tubeaug.learning.store import read_demonstrations
+from tubeaug.reconstruction.config import Imaging, ReconstructionSetup
+from tubeaug.reconstruction.pipeline import reconstruct
 from tubeaug.reconstruction.records import EvaluationInputs, FlightImages
+from tubeaug.reconstruction.report import ReconstructionReport
 from tubeaug.vision.camera import CameraConfig, camera_poses
+from tubeaug.vision.loader import build_world
+from tubeaug.vision.renderer import Renderer
 from tubeaug.vision.world import WorldConfig
 
 
@@ -34,50 +45,37 @@ class DemoConfig:
     """Which demonstration to reconstruct from and how its images are taken.
 
     Attributes:
-        domain: the expert's flight domain (``"noise"``: sensor noise, no wind).
-        seed: episode seed.
-        steps: control steps of the demonstration used (10 Hz); at most the episode's length.
-        every: one image every this many steps.
-        width, height: reconstruction image size [px].
-        fov_deg: horizontal field of view [deg] (see the module docstring); None: the one whose
-            vertical field of view equals the policy camera's horizontal one.
+        task: the task whose expert flies the demonstration (reference, environment).
+        domain: the expert's flight domain (``"noise"``: sensor noise, no wind; the source
+            domain of the main job's demonstrations).
+        seed: episode seed (0: the main job's demonstration, collection seed of method seed 0).
+        steps: control steps of the demonstration used (10 Hz); at most the episode's length
+            (None: all of them).
         world: the true world the images are rendered from.
         policy_camera: the policy's camera (footprint and photometric views of the report).
-        tube_half_widths: (8,) tube half-widths for the tube-sample views; None: the expert's
-            tube (its design's box Z).
-        tube_samples: tube-sample views in the report.
+        imaging: the reconstruction camera and the report's tube views.
     """
 
+    task: TaskConfig = field(default_factory=TaskConfig)
     domain: str = "noise"
     seed: int = 0
-    steps: int = 300
-    every: int = 2
-    width: int = 320
-    height: int = 240
-    fov_deg: float | None = 130.0
+    steps: int | None = None
     world: WorldConfig = field(default_factory=WorldConfig)
     policy_camera: CameraConfig = field(default_factory=CameraConfig)
-    tube_half_widths: tuple[float, ...] | None = None
-    tube_samples: int = 600
+    imaging: Imaging = field(default_factory=Imaging)
 
     def __post_init__(self) -> None:
-        require(self.steps >= 2, "demo.steps", "must be at least 2 control steps")
-        require(self.every >= 1, "demo.every", "must be at least 1")
-        require(self.width >= 16 and self.height >= 16, "demo.width",
-                "width and height must be at least 16 px")
-        require(self.fov_deg is None or 0 < self.fov_deg < 180, "demo.fov_deg",
-                "must lie in (0, 180) degrees or be None")
-        require(self.tube_half_widths is None or len(self.tube_half_widths) == 8,
-                "demo.tube_half_widths", "must have 8 values or be None")
+        require(self.steps is None or self.steps >= 2, "demo.steps",
+                "must be at least 2 control steps")
 
     def camera(self) -> CameraConfig:
         """The reconstruction camera (the policy camera's mounting, this size and FOV)."""
-        pol = self.policy_camera
-        fov = self.fov_deg
+        pol, im = self.policy_camera, self.imaging
+        fov = im.fov_deg
         if fov is None:
-            half = math.tan(math.radians(pol.fov_deg) / 2) * self.width / self.height
+            half = math.tan(math.radians(pol.fov_deg) / 2) * im.width / im.height
             fov = math.degrees(2 * math.atan(half))
-        return CameraConfig(fov, self.width, self.height, pol.near, pol.far, pol.T_BC)
+        return CameraConfig(fov, im.width, im.height, pol.near, pol.far, pol.T_BC)
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,57 +96,52 @@ class Demonstration:
     tube_half_widths: np.ndarray
 
 
-def _fly(domain: str, seed: int) -> tuple[np.ndarray, ...]:
-    """Fly the expert once: x (T+1, 8), o (T+1, 8), x_hat (T, 8), x_des (T+1, 8), dt [s],
-    episode steps, tube half-widths (8,).
-
-    Works with the task API (``tubeaug.envs.task``) and with the earlier set-up API
-    (``tubeaug.eval.setup``), whichever this code base has.
-    """
-    try:
-        from tubeaug.envs.task import build_task
-    except ImportError:
-        build_task = None
-    if build_task is not None:
-        from tubeaug.eval.expert import fly_expert as fly_task
-
-        task = build_task()
-        flown = fly_task(task, domain, [seed])[0]
-        ep = flown.episode
-        return (ep.x, ep.o, np.asarray(flown.record.x_hat), ep.x_des, task.flight.dt,
-                task.episode_steps, task.design.tube.z.upper.copy())
-    from tubeaug.control.design import design_expert
-    from tubeaug.eval.expert_run import fly_expert
-    from tubeaug.eval.setup import default_setup
-
-    setup = default_setup()
-    ep = fly_expert(setup, domain, [seed])[0]
-    return (ep.x, ep.o, np.asarray(ep.expert.x_hat), ep.x_des, setup.flight.dt,
-            setup.flight.episode_steps, design_expert(setup.expert).tube.z.upper.copy())
+def _tube(cfg: DemoConfig) -> np.ndarray:
+    """The tube half-widths (8,) of the report's tube views."""
+    given = cfg.imaging.tube_half_widths
+    if given is not None:
+        return np.asarray(given, float)
+    return build_task(cfg.task).design.tube.z.upper.copy()
 
 
 def fly_demonstration(cfg: DemoConfig) -> Demonstration:
-    """Fly the expert once and pick the imaged steps."""
-    x, o, x_hat, x_des, dt, episode_steps, tube = _fly(cfg.domain, cfg.seed)
-    require(cfg.steps <= episode_steps, "demo.steps",
-            f"must be at most the episode's {episode_steps} steps")
-    steps = np.arange(0, cfg.steps, cfg.every)
-    x_est = np.concatenate([x_hat[steps, 0:6], o[steps, 6:8]], axis=1)
-    half = (np.asarray(cfg.tube_half_widths, float) if cfg.tube_half_widths is not None
-            else tube)
-    return Demonstration(x=x[steps], x_est=x_est, reference=x_des[:cfg.steps],
-                         times=steps * dt, tube_half_widths=half)
+    """Fly the expert once on ``cfg.task`` and pick the imaged steps."""
+    task = build_task(cfg.task)
+    flown = fly_expert(task, cfg.domain, [cfg.seed])[0]
+    ep, x_hat = flown.episode, np.asarray(flown.record.x_hat)
+    steps_used = ep.n_steps if cfg.steps is None else cfg.steps
+    require(steps_used <= ep.n_steps, "demo.steps",
+            f"must be at most the episode's {ep.n_steps} steps")
+    steps = np.arange(0, steps_used, cfg.imaging.every)
+    x_est = np.concatenate([x_hat[steps, 0:6], ep.o[steps, 6:8]], axis=1)
+    half = _tube(cfg)
+    return Demonstration(x=ep.x[steps], x_est=x_est, reference=ep.x_des[:steps_used],
+                         times=steps * task.flight.dt, tube_half_widths=half)
 
 
-def demonstration_images(cfg: DemoConfig | None = None
+def stored_demonstration(path: str, index: int, cfg: DemoConfig) -> Demonstration:
+    """Demonstration ``index`` of the dataset file ``path``: its true states (to render what the
+    camera saw at the reconstruction resolution), its estimated states (the observer's x_hat
+    and the measured tilt of ``other``) and its reference."""
+    demos = read_demonstrations(path)
+    require(0 <= index < len(demos), "demonstration",
+            f"{path} holds {len(demos)} demonstration(s); index {index} does not exist")
+    d = demos[index]
+    n = len(d) if cfg.steps is None else min(cfg.steps, len(d))
+    steps = np.arange(0, n, cfg.imaging.every)
+    x_est = np.concatenate([d.x_hat[steps, 0:6], d.other[steps, 3:5]], axis=1)
+    half = _tube(cfg)
+    return Demonstration(x=d.x[steps], x_est=x_est, reference=d.reference[:n, 0],
+                         times=steps * build_task(cfg.task).flight.dt, tube_half_widths=half)
+
+
+def demonstration_images(cfg: DemoConfig | None = None, demo: Demonstration | None = None
                          ) -> tuple[FlightImages, EvaluationInputs]:
-    """The default reconstruction input (images at true states, estimated poses) and the
-    report's evaluation inputs (the episode's reference, the expert's tube, the true world)."""
-    from tubeaug.vision.loader import build_world
-    from tubeaug.vision.renderer import Renderer
-
+    """The reconstruction input (images at true states, estimated poses) and the report's
+    evaluation inputs (the episode's reference, the expert's tube, the true world) of ``demo``
+    (default: the expert's demonstration flown by :func:`fly_demonstration`)."""
     cfg = cfg if cfg is not None else DemoConfig()
-    demo = fly_demonstration(cfg)
+    demo = demo if demo is not None else fly_demonstration(cfg)
     cam = cfg.camera()
     world = build_world(cfg.world)
     with Renderer(world, cam, max_batch=64) as r:
@@ -159,5 +152,24 @@ def demonstration_images(cfg: DemoConfig | None = None
     evaluation = EvaluationInputs(reference=demo.reference,
                                   tube_half_widths=demo.tube_half_widths,
                                   policy_camera=cfg.policy_camera, true_world=world,
-                                  tube_samples=cfg.tube_samples, seed=cfg.seed)
+                                  tube_samples=cfg.imaging.tube_samples, seed=cfg.seed)
     return flight, evaluation
+
+
+def reconstruct_demonstration(setup: ReconstructionSetup, demo: DemoConfig, out_dir: Path,
+                              dataset: Path | None = None, index: int = 0
+                              ) -> ReconstructionReport:
+    """Reconstruct the room from a demonstration's images into ``out_dir`` (resumable).
+
+    Args:
+        setup: imaging and stage settings (``setup.imaging`` replaces ``demo.imaging``).
+        demo: the task, domain, seed, true world and policy camera of the demonstration.
+        out_dir: the reconstruction's folder (mesh, report, contact sheet).
+        dataset: take demonstration ``index`` of this dataset file instead of flying the
+            expert (its stored true states are re-rendered at the reconstruction resolution).
+        index: which demonstration of ``dataset``.
+    """
+    cfg = dataclasses.replace(demo, imaging=setup.imaging)
+    stored = stored_demonstration(str(dataset), index, cfg) if dataset is not None else None
+    flight, evaluation = demonstration_images(cfg, stored)
+    return reconstruct(flight, setup.settings, out_dir, evaluation)

@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from tubeaug.reconstruction.fusion import SurfaceMesh
+from tubeaug.reconstruction.texture import pixel_rays
 from tubeaug.vision.camera import invert_rigid
 
 RAY_HEIGHT_M = 1.0
@@ -70,8 +71,6 @@ def seen_true_surface(true_scene: object, true_poses: np.ndarray, k: np.ndarray,
     """Points (Q, 3) of the true surface hit by every ``step``-th pixel of every image."""
     import open3d.core as o3c
 
-    from tubeaug.reconstruction.texture import pixel_rays
-
     w, h = size
     pts = []
     for t_ic in true_poses:
@@ -87,8 +86,6 @@ def seen_by_images(points: np.ndarray, true_scene: object, poses: np.ndarray, k:
     """Which points (Q, 3) of the true surface some image at ``poses`` (true) saw: inside its
     image, in front, and not occluded (the true surface's depth at that pixel matches)."""
     import open3d.core as o3c
-
-    from tubeaug.reconstruction.texture import pixel_rays
 
     w, h = size
     seen = np.zeros(len(points), bool)

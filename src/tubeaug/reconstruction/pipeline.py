@@ -36,7 +36,10 @@ from tubeaug.reconstruction.stages import (
 )
 from tubeaug.reconstruction.stereo import DepthMaps, depth_maps
 from tubeaug.reconstruction.texture import TexturedMesh, bake, uv_atlas
+from tubeaug.reconstruction.views import compare_views
 from tubeaug.vision.camera import camera_poses
+from tubeaug.vision.loader import build_world
+from tubeaug.vision.meshfile import export_obj, load_mesh_world
 from tubeaug.vision.world import World, WorldConfig
 
 MESH_STEM = "reconstruction"
@@ -67,8 +70,6 @@ def _progress(store: StageStore, stage: str, what: str) -> object:
 def _true_world(evaluation: EvaluationInputs | None) -> World | None:
     if evaluation is None or evaluation.true_world is None:
         return None
-    from tubeaug.vision.loader import build_world
-
     w = evaluation.true_world
     return w if isinstance(w, World) else build_world(w)
 
@@ -180,8 +181,6 @@ def reconstruct(images: FlightImages, cfg: ReconstructionConfig | None = None,
         uv = uv_atlas(mesh, cfg.texture, threads)
         tex = bake(mesh, uv, images.images, poses, registered, k, cfg.texture,
                    cfg.fusion.voxel_m, _progress(store, "texture", "images baked"))
-        from tubeaug.vision.meshfile import export_obj
-
         with atomic_path(out / "mesh") as tmp:
             export_obj(_textured_world(tex), tmp, MESH_STEM)
         return {"texture_size": cfg.texture.size, "texture_seen_fraction": tex.seen_fraction,
@@ -190,8 +189,6 @@ def reconstruct(images: FlightImages, cfg: ReconstructionConfig | None = None,
     key = chain_key(key, cfg.digest("texture"))
     texture = store.run("texture", key, texture_stage)
     obj = out / "mesh" / f"{MESH_STEM}.obj"
-    from tubeaug.vision.meshfile import load_mesh_world
-
     recon_world = load_mesh_world(WorldConfig(source=str(obj)))
     stages = {s.name: s for s in (sfm, stereo, surface, texture)}
 
@@ -204,8 +201,6 @@ def reconstruct(images: FlightImages, cfg: ReconstructionConfig | None = None,
         fields.update(ev.geometric_errors(mesh, true_world.vertices, true_world.faces,
                                           images.poses_true, k, images.size))
     if evaluation is not None and true_world is not None:
-        from tubeaug.reconstruction.views import compare_views
-
         demo = ((images.poses_true, k, images.size) if images.poses_true is not None else None)
         views, sheet = compare_views(recon_world, true_world, evaluation,
                                      out / "contact_sheet.png", demo)

@@ -27,7 +27,7 @@ import numpy as np
 
 from tubeaug.errors import ConfigError
 from tubeaug.reconstruction.config import TextureConfig
-from tubeaug.reconstruction.fusion import SurfaceMesh
+from tubeaug.reconstruction.fusion import SurfaceMesh, to_legacy
 from tubeaug.vision.camera import invert_rigid
 
 
@@ -60,8 +60,6 @@ class TexturedMesh:
 def uv_atlas(mesh: SurfaceMesh, cfg: TextureConfig, threads: int = 1) -> np.ndarray:
     """Per-corner texture coordinates (F, 3, 2) of an Open3D UVAtlas of ``mesh``."""
     import open3d as o3d
-
-    from tubeaug.reconstruction.fusion import to_legacy
 
     tmesh = o3d.t.geometry.TriangleMesh.from_legacy(to_legacy(mesh))
     try:

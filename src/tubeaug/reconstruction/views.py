@@ -14,6 +14,10 @@ from tubeaug.reconstruction.evaluate import (
 )
 from tubeaug.reconstruction.records import EvaluationInputs
 from tubeaug.reconstruction.stages import atomic_path
+from tubeaug.reconstruction.texture import pixel_rays
+from tubeaug.vision.camera import camera_poses
+from tubeaug.vision.renderer import Renderer
+from tubeaug.vision.sheets import contact_sheet
 from tubeaug.vision.world import World
 
 SHEET_VIEWS = 6
@@ -24,9 +28,6 @@ def white_seen(recon_views: np.ndarray, states: np.ndarray, camera: object, true
     """(B, H, W) bool: white in the reconstruction's view although a demonstration image (true
     poses, K, size in ``demo``) saw the true surface point behind that pixel."""
     import open3d.core as o3c
-
-    from tubeaug.reconstruction.texture import pixel_rays
-    from tubeaug.vision.camera import camera_poses
 
     scene = raycasting_scene(true.vertices, true.faces)
     out = np.zeros(recon_views.shape, bool)
@@ -61,9 +62,6 @@ def compare_views(recon: World, true: World, evaluation: EvaluationInputs, sheet
     Returns:
         ({"reference_views": {...}, "tube_views": {...} or None}, path of the sheet).
     """
-    from tubeaug.vision.renderer import Renderer
-    from tubeaug.vision.sheets import contact_sheet
-
     cam = evaluation.policy_camera
     ref = evaluation.reference
     tube = None

@@ -20,19 +20,21 @@ from pathlib import Path
 
 import numpy as np
 
+from tubeaug.bench.render import sample_states
 from tubeaug.reconstruction.config import ReconstructionConfig
 from tubeaug.reconstruction.demo import DemoConfig, demonstration_images
 from tubeaug.reconstruction.pipeline import reconstruct
+from tubeaug.vision.camera import CameraConfig, camera_poses
+from tubeaug.vision.loader import build_world
+from tubeaug.vision.meshfile import load_mesh_world
+from tubeaug.vision.pool import RendererPool
+from tubeaug.vision.renderer import Renderer
+from tubeaug.vision.world import WorldConfig
 
 
 def render_rates(world: object, n_views: int = 4096, workers: int = 2, repeats: int = 3,
                  size: int = 64, seed: int = 0) -> dict[str, float]:
     """Images per second of ``world`` at size x size: batched in one process, and pooled."""
-    from tubeaug.bench.render import sample_states
-    from tubeaug.vision.camera import CameraConfig, camera_poses
-    from tubeaug.vision.pool import RendererPool
-    from tubeaug.vision.renderer import Renderer
-
     cam = CameraConfig().with_size(size)
     poses = camera_poses(sample_states(n_views, seed), cam)
     batched, pooled = [], []
@@ -62,10 +64,6 @@ def run(out_dir: str | Path | None = None, demo: DemoConfig | None = None,
         cfg: reconstruction settings (default ReconstructionConfig()).
         n_views, workers, repeats: render-rate measurement.
     """
-    from tubeaug.vision.loader import build_world
-    from tubeaug.vision.meshfile import load_mesh_world
-    from tubeaug.vision.world import WorldConfig
-
     tmp = None
     if out_dir is None:
         tmp = tempfile.TemporaryDirectory()
