@@ -100,15 +100,22 @@ def bench_expert(json_: Annotated[bool, tyro.conf.arg(name="json")] = False,
 
 @bench.command(name="render")
 def bench_render(json_: Annotated[bool, tyro.conf.arg(name="json")] = False,
-                 workers: int = 2) -> None:
-    """Renderer throughput (64x64, 128x128; single, batched, pooled) against pybullet's camera.
+                 workers: int = 2, world: str | None = None) -> None:
+    """Renderer throughput (64x64, 128x128; single, batched, pooled) against pybullet's camera;
+    with --world, a mesh's images/s beside the default room's.
 
     Args:
         json_: print one JSON object.
         workers: renderer processes of the pooled measurement.
+        world: a mesh file (e.g. a reconstruction) to measure against the default room.
     """
     from tubeaug.bench import render as brender
+    from tubeaug.vision.world import WorldConfig
 
+    if world is not None:
+        _emit(brender.run_world(WorldConfig(source=world), workers=workers), json_,
+              f"bench render {world}")
+        return
     _emit(brender.run(workers=workers), json_, "bench render")
 
 

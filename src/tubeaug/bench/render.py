@@ -206,6 +206,43 @@ def run(n_views: int = 4096, workers: int = 2, repeats: int = 5, n_single: int =
     return result
 
 
+def run_world(world: WorldConfig, n_views: int = 4096, workers: int = 2, repeats: int = 5,
+              threads_per_worker: int | None = 1, seed: int = 0) -> dict:
+    """Images/s at 64x64 (batched in one process, pooled over ``workers``) of ``world`` (e.g. a
+    reconstructed mesh) and of the default room, interleaved in one run, and their ratio.
+
+    The CPU rasteriser's cost grows with the triangle count, so a mesh renders slower than the
+    12-triangle room; the ratio says by how much on this machine whatever its load.
+    """
+    result: dict = {"world": world.source, "load_avg_1min_start": os.getloadavg()[0],
+                    "n_views": float(n_views), "workers": float(workers)}
+    cam = CameraConfig()
+    poses = camera_poses(sample_states(n_views, seed), cam)
+    worlds = {"world": build_world(world), "room": build_world(WorldConfig())}
+    result["triangles"] = float(worlds["world"].n_triangles)
+    rates: dict[str, list[float]] = {f"{w}_{k}": [] for w in worlds for k in ("batched", "pooled")}
+    rends = {w: Renderer(wd, cam) for w, wd in worlds.items()}
+    pools = {w: RendererPool(wd, cam, workers, threads_per_worker=threads_per_worker)
+             for w, wd in worlds.items()}
+    try:
+        for w in worlds:  # warm-up
+            rends[w].render(poses)
+            pools[w].render(poses)
+        for _ in range(repeats):
+            for w in worlds:
+                rates[f"{w}_batched"].append(_rate(rends[w].render, poses))
+                rates[f"{w}_pooled"].append(_rate(pools[w].render, poses))
+    finally:
+        for r in (*rends.values(), *pools.values()):
+            r.close()
+    for k, v in rates.items():
+        result[f"images_per_s_64_{k}"] = float(np.median(v))
+    result["world_vs_room_pooled"] = (result["images_per_s_64_world_pooled"]
+                                      / result["images_per_s_64_room_pooled"])
+    result["load_avg_1min_end"] = os.getloadavg()[0]
+    return result
+
+
 if __name__ == "__main__":  # pragma: no cover - manual runs
     import json
 
