@@ -75,6 +75,8 @@ def test_unknown_method_or_preset_is_a_config_error(capsys) -> None:
         tiny(Path("x"), backend="slurm")
     with pytest.raises(ConfigError, match="ray_address.*--backend ray"):
         tiny(Path("x"), ray_address="127.0.0.1:6379")
+    with pytest.raises(ConfigError, match="ray_max_retries.*>= 0"):
+        tiny(Path("x"), ray_max_retries=-1)
     assert main(["sweep", "--preset", "nope"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "unknown preset 'nope'" in err[0]
@@ -87,11 +89,12 @@ def test_cli_options_reach_the_config(monkeypatch) -> None:
     monkeypatch.setattr(sweep, "run_sweep", seen.append)
     assert main(["sweep", "--preset", "paper", "--methods", "bc", "VSA-50+DAgger", "--seeds",
                  "3", "4", "--out", "somewhere", "--backend", "ray", "--workers", "3",
-                 "--gpus-per-task", "0.5", "--device", "cuda"]) == 0
+                 "--gpus-per-task", "0.5", "--ray-max-retries", "5", "--device", "cuda"]) == 0
     cfg = seen[0]
     assert cfg.preset == "paper" and cfg.methods == ("bc", "vsa-50+dagger")
     assert cfg.seeds == (3, 4) and cfg.out == Path("somewhere") and cfg.workers == 3
     assert (cfg.backend, cfg.gpus_per_task, cfg.device) == ("ray", 0.5, "cuda")
+    assert cfg.ray_max_retries == 5
     assert cfg.run.train.epochs == 50  # the rest from the preset
 
 
@@ -119,7 +122,7 @@ def test_a_folder_of_another_configuration_is_refused(tmp_path: Path) -> None:
         claim_results_folder(dataclasses.replace(cfg, baselines=RoundSchedule(3, 1)))
     # more methods and seeds, another backend or worker count: the same sweep, continued
     more = dataclasses.replace(cfg, methods=("sa-5+bc", "sa-7+bc"), seeds=(1,), workers=2,
-                               backend="ray")
+                               backend="ray", ray_max_retries=0)
     claim_results_folder(more)
     stored = json.loads((tmp_path / SWEEP_FILE).read_text())
     assert stored["methods"] == ["state+bc", "sa-5+bc", "sa-7+bc"] and stored["seeds"] == [0, 1]

@@ -10,7 +10,10 @@ Contract (:class:`Backend`): a context manager whose ``imap_unordered(fn, tasks)
 - ``ray``: Ray tasks reserving ``cpus_per_task`` CPUs and ``gpus_per_task`` GPUs each, on a local
   Ray started here (``workers`` CPUs) or on an existing cluster by address. The address is
   checked with a plain TCP connection first: ``ray.init`` waits for minutes on an address that
-  does not answer.
+  does not answer. A task whose worker process or node dies is retried by Ray (up to
+  ``max_retries`` times, on any node that has the resources); exceptions raised by the job
+  function are not retried. The job function must therefore be safe to run again: the sweep's
+  jobs resume from what their killed attempt finished.
 """
 
 from __future__ import annotations
@@ -147,12 +150,15 @@ class RayBackend:
         workers: CPUs of the local Ray (ignored with an address).
         cpus_per_task: CPUs per task.
         gpus_per_task: GPUs per task (0: none).
+        max_retries: reruns of a task whose worker process or node died (system failures
+            only: an exception raised by ``fn`` is its result, never retried).
     """
 
     def __init__(self, address: str | None, workers: int, cpus_per_task: float,
-                 gpus_per_task: float) -> None:
+                 gpus_per_task: float, max_retries: int = 3) -> None:
         self.address, self.workers = address, workers
         self.cpus_per_task, self.gpus_per_task = cpus_per_task, gpus_per_task
+        self.max_retries = max_retries
 
     def __enter__(self) -> RayBackend:
         try:
@@ -196,12 +202,12 @@ class RayBackend:
         import ray
 
         remote = ray.remote(num_cpus=self.cpus_per_task, num_gpus=self.gpus_per_task,
-                            max_retries=0)(fn)
+                            max_retries=self.max_retries, retry_exceptions=False)(fn)
         refs = {remote.remote(t): t for t in tasks}
         while refs:
             done, _ = ray.wait(list(refs), num_returns=1)
             task = refs.pop(done[0])
             try:
                 yield task, ray.get(done[0])
-            except Exception as err:  # noqa: BLE001 - worker crashed: reported per task
+            except Exception as err:  # noqa: BLE001 - died on every try: reported per task
                 yield task, err

@@ -124,7 +124,8 @@ class SweepSummary:
 def make_backend(cfg: SweepConfig, n_tasks: int) -> LocalBackend | RayBackend:
     """The backend ``cfg`` asks for."""
     if cfg.backend == "ray":
-        return RayBackend(cfg.ray_address, cfg.n_workers, cfg.cpus_per_task, cfg.gpus_per_task)
+        return RayBackend(cfg.ray_address, cfg.n_workers, cfg.cpus_per_task, cfg.gpus_per_task,
+                          cfg.ray_max_retries)
     return LocalBackend(min(cfg.n_workers, max(1, n_tasks)))
 
 
@@ -180,8 +181,11 @@ def run_sweep(cfg: SweepConfig, progress: bool = True) -> SweepSummary:
                 bar = tqdm(total=len(tasks), desc="jobs", unit="job", disable=not progress)
                 for task, result in backend.imap_unordered(run_job, tasks):
                     if isinstance(result, BaseException):  # the worker itself died
-                        note = ("the worker process died (killed, out of memory or crashed) "
-                                "while this job ran or waited; rerun the command to retry")
+                        retries = (f" (Ray reruns such a job up to {cfg.ray_max_retries} "
+                                   "times)" if cfg.backend == "ray" else "")
+                        note = ("the worker process died (killed, out of memory or crashed, "
+                                f"or its node was lost) while this job ran or waited{retries}; "
+                                "rerun the command to retry")
                         rounds = finished_rounds(cfg.job_dir(task.method, task.seed))
                         result = JobOutput(job_record(task, rounds, float("nan"), result,
                                                       note), None)

@@ -17,8 +17,8 @@ from tubeaug.vision.world import WorldConfig
 
 BACKENDS = ("local", "ray")
 # Fields that change how a sweep runs, not what it computes: they may differ on a rerun.
-EXECUTION_FIELDS = ("methods", "seeds", "out", "backend", "ray_address", "workers",
-                    "cpus_per_task", "gpus_per_task", "device")
+EXECUTION_FIELDS = ("methods", "seeds", "out", "backend", "ray_address", "ray_max_retries",
+                    "workers", "cpus_per_task", "gpus_per_task", "device")
 EXECUTION_TRAIN_FIELDS = ("device", "threads", "num_workers", "progress")
 
 
@@ -59,6 +59,9 @@ class SweepConfig:
         backend: "local" (a process pool on this machine) or "ray" (Ray tasks).
         ray_address: an existing Ray cluster ("host:port", "ray://host:port", "auto"); None
             starts a local Ray with ``workers`` CPUs.
+        ray_max_retries: how often Ray reruns a job whose worker process or node died (the
+            rerun resumes the job from its last finished round and epoch); a job's own errors
+            are recorded, never retried.
         workers: concurrent jobs of the local pool, or CPUs of a local Ray (None: all cores).
         cpus_per_task: CPUs each Ray task reserves.
         gpus_per_task: GPUs each Ray task reserves (fractions share a GPU).
@@ -77,6 +80,7 @@ class SweepConfig:
     out: Path = Path("runs/sweep")
     backend: str = "local"
     ray_address: str | None = None
+    ray_max_retries: int = 3
     workers: int | None = None
     cpus_per_task: float = 1.0
     gpus_per_task: float = 0.0
@@ -95,6 +99,8 @@ class SweepConfig:
                 f"must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
         require(self.ray_address is None or self.backend == "ray", "ray_address",
                 "is only used with --backend ray")
+        require(self.ray_max_retries >= 0, "ray_max_retries",
+                f"must be >= 0, got {self.ray_max_retries}")
         require(self.workers is None or self.workers >= 1, "workers",
                 f"must be >= 1, got {self.workers}")
         require(self.cpus_per_task > 0, "cpus_per_task", "must be positive")
