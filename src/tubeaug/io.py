@@ -1,9 +1,11 @@
 """Files that survive a crash, and frozen dataclasses as JSON: the one place for both.
 
 Atomic writes: :func:`atomic_path` yields a temporary path beside the target,
-``.<name>.tmp-<pid>``; when the block exits normally the file is flushed to disk and renamed over
-the target (a rename is atomic on POSIX file systems), otherwise it is deleted. Readers therefore
-see either the previous file or the complete new one, never half of one. Every writer of the
+``.<name>.tmp-<host>-<pid>`` (two writers never share one, even on two machines writing into a
+shared folder, as a retried sweep job and the attempt it replaces may); when the block exits
+normally the file is flushed to disk and renamed over the target (a rename is atomic on POSIX
+file systems), otherwise it is deleted. Readers therefore see either the previous file or the
+complete new one, never half of one. Every writer of the
 project (JSON records, policies and checkpoints, ONNX files, figures, videos, arrays) goes
 through it.
 
@@ -22,6 +24,7 @@ import dataclasses
 import enum
 import json
 import os
+import socket
 import types
 import typing
 from collections.abc import Iterator, Mapping
@@ -40,11 +43,12 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     """A temporary path to write ``path`` through; renamed over it when the block succeeds.
 
     The parent folder is created if needed. Stale temporary files of a killed writer are left
-    for the next writer of the same name to overwrite (their names carry the writer's pid).
+    for the next writer of the same name to overwrite (their names carry the writer's host and
+    pid).
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
+    tmp = target.with_name(f".{target.name}.tmp-{socket.gethostname()}-{os.getpid()}")
     try:
         yield tmp
         with open(tmp, "rb+") as fh:
