@@ -46,12 +46,14 @@ MESH_STEM = "reconstruction"
 
 
 def set_threads(n: int) -> None:
-    """Threads of OpenCV and Open3D in this process (pycolmap takes them per call)."""
+    """Threads of OpenCV and Open3D in this process (pycolmap takes them per call); Open3D's
+    informational messages off (they go to stdout, which ``--json`` keeps for the result)."""
     import cv2
     import open3d as o3d
 
     cv2.setNumThreads(n)
     o3d.utility.set_max_threads(n)
+    o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Warning)
 
 
 def _progress(store: StageStore, stage: str, what: str) -> object:
