@@ -18,7 +18,10 @@ class Trajectory(Protocol):
     reference windows near the end of an episode are well defined.
     """
 
-    duration: float  # length of an episode flown on this reference [s]
+    @property
+    def duration(self) -> float:
+        """Length of an episode flown on this reference [s] (read-only: frozen dataclasses)."""
+        ...
 
     def states(self, t: np.ndarray) -> np.ndarray:
         """Desired states (..., 8) at times t (...) [s]."""
