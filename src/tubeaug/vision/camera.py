@@ -78,7 +78,7 @@ class CameraConfig:
                 f"must lie in the open interval (0, 180) degrees, got {self.fov_deg}")
         for name in ("width", "height"):
             value = getattr(self, name)
-            require(isinstance(value, (int, np.integer)) and value > 0, f"camera.{name}",
+            require(isinstance(value, (int, np.integer)) and bool(value > 0), f"camera.{name}",
                     f"must be a positive number of pixels, got {value!r}")
             require(value <= 4096, f"camera.{name}", f"must be at most 4096 pixels, got {value}")
         require(self.near > 0, "camera.near", f"must be positive, got {self.near}")

@@ -187,13 +187,14 @@ def blur_textures(world: World, sigma_texels: float | None = None,
     require((sigma_texels is None) != (sigma_m is None), "degrade.sigma",
             "give exactly one of sigma_texels [texels] and sigma_m [m]")
     value = sigma_texels if sigma_texels is not None else sigma_m
+    assert value is not None  # exactly one of the two is given
     require(bool(np.isfinite(value)) and value >= 0, "degrade.sigma",
             f"must be >= 0, got {value}")
     if sigma_m is not None:
         sigmas = np.nan_to_num(texel_density(world) * sigma_m, nan=0.0)
         what = f"{sigma_m:g} m"
     else:
-        sigmas = np.full(len(world.textures), float(sigma_texels))
+        sigmas = np.full(len(world.textures), float(value))  # value is sigma_texels
         what = f"{sigma_texels:g} texels"
     textures = tuple(
         t if s == 0 else np.clip(np.rint(gaussian_filter(t.astype(np.float32), float(s),

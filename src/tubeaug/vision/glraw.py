@@ -11,7 +11,15 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, TypeAlias
+
+if TYPE_CHECKING:
+    import moderngl
+
+    #: A ctypes type as ``CFUNCTYPE`` takes it for a result or an argument.
+    _CType: TypeAlias = type[ctypes._SimpleCData[Any]] | type[ctypes._Pointer[Any]]
 
 GL_TEXTURE_2D_ARRAY = 0x8C1A
 GL_DEPTH_COMPONENT24 = 0x81A6
@@ -39,7 +47,11 @@ def _egl() -> ctypes.CDLL:
 
 
 @functools.cache
-def _fn(name: str, restype: object, *argtypes: object) -> ctypes._CFuncPtr:
+def _fn(name: str, restype: _CType | None, *argtypes: _CType) -> Callable[..., Any]:
+    """The GL function ``name`` with result type ``restype`` (None: void) and ``argtypes``.
+
+    A ctypes foreign function takes and returns untyped values, hence ``Callable[..., Any]``.
+    """
     address = _egl().eglGetProcAddress(name.encode())
     if not address:
         raise RuntimeError(f"OpenGL function {name} is unavailable")
@@ -56,12 +68,12 @@ class LayeredTarget:
         layers: number of layers.
     """
 
-    fbo: object
-    color: object
+    fbo: moderngl.Framebuffer
+    color: moderngl.TextureArray
     layers: int
 
 
-def layered_target(ctx: object, width: int, height: int, layers: int) -> LayeredTarget:
+def layered_target(ctx: moderngl.Context, width: int, height: int, layers: int) -> LayeredTarget:
     """Create a layered framebuffer of ``layers`` (width x height) R8 images with depth.
 
     The texture binding of the active unit is changed: rebind textures afterwards.

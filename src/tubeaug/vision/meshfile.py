@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -42,6 +43,9 @@ from tubeaug.vision.teximage import (
     read_texture,
 )
 from tubeaug.vision.world import World, WorldConfig, concatenate
+
+if TYPE_CHECKING:
+    import trimesh
 
 FIELD = "world.source"
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
@@ -90,7 +94,8 @@ class _Textures:
         return self._cache[path]
 
 
-def _obj_resolver(path: Path, materials: dict[str, MtlMaterial]) -> object:
+def _obj_resolver(path: Path, materials: dict[str, MtlMaterial]
+                  ) -> trimesh.resolvers.FilePathResolver:
     """A trimesh resolver that hands the OBJ loader one clean MTL: every material of every
     library, each with its name and Kd only.
 
@@ -144,12 +149,20 @@ def _subset(verts: np.ndarray, faces: np.ndarray, uv: np.ndarray, keep: np.ndarr
     return verts[used], inverse.reshape(sel.shape).astype(np.int32), uv[used]
 
 
-def _ply_parts(mesh: object, path: Path, files: list[Path], textures: _Textures
-               ) -> list[World]:
-    """The textured parts of a PLY naming ``files`` (OpenMVS: per-face ``texnumber``)."""
+def _ply_parts(mesh: trimesh.Trimesh, uv: np.ndarray, path: Path, files: list[Path],
+               textures: _Textures) -> list[World]:
+    """The textured parts of a PLY naming ``files`` (OpenMVS: per-face ``texnumber``).
+
+    Args:
+        mesh: the PLY's mesh.
+        uv: the texture coordinates of its vertices (its TextureVisuals' ``uv``).
+        path: the PLY file.
+        files: the texture files it names.
+        textures: the cache the texture images are read through.
+    """
     verts = np.asarray(mesh.vertices, np.float32)
     faces = np.asarray(mesh.faces, np.int32)
-    uv = np.asarray(mesh.visual.uv, np.float32)
+    uv = np.asarray(uv, np.float32)
     texnumber = None
     raw = mesh.metadata.get("_ply_raw", {}).get("face", {}).get("data")
     if len(files) > 1 and raw is not None:
@@ -175,14 +188,13 @@ def _ply_parts(mesh: object, path: Path, files: list[Path], textures: _Textures
     return parts
 
 
-def _material_part(mesh: object, path: Path, material: MtlMaterial, textures: _Textures
+def _material_part(mesh: trimesh.Trimesh, path: Path, material: MtlMaterial, textures: _Textures
                    ) -> World | None:
     """The part of an OBJ mesh drawn with an MTL material; None where it has no appearance."""
     verts = np.asarray(mesh.vertices, np.float32)
     faces = np.asarray(mesh.faces, np.int32)
     uv = getattr(mesh.visual, "uv", None)
-    has_uv = uv is not None and len(uv) == len(verts)
-    if material.map_kd is not None and has_uv:
+    if material.map_kd is not None and uv is not None and len(uv) == len(verts):
         if material.ignored_options:
             warnings.warn(f"{path}: material '{material.name}' uses map_Kd options "
                           f"{', '.join(material.ignored_options)}, which are ignored",
@@ -198,7 +210,7 @@ def _material_part(mesh: object, path: Path, material: MtlMaterial, textures: _T
     return None
 
 
-def _part(mesh: object, path: Path, materials: dict[str, MtlMaterial],
+def _part(mesh: trimesh.Trimesh, path: Path, materials: dict[str, MtlMaterial],
           ply_files: list[Path], textures: _Textures) -> tuple[list[World], str]:
     """The Worlds of one trimesh.Trimesh with their appearance, or ([], why) for none."""
     import trimesh
@@ -213,7 +225,7 @@ def _part(mesh: object, path: Path, materials: dict[str, MtlMaterial],
         uv = visual.uv
         has_uv = uv is not None and len(uv) == n
         if ply_files and has_uv:
-            return _ply_parts(mesh, path, ply_files, textures), ""
+            return _ply_parts(mesh, uv, path, ply_files, textures), ""
         name = getattr(material, "name", None)
         if name in materials:
             part = _material_part(mesh, path, materials[name], textures)
@@ -232,11 +244,11 @@ def _part(mesh: object, path: Path, materials: dict[str, MtlMaterial],
             display = np.rint(linear_to_srgb(linear) * 255.0)
             return [_uniform(verts, faces, float(luminance_rgb(display)))], ""
         return [], "it has a material but no texture image with UV coordinates"
-    if kind == "vertex":
+    if kind == "vertex" and visual is not None:
         shade = luminance_rgb(visual.vertex_colors)
         return [World(verts, faces, np.zeros((n, 2), np.float32), np.full(n, -1, np.int32),
                       shade, ())], ""
-    if kind == "face":
+    if kind == "face" and visual is not None:
         shade = np.repeat(luminance_rgb(visual.face_colors), 3)
         return [World(verts[faces.reshape(-1)], np.arange(3 * len(faces), dtype=np.int32)
                       .reshape(-1, 3), np.zeros((3 * len(faces), 2), np.float32),
@@ -267,7 +279,8 @@ def _fit_texture(texture: np.ndarray, max_size: int) -> np.ndarray:
 def dedupe_textures(world: World) -> World:
     """The same World with byte-identical textures stored once (e.g. a shared image file)."""
     index: dict[tuple, int] = {}
-    remap, kept = [], []
+    remap: list[int] = []
+    kept: list[np.ndarray] = []
     for t in world.textures:
         key = (t.shape, t.tobytes())
         if key not in index:

@@ -16,6 +16,8 @@ import os
 import weakref
 from multiprocessing import shared_memory
 from multiprocessing.connection import Connection
+from multiprocessing.process import BaseProcess
+from typing import Literal, Unpack
 
 import numpy as np
 
@@ -23,25 +25,32 @@ from tubeaug.errors import ConfigError, require
 from tubeaug.vision.base import StateRendering, check_poses
 from tubeaug.vision.camera import CameraConfig
 from tubeaug.vision.loader import build_world
-from tubeaug.vision.renderer import EGLUnavailableError, Renderer
+from tubeaug.vision.renderer import EGLUnavailableError, Renderer, RendererOptions
 from tubeaug.vision.world import World, WorldConfig
 
+#: A worker's error as plain strings: (exception type name, field, reason).
+_Packed = tuple[str, str, str]
+#: A worker's reply: ("ready", its GL renderer) once started, ("done", views drawn) per chunk, or
+#: ("error", the packed exception).
+_Reply = (tuple[Literal["ready"], str] | tuple[Literal["done"], int]
+          | tuple[Literal["error"], _Packed])
 
-def _pack(e: BaseException) -> tuple[str, str, str]:
+
+def _pack(e: BaseException) -> _Packed:
     """An exception as plain strings (ConfigError's two-argument constructor does not pickle)."""
     if isinstance(e, ConfigError):
         return type(e).__name__, e.field, e.reason
     return type(e).__name__, "renderer.worker", f"{type(e).__name__}: {e}"
 
 
-def _unpack(packed: tuple[str, str, str]) -> ConfigError:
+def _unpack(packed: _Packed) -> ConfigError:
     name, field, reason = packed
     cls = EGLUnavailableError if name == EGLUnavailableError.__name__ else ConfigError
     return cls(field, reason)
 
 
 def _worker(conn: Connection, world: World, camera: CameraConfig, shm_name: str,
-            capacity: int, threads: int | None, options: dict) -> None:
+            capacity: int, threads: int | None, options: RendererOptions) -> None:
     """Worker loop: receive (poses) or None; render into shared memory; reply the count."""
     if threads is not None:
         os.environ["LP_NUM_THREADS"] = str(threads)  # llvmpipe's rasteriser threads
@@ -72,7 +81,8 @@ def _worker(conn: Connection, world: World, camera: CameraConfig, shm_name: str,
         shm.close()
 
 
-def _shutdown(procs: list, conns: list, shms: list, views: list) -> None:
+def _shutdown(procs: list[BaseProcess], conns: list[Connection],
+              shms: list[shared_memory.SharedMemory], views: list[np.ndarray]) -> None:
     views.clear()  # release the arrays on the shared memory before closing it
     for c in conns:
         try:
@@ -113,7 +123,8 @@ class RendererPool(StateRendering):
 
     def __init__(self, world: WorldConfig | World | None = None,
                  camera: CameraConfig | None = None, workers: int = 2, *, chunk: int = 1024,
-                 threads_per_worker: int | None = 1, **renderer_options: object) -> None:
+                 threads_per_worker: int | None = 1,
+                 **renderer_options: Unpack[RendererOptions]) -> None:
         require(isinstance(workers, int) and workers > 0, "renderer.workers",
                 f"must be a positive integer, got {workers!r}")
         require(chunk > 0, "renderer.chunk", f"must be positive, got {chunk}")
@@ -125,7 +136,7 @@ class RendererPool(StateRendering):
         self.chunk = chunk
         shape = (chunk, self.camera.height, self.camera.width)
         ctx = mp.get_context("spawn")
-        self._procs: list = []
+        self._procs: list[BaseProcess] = []
         self._conns: list[Connection] = []
         self._shms: list[shared_memory.SharedMemory] = []
         self._views: list[np.ndarray] = []
@@ -138,20 +149,21 @@ class RendererPool(StateRendering):
             parent, child = ctx.Pipe()
             proc = ctx.Process(target=_worker, daemon=True,
                                args=(child, built, self.camera, shm.name, chunk,
-                                     threads_per_worker, dict(renderer_options)))
+                                     threads_per_worker, RendererOptions(**renderer_options)))
             proc.start()
             child.close()
             self._procs.append(proc)
             self._conns.append(parent)
         self.gl_renderer = ""
         for conn in self._conns:
-            status, payload = self._receive(conn)
-            if status == "error":
+            reply = self._receive(conn)
+            if reply[0] == "error":
                 self.close()
-                raise _unpack(payload)
-            self.gl_renderer = payload
+                raise _unpack(reply[1])
+            assert reply[0] == "ready"  # a worker's first reply
+            self.gl_renderer = reply[1]
 
-    def _receive(self, conn: Connection) -> tuple[str, object]:
+    def _receive(self, conn: Connection) -> _Reply:
         try:
             return conn.recv()
         except EOFError:
@@ -187,11 +199,11 @@ class RendererPool(StateRendering):
                 pending.append((w, s, min(s + size, b)))
                 k += 1
             w, s, e = pending.pop(0)
-            status, payload = self._receive(self._conns[w])
-            if status == "error":
+            reply = self._receive(self._conns[w])
+            if reply[0] == "error":
                 for w2, _, _ in pending:  # drain the others so the pipes stay in step
                     self._receive(self._conns[w2])
-                raise _unpack(payload)
+                raise _unpack(reply[1])
             out[s:e] = self._views[w][: e - s]
             free.append(w)
         return out

@@ -28,6 +28,8 @@ view draws only the cells whose bounding boxes meet its view frustum
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, TypedDict
+
 import numpy as np
 
 from tubeaug.errors import ConfigError, require
@@ -37,6 +39,12 @@ from tubeaug.vision.culling import Cells
 from tubeaug.vision.glraw import layered_target
 from tubeaug.vision.loader import build_world
 from tubeaug.vision.world import World, WorldConfig
+
+if TYPE_CHECKING:
+    import moderngl
+    from moderngl import VertexArray
+
+    from tubeaug.vision.glraw import LayeredTarget
 
 DEBIAN_PACKAGES = ("libegl1", "libegl-mesa0", "libgl1-mesa-dri")
 #: Most pixels of one pass (2048 x 2048): larger batches are drawn in several passes.
@@ -94,7 +102,7 @@ class EGLUnavailableError(ConfigError):
     """No headless EGL device could be opened (a missing system library or driver)."""
 
 
-def create_egl_context(device_index: int = 0) -> object:
+def create_egl_context(device_index: int = 0) -> moderngl.Context:
     """A standalone moderngl context (GL >= 3.3) on EGL device ``device_index``.
 
     Raises:
@@ -103,8 +111,10 @@ def create_egl_context(device_index: int = 0) -> object:
     import moderngl
 
     try:
-        ctx = moderngl.create_standalone_context(backend="egl", device_index=device_index,
-                                                 require=330)
+        # moderngl's stub types every backend setting as a dict (``**settings: Dict[str, Any]``);
+        # glcontext takes ``backend`` as a str and ``device_index`` as an int.
+        ctx = moderngl.create_standalone_context(
+            require=330, backend="egl", device_index=device_index)  # type: ignore[arg-type]
     except Exception as e:  # glcontext raises plain Exceptions / OSErrors
         if "requested device index" in str(e):
             raise EGLUnavailableError("renderer.device_index",
@@ -133,6 +143,24 @@ def _texture_stack(world: World, max_side: int) -> np.ndarray:
             t = np.asarray(Image.fromarray(t).resize((w, h), Image.Resampling.LANCZOS))
         layers.append(np.flipud(t))  # GL texture row 0 is the first row uploaded: v = 0
     return np.ascontiguousarray(np.stack(layers))
+
+
+class RendererOptions(TypedDict, total=False):
+    """The keyword options of :class:`Renderer` besides ``max_batch`` (as a pool passes them on).
+
+    Attributes:
+        device_index: EGL device to open.
+        layout: ``"layers"``, ``"tiles"`` or ``"auto"``.
+        anisotropy: anisotropic texture filtering level (1 = off).
+        cull_cell_m: cell size of the frustum culling of large meshes [m]; 0 disables it.
+        cull_min_triangles: worlds with more triangles than this are culled.
+    """
+
+    device_index: int
+    layout: str
+    anisotropy: float
+    cull_cell_m: float
+    cull_min_triangles: int
 
 
 class Renderer(StateRendering):
@@ -167,8 +195,8 @@ class Renderer(StateRendering):
         self.camera = camera if camera is not None else CameraConfig()
         w, h = self.camera.width, self.camera.height
         self.max_batch = int(max(1, min(max_batch, MAX_PASS_PIXELS // (w * h))))
-        self.ctx = create_egl_context(device_index)
-        ctx = self.ctx
+        ctx = create_egl_context(device_index)
+        self.ctx: moderngl.Context | None = ctx
         self.gl_renderer = str(ctx.info.get("GL_RENDERER", "unknown"))
         has_layers = _LAYER_EXTENSION in ctx.extensions
         if layout == "layers" and not has_layers:
@@ -210,7 +238,7 @@ class Renderer(StateRendering):
         self._tex.build_mipmaps()
         self._tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
         self._tex.anisotropy = anisotropy
-        self._targets: dict[int, object] = {}
+        self._targets: dict[int, LayeredTarget] = {}
         # One view per call (a closed loop) is fastest in a plain framebuffer of its own size;
         # rasterised at the same window position, its bytes equal those of a layer.
         self._fbo_one = ctx.framebuffer(color_attachments=[ctx.renderbuffer((w, h), 1)],
@@ -225,15 +253,21 @@ class Renderer(StateRendering):
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.CULL_FACE)
 
-    def _program(self, defines: list[str]) -> object:
+    def _program(self, defines: list[str]) -> moderngl.Program:
         head = "#version 330\n"
         if "LAYERED" in defines:
             head += f"#extension {_LAYER_EXTENSION} : require\n"
         head += "".join(f"#define {d}\n" for d in defines)
-        prog = self.ctx.program(vertex_shader=head + _VERTEX_SHADER,
-                                fragment_shader=_FRAGMENT_SHADER)
-        prog["tex"].value = 0
+        prog = self._context().program(vertex_shader=head + _VERTEX_SHADER,
+                                       fragment_shader=_FRAGMENT_SHADER)
+        _uniform(prog, "tex").value = 0
         return prog
+
+    def _context(self) -> moderngl.Context:
+        """The GL context, or a ConfigError once the renderer is closed."""
+        if self.ctx is None:
+            raise ConfigError("renderer", "is closed")
+        return self.ctx
 
     def __enter__(self) -> Renderer:
         return self
@@ -251,29 +285,30 @@ class Renderer(StateRendering):
     def render(self, poses: np.ndarray) -> np.ndarray:
         """Images (B, H, W) uint8 of camera poses T_IC (B, 4, 4), row 0 at the top; 255 = empty."""
         poses = check_poses(poses)
-        require(self.ctx is not None, "renderer", "is closed")
+        ctx = self._context()
         cam = self.camera
         out = np.empty((len(poses), cam.height, cam.width), np.uint8)
         mvp = clip_from_world(poses, cam)
         draw = self._draw_layers if self.layout == "layers" else self._draw_tiles
         if len(poses) == 1:
             draw = self._draw_tiles
-        with self.ctx:  # make this renderer's context current (several may share a thread)
+        with ctx:  # make this renderer's context current (several may share a thread)
             self._tex.use(0)
             for s in range(0, len(poses), self.max_batch):
                 draw(mvp[s:s + self.max_batch], out[s:s + self.max_batch])
         return out
 
-    def _draw_cells(self, vao: object, mvp: np.ndarray) -> None:
+    def _draw_cells(self, vao: VertexArray, mvp: np.ndarray) -> None:
         """Draw with ``vao`` only the cells a view (clip matrix (4, 4)) can see."""
+        assert self._cells is not None  # called only for culled worlds
         for first, count in self._cells.visible_ranges(mvp):
             vao.render(first=3 * first, vertices=3 * count)
 
-    def _target(self, n: int) -> object:
+    def _target(self, n: int) -> LayeredTarget:
         """The layered target for a pass of n views: capacity the next power of two."""
         cap = min(self.max_batch, 1 << max(0, n - 1).bit_length())
         if cap not in self._targets:
-            self._targets[cap] = layered_target(self.ctx, self.camera.width,
+            self._targets[cap] = layered_target(self._context(), self.camera.width,
                                                 self.camera.height, cap)
             self._tex.use(0)  # creating the depth array changed the active unit's binding
         return self._targets[cap]
@@ -291,7 +326,8 @@ class Renderer(StateRendering):
             self._inst.write(mats.tobytes())
             self._vao_inst.render(instances=n)
         else:
-            uniform, layer = self._prog_layer["mvp"], self._prog_layer["layer"]
+            uniform = _uniform(self._prog_layer, "mvp")
+            layer = _uniform(self._prog_layer, "layer")
             for i in range(n):
                 uniform.write(mats[i].tobytes())
                 layer.value = i
@@ -313,7 +349,7 @@ class Renderer(StateRendering):
         fbo.viewport = region
         fbo.clear(1.0, 1.0, 1.0, 1.0, depth=1.0, viewport=region)
         mats = np.ascontiguousarray(mvp.transpose(0, 2, 1), dtype=np.float32)
-        uniform = self._prog["mvp"]
+        uniform = _uniform(self._prog, "mvp")
         for i in range(n):
             # Clipping to the clip volume keeps every fragment inside the viewport (GL spec), so
             # no scissor is needed (it costs ~25 % on llvmpipe); tests check tiles never bleed.
@@ -330,3 +366,13 @@ class Renderer(StateRendering):
         fbo.read_into(self._readback, viewport=region, components=1, alignment=1)
         grid = np.frombuffer(self._readback, np.uint8, count=size).reshape(rows, h, cols, w)
         out[:] = grid.transpose(0, 2, 1, 3).reshape(rows * cols, h, w)[:n]
+
+
+def _uniform(prog: moderngl.Program, name: str) -> moderngl.Uniform:
+    """The uniform ``name`` of ``prog`` (a program's members also hold blocks and attributes)."""
+    import moderngl
+
+    member = prog[name]
+    if not isinstance(member, moderngl.Uniform):
+        raise TypeError(f"program member {name!r} is a {type(member).__name__}, not a uniform")
+    return member

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,6 +20,9 @@ from tubeaug.vision.camera import CameraConfig
 from tubeaug.vision.renderer import Renderer
 from tubeaug.vision.world import World, WorldConfig
 
+if TYPE_CHECKING:
+    from PIL.Image import Image as PILImage
+
 
 def _open(world: World | WorldConfig | Renderer | None, camera: CameraConfig | None
           ) -> tuple[Renderer, bool]:
@@ -28,7 +32,7 @@ def _open(world: World | WorldConfig | Renderer | None, camera: CameraConfig | N
     return Renderer(world, camera, max_batch=256), True
 
 
-def save_png(image: np.ndarray, path: str | Path) -> Path:
+def save_png(image: np.ndarray | PILImage, path: str | Path) -> Path:
     """Write a (H, W) uint8 image (or a PIL image) as PNG, creating parent folders."""
     from PIL import Image
 
@@ -107,7 +111,7 @@ def render_along_reference(world: World | WorldConfig | Renderer | None = None,
 
 
 def contact_sheet(images: np.ndarray, labels: Sequence[str] | None = None, cols: int = 6,
-                  scale: int = 3, pad: int = 4) -> object:
+                  scale: int = 3, pad: int = 4) -> PILImage:
     """A grid of images (B, H, W) uint8 as one PIL image, each enlarged ``scale`` times.
 
     Labels, when given, are written under each image. The background is mid-grey so that white

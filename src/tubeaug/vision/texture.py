@@ -160,7 +160,7 @@ def mosaic(shape: tuple[int, int], texels_per_m: float, rng: np.random.Generator
     weights /= weights.sum()
     d_mean = 0.5 * (cfg.patch_min_m + cfg.patch_max_m) * texels_per_m
     n_patches = max(1, int(np.ceil(cfg.coverage * h * w / (np.pi / 4.0 * 0.8 * d_mean**2))))
-    canvas = np.full((h, w), 0.5, dtype=np.float32)
+    canvas: np.ndarray = np.full((h, w), 0.5, dtype=np.float32)  # float64 after the low-freq pass
     for _ in range(n_patches):
         _, photo = photos[rng.choice(len(photos), p=weights)]
         d_px = max(4, int(rng.uniform(cfg.patch_min_m, cfg.patch_max_m) * texels_per_m))

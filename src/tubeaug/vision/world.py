@@ -121,8 +121,8 @@ class WorldConfig:
         return file_to_world(self.up, self.similarity)
 
 
-def _frozen(a: np.ndarray, dtype: type) -> np.ndarray:
-    out = np.array(a, dtype=dtype, copy=True)
+def _frozen(a: np.ndarray, dtype: type[np.generic]) -> np.ndarray:
+    out: np.ndarray = np.array(a, dtype=dtype, copy=True)
     out.setflags(write=False)
     return out
 
@@ -189,7 +189,12 @@ class World:
 
 def concatenate(parts: list[World], name: str = "world") -> World:
     """One World holding all ``parts`` (textures are appended, indices shifted)."""
-    verts, faces, uvs, layers, shades, textures = [], [], [], [], [], []
+    verts: list[np.ndarray] = []
+    faces: list[np.ndarray] = []
+    uvs: list[np.ndarray] = []
+    layers: list[np.ndarray] = []
+    shades: list[np.ndarray] = []
+    textures: list[np.ndarray] = []
     offset = 0
     for p in parts:
         verts.append(p.vertices)
