@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import overload
 
 import matplotlib
 
@@ -24,6 +25,35 @@ def save_figure(fig: plt.Figure, path: Path, formats: tuple[str, ...] = ("png",)
         written.append(target)
     plt.close(fig)
     return written
+
+
+@overload
+def plot_trajectory(
+    x: np.ndarray,
+    x_des: np.ndarray,
+    dt: float,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    title: str = "",
+    wind: np.ndarray | None = None,
+    path: None = None,
+    formats: tuple[str, ...] = ("png",),
+) -> plt.Figure: ...
+
+
+@overload
+def plot_trajectory(
+    x: np.ndarray,
+    x_des: np.ndarray,
+    dt: float,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    title: str = "",
+    wind: np.ndarray | None = None,
+    *,
+    path: Path,
+    formats: tuple[str, ...] = ("png",),
+) -> list[Path]: ...
 
 
 def plot_trajectory(
@@ -49,6 +79,9 @@ def plot_trajectory(
             as arrows along the path.
         path: if given, the figure is saved there (suffix replaced per format) and closed.
         formats: file formats to write.
+
+    Returns:
+        The figure; with ``path``, the files written.
     """
     t = np.arange(len(x)) * dt
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [1.6, 1]})
@@ -57,7 +90,9 @@ def plot_trajectory(
                      label="flown")
     fig.colorbar(sc, ax=ax0, label="speed [m/s]")
     lo, hi = np.asarray(lower)[:2], np.asarray(upper)[:2]
-    ax0.add_patch(plt.Rectangle(lo, *(hi - lo), fill=False, ec="tab:red", lw=1.5))
+    size = hi - lo
+    ax0.add_patch(plt.Rectangle((float(lo[0]), float(lo[1])), float(size[0]), float(size[1]),
+                                fill=False, ec="tab:red", lw=1.5))
     if wind is not None and len(wind) > 0:
         # wind is per control step (T) or per state (T + 1): arrows at the states they act on
         n = min(len(wind), len(x))

@@ -63,8 +63,11 @@ class GlyphText:
 
     def __init__(self, size: int) -> None:
         self.font = font(size)
-        ascent, descent = self.font.getmetrics()
-        self.height = ascent + descent
+        if isinstance(self.font, ImageFont.FreeTypeFont):
+            ascent, descent = self.font.getmetrics()
+            self.height = ascent + descent
+        else:  # pragma: no cover - the bitmap font (no FreeType) has no metrics: its bbox
+            self.height = self.font.getbbox("Ag")[3]
         self._glyphs: dict[str, np.ndarray] = {}
 
     def _glyph(self, ch: str) -> np.ndarray:
@@ -454,6 +457,7 @@ class FrameComposer:
         f, lay = self.f, self.layout
         if not f.outcome:
             return
+        assert f.end_step is not None  # EpisodeFrames.__post_init__ fills in the default
         d = ImageDraw.Draw(img)
         text = f"{f.outcome} at step {f.end_step}/{f.n_steps}, t = {f.end_step * f.dt:.1f} s"
         fnt = font(22)

@@ -8,14 +8,15 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from tubeaug.dynamics.state import NX
 from tubeaug.errors import ConfigError, require
 from tubeaug.sim.outcome import Outcome, StateConstraints
 
 
-def _frozen(a: np.ndarray, dtype: type = float) -> np.ndarray:
-    out = np.array(a, dtype=dtype)
+def _frozen(a: np.ndarray, dtype: npt.DTypeLike = float) -> np.ndarray:
+    out: np.ndarray = np.array(a, dtype=dtype)
     out.setflags(write=False)
     return out
 
@@ -176,8 +177,8 @@ def episode_frames(
     *,
     images: np.ndarray | Sequence[np.ndarray] | None = None,
     render: ImageSource | None = None,
-    lower: Sequence[float] | None = None,
-    upper: Sequence[float] | None = None,
+    lower: np.ndarray | Sequence[float] | None = None,
+    upper: np.ndarray | Sequence[float] | None = None,
     wind: np.ndarray | None = None,
     x_bar_plan: np.ndarray | None = None,
     tube_z: np.ndarray | object | None = None,
@@ -227,16 +228,16 @@ def episode_frames(
         box = StateConstraints()
         lower = box.position_lower if lower is None else lower
         upper = box.position_upper if upper is None else upper
-    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-    if lower.ndim == 1 and lower.shape == upper.shape and len(lower) > 3:
-        lower, upper = lower[:3], upper[:3]  # a state box: its position part
+    lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    if lo.ndim == 1 and lo.shape == hi.shape and len(lo) > 3:
+        lo, hi = lo[:3], hi[:3]  # a state box: its position part
     if wind is not None:
         wind = np.asarray(wind, dtype=float)
         if wind.ndim == 2 and len(wind) == len(x):
             wind = wind[:-1]
     return EpisodeFrames(
         x=x, x_des=np.asarray(x_des, dtype=float), images=imgs, dt=dt,
-        lower=lower, upper=upper, wind=wind,
+        lower=lo, upper=hi, wind=wind,
         x_bar_plan=x_bar_plan, tube_z=None if tube_z is None else _half_widths(tube_z),
         outcome=_outcome_name(outcome), end_step=end_step, title=title)
 
