@@ -63,6 +63,10 @@ class NormStats:
 class _Affine(nn.Module):
     """y = (x - mean) / std and back, with buffers (saved in the state dict)."""
 
+    # Buffers, registered in __init__ (declared here: nn.Module's __getattr__ is untyped).
+    mean: torch.Tensor
+    std: torch.Tensor
+
     def __init__(self, shape: tuple[int, ...], std: float = 1.0) -> None:
         super().__init__()
         self.register_buffer("mean", torch.zeros(shape))
@@ -83,6 +87,8 @@ class _Affine(nn.Module):
 
 class Normalizer(nn.Module):
     """All normalisation buffers of a policy; ``fitted`` tells whether stats were set."""
+
+    fitted: torch.Tensor  # a buffer, registered in __init__
 
     def __init__(self) -> None:
         super().__init__()

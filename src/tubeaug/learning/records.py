@@ -23,7 +23,8 @@ from tubeaug.errors import require
 N_OTHER = len(OTHER_INDEX)  # o_other = [v (3), roll, pitch]
 
 
-def _as_float(name: str, value: object, dtype: type, shape: tuple[int | None, ...]) -> np.ndarray:
+def _as_float(name: str, value: object, dtype: type[np.floating],
+              shape: tuple[int | None, ...]) -> np.ndarray:
     """Read-only float array of ``dtype`` after checking kind, rank, fixed sizes and finiteness."""
     arr = np.asarray(value)
     require(arr.dtype.kind in "fiu", name, f"must be a real numeric array, got dtype {arr.dtype}")
@@ -31,7 +32,7 @@ def _as_float(name: str, value: object, dtype: type, shape: tuple[int | None, ..
     for got, want in zip(arr.shape, shape, strict=True):
         require(want is None or got == want, name,
                 f"must have shape {_fmt(shape)}, got {arr.shape}")
-    out = np.array(arr, dtype=dtype, copy=True)
+    out: np.ndarray = np.array(arr, dtype=dtype, copy=True)
     require(bool(np.isfinite(out).all()), name, "contains NaN or infinite values")
     out.flags.writeable = False
     return out

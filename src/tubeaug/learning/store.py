@@ -305,7 +305,7 @@ class DatasetWriter:
             try:
                 if stack is not None and exc is None:
                     stack.close()  # fsync and rename over the original
-                elif stack is not None:
+                elif stack is not None and exc is not None:
                     stack.__exit__(type(exc), exc, exc.__traceback__)  # delete the temporary
             finally:
                 if self._lock is not None:
@@ -314,7 +314,8 @@ class DatasetWriter:
                     self._lock = None
 
     def _new_group(self, kind: str) -> tuple[h5py.Group, int]:
-        require(self._file is not None, "dataset", "use DatasetWriter inside a `with` block")
+        if self._file is None:
+            raise ConfigError("dataset", "use DatasetWriter inside a `with` block")
         parent = self._file.require_group(kind)
         index = len(parent)
         return parent.create_group(f"{index:06d}"), index
