@@ -155,7 +155,7 @@ def rollout(agents: Sequence[Agent], seeds: Sequence[int], flight: FlightConfig,
         if render is not None:
             images = render(st.x[active])[:, None]
         u = np.zeros((b, NU))
-        for row, i in enumerate(active):
+        for row, i in enumerate(map(int, active)):
             obs = observe(t, i, images, row)
             if t == 0:
                 agents[i].reset(obs)
