@@ -28,9 +28,11 @@ import numpy as np
 from tubeaug.trajectories.lemniscate import Lemniscate
 from tubeaug.vision.renderer import Renderer
 
-FILTERS = {"none": {}, "lzf": {"compression": "lzf"},
-           "gzip1": {"compression": "gzip", "compression_opts": 1},
-           "gzip4": {"compression": "gzip", "compression_opts": 4}}
+#: h5py create_dataset options of each compression filter.
+FILTERS: dict[str, dict[str, str | int]] = {
+    "none": {}, "lzf": {"compression": "lzf"},
+    "gzip1": {"compression": "gzip", "compression_opts": 1},
+    "gzip4": {"compression": "gzip", "compression_opts": 4}}
 
 
 def _rendered(n: int, seed: int) -> np.ndarray | None:

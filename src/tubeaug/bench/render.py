@@ -27,6 +27,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -36,6 +37,9 @@ from tubeaug.vision.meshfile import export_obj
 from tubeaug.vision.pool import RendererPool
 from tubeaug.vision.renderer import Renderer
 from tubeaug.vision.world import World, WorldConfig
+
+if TYPE_CHECKING:
+    from multiprocessing.queues import Queue
 
 SIZES = (64, 128)
 
@@ -51,7 +55,7 @@ def sample_states(n: int, seed: int = 0) -> np.ndarray:
     return x
 
 
-def _burn(seconds: float, queue: object) -> None:
+def _burn(seconds: float, queue: Queue[float]) -> None:
     t0, c0 = time.perf_counter(), time.process_time()
     while time.perf_counter() - t0 < seconds:
         pass

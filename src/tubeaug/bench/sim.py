@@ -98,7 +98,8 @@ class _RotorPyReplay:
             self.state = self.model.step(self.state, control, self.dt)
 
 
-def _timed(fn: Callable[[], object]) -> float:
+def _timed(fn: Callable[..., object]) -> float:
+    """Seconds one call ``fn()`` takes (``...``: a lambda binding a loop variable by default)."""
     t0 = time.perf_counter()
     fn()
     return time.perf_counter() - t0
@@ -116,7 +117,7 @@ def run(n_steps: int = 300, batch: int = 64, rotorpy: bool = True) -> dict:
     n_phys = cfg.physics_steps_per_control
     if rotorpy:
         try:
-            import rotorpy  # noqa: F401
+            import rotorpy as _rotorpy  # noqa: F401
         except ImportError:
             rotorpy = False
     thrust, moment = _record_wrench(quad, n_steps, n_phys)
