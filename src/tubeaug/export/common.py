@@ -106,7 +106,7 @@ class Source:
     def image_shape(self) -> tuple[int, int, int] | None:
         """(1, H, W) of the camera images, or None for state-only data."""
         shapes = {e.image.shape[1:] for e in self.episodes if e.image is not None}
-        return tuple(shapes.pop()) if shapes else None  # type: ignore[return-value]
+        return tuple(shapes.pop()) if shapes else None
 
     @property
     def window(self) -> int:

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import io
 import json
+from collections.abc import Callable
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -121,8 +122,8 @@ def features(source: Source, camera: str) -> dict[str, dict[str, Any]]:
 def _frame_columns(ep: Episode, ep_index: int, start: int, task_index: int,
                    source_episode: int) -> dict[str, np.ndarray]:
     n = len(ep)
-    cols = {key: np.asarray(ep.columns[src], dtype=np.float32)
-            for key, (src, _) in FLOAT_FEATURES.items()}
+    cols: dict[str, np.ndarray] = {key: np.asarray(ep.columns[src], dtype=np.float32)
+                                   for key, (src, _) in FLOAT_FEATURES.items()}
     cols["tube.source_step"] = np.asarray(ep.columns["source_step"], dtype=np.int64)
     cols["tube.source_episode"] = np.full(n, source_episode, dtype=np.int64)
     cols["frame_index"] = np.arange(n, dtype=np.int64)
@@ -186,7 +187,7 @@ def _merge_stats(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     w = np.array([float(p["_finite"][0]) for p in parts])
     total = max(w.sum(), 1.0)
 
-    def wsum(key: str, f=lambda x: x) -> np.ndarray:
+    def wsum(key: str, f: Callable[[np.ndarray], np.ndarray] = lambda x: x) -> np.ndarray:
         return sum(wi * f(p[key]) for wi, p in zip(w, parts, strict=True)) / total
 
     mean = wsum("mean")
@@ -199,6 +200,13 @@ def _merge_stats(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     for k in _quantile_keys():
         out[k] = wsum(k)
     return out
+
+
+def _images(ep: Episode) -> np.ndarray:
+    """The images of ``ep``, from a source with images (where every episode has them)."""
+    if ep.image is None:
+        raise ConfigError("source", f"{ep.kind} {ep.index} has no images, unlike the others")
+    return ep.image
 
 
 def _png(images: np.ndarray) -> list[bytes]:
@@ -232,9 +240,11 @@ def _arrow_table(pa: Any, cols: dict[str, np.ndarray], feats: dict[str, dict[str
             arr = pa.FixedSizeListArray.from_arrays(flat, ft["shape"][0])
         else:  # 2-D: nested lists, the storage of the datasets library's Array2D
             n, r, c = a.shape
-            inner = pa.ListArray.from_arrays(pa.array(np.arange(0, n * r * c + 1, c, np.int32)),
-                                             pa.array(a.reshape(-1), typ))
-            arr = pa.ListArray.from_arrays(pa.array(np.arange(0, n * r + 1, r, np.int32)), inner)
+            inner = pa.ListArray.from_arrays(
+                pa.array(np.arange(0, n * r * c + 1, c, dtype=np.int32)),
+                pa.array(a.reshape(-1), typ))
+            arr = pa.ListArray.from_arrays(pa.array(np.arange(0, n * r + 1, r, dtype=np.int32)),
+                                           inner)
         arrays.append(arr)
         names.append(key)
     return pa.Table.from_arrays(arrays, names=names)
@@ -301,7 +311,9 @@ def write(source: Source, root: Path, camera: str = "image", video_crf: int = 0,
 
     episodes_rows: list[dict[str, Any]] = []
     all_stats: list[dict[str, dict[str, np.ndarray]]] = []
-    data_file, data_writer, data_path = 0, None, None
+    data_file = 0
+    data_writer: Any = None  # a pyarrow ParquetWriter (pyarrow is untyped) writing data_path
+    data_path = root / _data_rel(data_file)
     video_file, video = 0, None
     frames_total = 0
     for ep_index, ep in enumerate(source.episodes):
@@ -309,7 +321,7 @@ def write(source: Source, root: Path, camera: str = "image", video_crf: int = 0,
         task = TASKS[ep.kind]
         src_ep = demo_episode.get(ep.source_demo, -1)
         cols = _frame_columns(ep, ep_index, frames_total, task_index[task], src_ep)
-        pngs = _png(ep.image) if has_image and not use_video else None
+        pngs = _png(_images(ep)) if has_image and not use_video else None
         table = _arrow_table(pa, cols, feats, pngs)
         if data_writer is not None and data_path.stat().st_size >= DATA_FILE_MB * 2**20:
             data_writer.close()
@@ -330,10 +342,12 @@ def write(source: Source, root: Path, camera: str = "image", video_crf: int = 0,
                 video.close()
                 video, video_file = None, video_file + 1
             if video is None:
-                _, h, w = source.image_shape  # type: ignore[misc]
+                shape = source.image_shape
+                assert shape is not None  # use_video: the source has images
+                _, h, w = shape
                 video = _VideoWriter(root / _video_rel(video_file), w, h, video_crf)
             start = video.frames
-            video.add(ep.image)
+            video.add(_images(ep))
             c, f = _chunk_file(video_file)
             row.update({f"videos/{CAMERA_KEY}/chunk_index": c,
                         f"videos/{CAMERA_KEY}/file_index": f,
@@ -343,7 +357,7 @@ def write(source: Source, root: Path, camera: str = "image", video_crf: int = 0,
         ep_stats = {key: _stats(cols[key]) for key in feats
                     if feats[key]["dtype"] not in ("image", "video")}
         if has_image:
-            ep_stats[CAMERA_KEY] = _image_stats(ep.image)
+            ep_stats[CAMERA_KEY] = _image_stats(_images(ep))
             if use_video:  # decoded video frames are RGB with equal channels
                 ep_stats[CAMERA_KEY] = {k: (v if k in ("count", "_finite")
                                             else np.repeat(v, 3, axis=0))
