@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import io
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -74,13 +75,13 @@ def _ci_cell(values: np.ndarray, scale: float = 1.0, digits: int = 1,
     return f"{_fmt(mean, digits)} ({_fmt(slo, digits)}–{_fmt(shi, digits)})", [mean, lo, hi]
 
 
-def _table(header: list[str], rows: list[list[Any]]) -> str:
+def _table(header: list[str], rows: Sequence[Sequence[object]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
     return "\n".join(lines)
 
 
-def _csv(header: list[str], rows: list[list[Any]]) -> str:
+def _csv(header: list[str], rows: Sequence[Sequence[object]]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
@@ -98,7 +99,8 @@ def table_1(methods: list[MethodResults]) -> tuple[str, str]:
         f"{m}_{k}_{s}" for m in ("success", "expert_gap") for k, _ in DOMAIN_COLUMNS
         for s in ("mean", "ci_low", "ci_high")] + [
         "demos_to_90_noise", "demos_to_90_wind", "finished", "failed", "not_run"]
-    md_rows, csv_rows = [], []
+    md_rows: list[Sequence[object]] = []
+    csv_rows: list[Sequence[object]] = []
     for mr in methods:
         easy = "No" if mr.spec.robustifier == "dr" else "Yes"
         if not mr.finished:
@@ -184,14 +186,15 @@ def _pooled(methods: list[MethodResults], who: str) -> list[float]:
 def table_3(methods: list[MethodResults]) -> tuple[str, str]:
     """Table III (time per action, mean/std/min/max [ms]): the expert, each method's policy."""
     done = [m for m in methods if m.finished]
-    rows = [["expert", "RTMPC on DAQP (condensed QP) + observer", *_pooled(done, "expert")]]
+    # (who, setup, [mean, std, min, max])
+    rows = [("expert", "RTMPC on DAQP (condensed QP) + observer", _pooled(done, "expert"))]
     for mr in done:
         setup = "ONNX Runtime, 1 thread" + (" + observer" if not mr.spec.uses_images else "")
-        rows.append([f"policy {mr.name}", setup, *_pooled([mr], "policy")])
+        rows.append((f"policy {mr.name}", setup, _pooled([mr], "policy")))
     head = ["who", "setup", "mean", "std", "min", "max"]
     md = _table(["who", "setup", "mean [ms]", "std [ms]", "min [ms]", "max [ms]"],
-                [r[:2] + [_fmt(v, 3) for v in r[2:]] for r in rows])
-    return md, _csv(head, rows)
+                [[who, setup, *(_fmt(v, 3) for v in ms)] for who, setup, ms in rows])
+    return md, _csv(head, [[who, setup, *ms] for who, setup, ms in rows])
 
 
 def curves(methods: list[MethodResults]) -> tuple[str, str, list[dict[str, Any]]]:

@@ -174,7 +174,8 @@ def run_sweep(cfg: SweepConfig, progress: bool = True) -> SweepSummary:
         say = tqdm.write if progress else (lambda _m: None)
         say(f"sweep {cfg.preset}: {len(tasks)} job(s) to run, {len(skipped)} finished earlier; "
             f"backend {cfg.backend}, results in {out}")
-        finished, failed = [], []
+        finished: list[tuple[str, int]] = []
+        failed: list[tuple[str, int]] = []
         if tasks:
             with make_backend(cfg, n_tasks=len(tasks)) as backend:
                 bar = tqdm(total=len(tasks), desc="jobs", unit="job", disable=not progress)
