@@ -166,11 +166,13 @@ def render_cmd(
     from tubeaug.vision.camera import CameraConfig
     from tubeaug.vision.coverage import require_flight_area_coverage
     from tubeaug.vision.loader import build_world
+    from tubeaug.vision.placement import as_matrix4
     from tubeaug.vision.sheets import along_reference_sheet, render_single
     from tubeaug.vision.world import WorldConfig
 
     wcfg = WorldConfig(source=world, up=up, scale=scale, rotation_deg=rotation_deg,
-                       translation=translation, matrix=matrix)
+                       translation=translation,
+                       matrix=None if matrix is None else as_matrix4(matrix, "world.matrix"))
     cam = CameraConfig(width=size, height=size)
     scene = build_world(wcfg)
     if not wcfg.is_default:
