@@ -84,7 +84,7 @@ class Task:
         return RTMPCExpert(self.design, self.expert.horizon, self.expert.qp_primal_tol)
 
     def fly(self, agents: Sequence[Agent], seeds: Sequence[int], domain: str,
-            render: ImageSource | None = None, on_step: Callable[[int], None] | None = None,
+            render: ImageSource | None = None, on_step: Callable[[int], object] | None = None,
             keep_images: bool = False) -> list[EpisodeResult]:
         """Fly one agent per seed in ``domain`` on this task (see :func:`tubeaug.sim.loop.
         rollout`)."""

@@ -111,7 +111,7 @@ class EpisodeResult:
 
 def rollout(agents: Sequence[Agent], seeds: Sequence[int], flight: FlightConfig,
             windows: np.ndarray, render: ImageSource | None = None,
-            on_step: Callable[[int], None] | None = None, keep_images: bool = False,
+            on_step: Callable[[int], object] | None = None, keep_images: bool = False,
             ) -> list[EpisodeResult]:
     """Fly one agent per seed, batched in one environment, and return the episodes.
 
@@ -121,7 +121,8 @@ def rollout(agents: Sequence[Agent], seeds: Sequence[int], flight: FlightConfig,
         flight: environment configuration (domain, constraints, noise, wind).
         windows: reference windows (episode_steps + 1, N + 1, 8) of the task.
         render: optional image source called on the true states of the running episodes.
-        on_step: optional progress callback, called with the step index after each step.
+        on_step: optional progress callback, called with the step index after each step (its
+            result is ignored).
         keep_images: store each step's image in :attr:`EpisodeResult.images`.
     """
     require(len(agents) == len(seeds), "rollout.agents", "one agent per seed")
