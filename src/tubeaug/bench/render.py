@@ -237,8 +237,10 @@ def run_world(world: WorldConfig, n_views: int = 4096, workers: int = 2, repeats
                 rates[f"{w}_batched"].append(_rate(rends[w].render, poses))
                 rates[f"{w}_pooled"].append(_rate(pools[w].render, poses))
     finally:
-        for r in (*rends.values(), *pools.values()):
+        for r in rends.values():
             r.close()
+        for p in pools.values():
+            p.close()
     for k, v in rates.items():
         result[f"images_per_s_64_{k}"] = float(np.median(v))
     result["world_vs_room_pooled"] = (result["images_per_s_64_world_pooled"]

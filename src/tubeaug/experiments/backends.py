@@ -18,6 +18,7 @@ Contract (:class:`Backend`): a context manager whose ``imap_unordered(fn, tasks)
 
 from __future__ import annotations
 
+import logging
 import os
 import socket
 import sys
@@ -170,7 +171,7 @@ class RayBackend:
         if self.address is not None:
             check_ray_address(self.address)
             try:
-                ray.init(address=self.address, runtime_env=env, logging_level="WARNING")
+                ray.init(address=self.address, runtime_env=env, logging_level=logging.WARNING)
             except Exception as err:  # noqa: BLE001 - connection, authentication, version
                 raise ConfigError("ray_address", f"cannot join the Ray cluster at "
                                                  f"{self.address!r}: {type(err).__name__}: "
@@ -178,7 +179,7 @@ class RayBackend:
         else:
             try:
                 ray.init(num_cpus=self.workers, include_dashboard=False, runtime_env=env,
-                         logging_level="WARNING")
+                         logging_level=logging.WARNING)
             except Exception as err:  # noqa: BLE001
                 raise ConfigError("backend", f"cannot start a local Ray: "
                                              f"{type(err).__name__}: {err}") from err

@@ -70,7 +70,7 @@ class WorldConfig:
     scale: float = 1.0
     rotation_deg: Vec3 = (0.0, 0.0, 0.0)
     translation: Vec3 = (0.0, 0.0, 0.0)
-    matrix: Matrix4 | None = None
+    matrix: Matrix4 | tuple[float, ...] | None = None
     max_texture_size: int = 2048
     warn_triangles: int = 20_000
     mosaic: MosaicConfig = field(default_factory=MosaicConfig)
