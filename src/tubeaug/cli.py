@@ -374,15 +374,21 @@ def reconstruct_cmd(
 
 
 @app.command(name="report")
-def report_cmd(results_dir: tyro.conf.Positional[Path]) -> None:
-    """Tables I-III and Figures 4-6 (Markdown, CSV, PNG, SVG) of a sweep's results folder.
+def report_cmd(results_dir: tyro.conf.Positional[Path], archive: Path | None = None) -> None:
+    """Tables I-III and Figures 4-6 (Markdown, CSV, PNG, SVG) of a sweep's results folder, in
+    its report/ folder.
 
     Args:
         results_dir: the folder a `tubeaug sweep` wrote (it holds sweep.json).
+        archive: also copy the records (sweep.json, every job.json and Fig. 6 file; no
+            datasets or checkpoints) into this folder and write the report there, so that
+            `tubeaug report ARCHIVE` regenerates it from the records alone.
     """
-    from tubeaug.experiments.report import make_report
+    from tubeaug.experiments.report import archive_records, make_report
 
     print(f"wrote {make_report(results_dir)}")
+    if archive is not None:
+        print(f"wrote {archive_records(results_dir, archive)}")
 
 
 @app.command(name="export")

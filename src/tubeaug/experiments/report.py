@@ -21,6 +21,7 @@ import numpy as np
 
 from tubeaug.eval.metrics import confidence_interval
 from tubeaug.eval.records import DomainMetrics
+from tubeaug.experiments.records import JOB_FILE, SWEEP_FILE, TRAJECTORY_FILE, read_sweep
 from tubeaug.experiments.report_figures import figure_curves, figure_trajectory
 from tubeaug.experiments.report_text import report_markdown
 from tubeaug.experiments.results import (
@@ -31,7 +32,7 @@ from tubeaug.experiments.results import (
     nanmean,
     success,
 )
-from tubeaug.io import atomic_write_text
+from tubeaug.io import atomic_write_bytes, atomic_write_text
 from tubeaug.sim.disturbances import Domain
 
 # The paper's Table I (SV-C): baselines after 150 demonstrations, VSA after 2.
@@ -226,6 +227,27 @@ def paper_comparison(methods: list[MethodResults]) -> str:
                      f"{mr.demos_to_target('noise')} / {paper[6]}",
                      f"{mr.demos_to_target('wind')} / {paper[7]}"])
     return _table(head, rows) if rows else ""
+
+
+def archive_records(results_dir: Path, dest: Path) -> Path:
+    """Copy a sweep's records (``sweep.json``, every job's ``job.json`` and Fig. 6 file, not the
+    datasets and checkpoints) into ``dest`` and write its report there: a small folder from
+    which ``tubeaug report dest`` regenerates every table and figure.
+
+    Returns:
+        The path of the report's ``report.md``.
+    """
+    sweep = read_sweep(Path(results_dir))
+    dest = Path(dest)
+    atomic_write_bytes(dest / SWEEP_FILE, (Path(results_dir) / SWEEP_FILE).read_bytes())
+    for method in sweep.methods:
+        for seed in sweep.seeds:
+            rel = Path(method) / f"seed_{seed}"
+            for name in (JOB_FILE, TRAJECTORY_FILE):
+                src = Path(results_dir) / rel / name
+                if src.is_file():
+                    atomic_write_bytes(dest / rel / name, src.read_bytes())
+    return make_report(dest)
 
 
 def make_report(results_dir: Path) -> Path:
