@@ -23,11 +23,12 @@ import numpy as np
 
 from tubeaug.dynamics.state import rotmat_from_euler
 from tubeaug.errors import require
+from tubeaug.vision.degradation import Degradation
 from tubeaug.vision.meshops import keep_faces, longest_edge, subdivide, weld_ids
 from tubeaug.vision.world import World
 
-__all__ = ["subdivide", "punch_holes", "vertex_noise", "blur_textures", "downsample_textures",
-           "texel_density", "misalign", "random_misalign", "surface_area"]
+__all__ = ["apply_degradation", "subdivide", "punch_holes", "vertex_noise", "blur_textures",
+           "downsample_textures", "texel_density", "misalign", "random_misalign", "surface_area"]
 
 NOISE_DIRECTIONS = ("isotropic", "normal")
 
@@ -292,3 +293,20 @@ def random_misalign(world: World, translation_m: float, rotation_deg: float, sca
                   f"{world.name}, misaligned by t = {np.round(t, 4).tolist()} m, "
                   f"{rotation_deg:g} deg about {np.round(axis, 4).tolist()}, scale x {scale:g}, "
                   f"seed {seed}")
+
+
+def apply_degradation(world: World, d: Degradation) -> World:
+    """``world`` with the degradations of ``d`` (see :class:`Degradation` for the order)."""
+    if d.local:
+        world = subdivide(world, d.max_edge_m)
+    if d.holes > 0:
+        world = punch_holes(world, d.holes, d.hole_radius_m, d.seed, max_edge_m=d.max_edge_m)
+    if d.vertex_noise_m > 0:
+        world = vertex_noise(world, d.vertex_noise_m, d.seed + 1, max_edge_m=d.max_edge_m)
+    if d.blur_m > 0:
+        world = blur_textures(world, sigma_m=d.blur_m)
+    if d.texture_factor > 1:
+        world = downsample_textures(world, d.texture_factor)
+    if any(d.translation_m) or any(d.rotation_deg) or d.scale_error:
+        world = misalign(world, d.translation_m, d.rotation_deg, d.scale_error)
+    return world

@@ -3,8 +3,10 @@ mesh file."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
+from tubeaug.vision.degrade import apply_degradation
 from tubeaug.vision.meshfile import load_mesh_world
 from tubeaug.vision.room import default_room
 from tubeaug.vision.world import World, WorldConfig
@@ -16,13 +18,22 @@ def _cached_room(cfg: WorldConfig) -> World:
 
 
 def build_world(cfg: WorldConfig | None = None) -> World:
-    """The World described by ``cfg`` (the default room is cached: equal configs share one).
+    """The World described by ``cfg``, degraded if ``cfg.degrade`` says so (the default room and
+    degraded worlds are cached: equal configs share one).
 
     Raises:
         ConfigError: for a bad file (missing, empty, not a mesh, no texture or vertex colours,
             missing texture image), naming ``world.source`` and the reason.
     """
     cfg = cfg if cfg is not None else WorldConfig()
+    if cfg.degrade is not None:
+        return _degraded(cfg)
     if cfg.is_default:
         return _cached_room(cfg)
     return load_mesh_world(cfg)
+
+
+@functools.lru_cache(maxsize=4)
+def _degraded(cfg: WorldConfig) -> World:
+    assert cfg.degrade is not None
+    return apply_degradation(build_world(dataclasses.replace(cfg, degrade=None)), cfg.degrade)

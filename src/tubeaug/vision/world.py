@@ -19,6 +19,7 @@ from typing import Literal
 import numpy as np
 
 from tubeaug.errors import require
+from tubeaug.vision.degradation import Degradation
 from tubeaug.vision.placement import (
     UP_AXES,
     Matrix4,
@@ -60,6 +61,8 @@ class WorldConfig:
         warn_triangles: warn when a mesh has more triangles than this (the CPU rasteriser's cost
             grows with the triangle count; the renderer culls large meshes per view).
         mosaic: texture statistics of the default room.
+        degrade: imperfections applied to the placed world (holes, vertex noise, texture blur
+            or lower resolution, misalignment; :mod:`tubeaug.vision.degradation`).
     """
 
     source: str = "default"
@@ -74,6 +77,7 @@ class WorldConfig:
     max_texture_size: int = 2048
     warn_triangles: int = 20_000
     mosaic: MosaicConfig = field(default_factory=MosaicConfig)
+    degrade: Degradation | None = None
 
     def __post_init__(self) -> None:
         require(isinstance(self.source, str) and self.source != "", "world.source",
