@@ -9,10 +9,19 @@ policy in the loop (:mod:`tubeaug.learning.agents`) build these inputs from an
 configured for batch-1 latency (one intra-op and one inter-op thread, sequential execution, all
 graph optimisations): on a CPU a session call of this small network is dominated by per-call
 overhead that extra threads only add to.
+
+The deployment default (measured in ``docs/learning.md``, "Deployment"): :func:`export_onnx`
+folds the input normalisation into the first conv and linear layers and the output
+denormalisation into the heads (:class:`FoldedPolicy`: the same function up to float32
+rounding, a few elementwise nodes fewer), and :class:`OnnxPolicy` runs it through an I/O
+binding whose input and output OrtValues share memory with preallocated numpy buffers, so a
+call allocates and converts nothing. ``export_onnx(..., fold_normalization=False)`` and
+``OnnxPolicy(path, io_binding=False)`` keep the earlier graph and call path.
 """
 
 from __future__ import annotations
 
+import copy
 import json
 import warnings
 from collections.abc import Mapping
@@ -22,10 +31,14 @@ from typing import Any, Protocol
 
 import numpy as np
 import torch
+import torch.nn.functional as F
+from torch import nn
+from torch.nn.utils import skip_init
 
 from tubeaug.errors import ConfigError, require
 from tubeaug.io import atomic_path
-from tubeaug.learning.policy import PolicyNet
+from tubeaug.learning.normalization import _Affine
+from tubeaug.learning.policy import PolicyNet, StatePolicy, VisuomotorPolicy
 
 
 class PolicyRunner(Protocol):
@@ -96,20 +109,183 @@ class TorchPolicy:
                           self._upper)
 
 
-def export_onnx(policy: PolicyNet, path: str | Path, opset: int = 17) -> Path:
+def _as_f32(a: np.ndarray) -> torch.Tensor:
+    return torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32))
+
+
+def _f64(t: torch.Tensor) -> np.ndarray:
+    return t.detach().to("cpu", torch.float64).numpy()
+
+
+def _folded_linear(layer: nn.Linear, weight: np.ndarray, bias: np.ndarray) -> nn.Linear:
+    # skip_init: no random initialisation, which would advance the global torch generator
+    out = skip_init(nn.Linear, layer.in_features, layer.out_features)
+    with torch.no_grad():
+        out.weight.copy_(_as_f32(weight))
+        out.bias.copy_(_as_f32(bias))
+    return out
+
+
+def _input_affine(lin: nn.Linear, segments: list[tuple[int, _Affine | None, int]]) -> nn.Linear:
+    """``lin`` applied to raw inputs: lin(cat((x_i - m_i) / s_i)) = W' cat(x_i) + b'.
+
+    ``segments``: (width, affine or None for features that are not normalised, repeats of the
+    affine's vector along the segment: the reference window's statistics are per state component,
+    shared by the window's positions).
+    """
+    scale, offset = [], []
+    for width, affine, repeats in segments:
+        if affine is None:
+            scale.append(np.ones(width))
+            offset.append(np.zeros(width))
+        else:
+            s, m = _f64(affine.std).reshape(-1), _f64(affine.mean).reshape(-1)
+            scale.append(np.tile(1.0 / s, repeats))
+            offset.append(np.tile(m / s, repeats))
+    sc, off = np.concatenate(scale), np.concatenate(offset)
+    require(sc.size == lin.in_features, "policy.trunk",
+            f"the folded segments have {sc.size} features, the first layer {lin.in_features}")
+    w, b = _f64(lin.weight), _f64(lin.bias)
+    return _folded_linear(lin, w * sc[None, :], b - w @ off)
+
+
+def _output_affine(head: nn.Linear, affine: _Affine) -> nn.Linear:
+    """``head`` followed by the denormalisation y * s + m, as one linear layer."""
+    s, m = _f64(affine.std), _f64(affine.mean)
+    return _folded_linear(head, s[:, None] * _f64(head.weight), s * _f64(head.bias) + m)
+
+
+class FoldedPolicy(nn.Module):
+    """A policy's inference function with its normalisation folded into the weights.
+
+    A snapshot: it copies the layers it keeps, so later training of the policy leaves it as it
+    is. Same inputs and outputs as ``policy.forward`` (u clipped to U, the state estimate), equal up
+    to float32 rounding; folding is done in float64. The image normalisation (x - m) / s goes
+    into the first conv layer (weights / s, bias - m / s * sum(weights)); since that layer
+    zero-pads the *normalised* image, the folded graph pads the raw image with m instead, which
+    is exact at the borders too. The normalisation of the vector inputs goes into the first
+    linear layer, the denormalisation of u and of the state into the heads.
+    """
+
+    def __init__(self, policy: PolicyNet) -> None:
+        super().__init__()
+        require(isinstance(policy, VisuomotorPolicy | StatePolicy), "policy",
+                f"cannot fold the normalisation of a {type(policy).__name__}")
+        n = policy.normalizer
+        window = policy.config.window
+        self.input_keys = policy.input_keys
+        self.visual = isinstance(policy, VisuomotorPolicy)
+        self.pad = (0, 0, 0, 0)
+        self.pad_value = 0.0
+        if isinstance(policy, VisuomotorPolicy):
+            convs = [m for m in policy.conv if isinstance(m, nn.Conv2d)]
+            first = convs[0]
+            mean, std = float(_f64(n.image.mean)), float(_f64(n.image.std))
+            ph, pw = (int(p) for p in first.padding)
+            self.pad = (pw, pw, ph, ph)
+            self.pad_value = mean
+            conv = skip_init(nn.Conv2d, first.in_channels, first.out_channels,
+                             first.kernel_size, first.stride, 0)
+            w, b = _f64(first.weight), _f64(first.bias)
+            with torch.no_grad():
+                conv.weight.copy_(_as_f32(w / std))
+                conv.bias.copy_(_as_f32(b - (mean / std) * w.sum(axis=(1, 2, 3))))
+            layers: list[nn.Module] = [conv, nn.ReLU()]
+            for c in convs[1:]:
+                layers += [copy.deepcopy(c), nn.ReLU()]
+            self.conv = nn.Sequential(*layers, nn.Flatten())
+            n_conv = (policy.mlp[0].in_features - n.other.mean.numel()
+                      - window * n.reference.mean.numel())
+            segments = [(n_conv, None, 1), (n.other.mean.numel(), n.other, 1)]
+        else:
+            segments = [(n.state.mean.numel(), n.state, 1)]
+        segments.append((window * n.reference.mean.numel(), n.reference, window))
+        linears = list(policy.mlp)
+        self.mlp = nn.Sequential(_input_affine(linears[0], segments),
+                                 *copy.deepcopy(linears[1:]))
+        self.head_u = _output_affine(policy.head_u, n.u)
+        self.head_state = _output_affine(policy.head_state, n.state)
+        self.register_buffer("u_lower", policy.u_lower.detach().clone())
+        self.register_buffer("u_upper", policy.u_upper.detach().clone())
+        self.eval()
+
+    def forward_unclipped(self, *inputs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """u (B, 3) before the clip to U and the state estimate (B, 8), from raw inputs."""
+        if self.visual:
+            image, other, reference = inputs
+            x = F.pad(image.to(torch.float32), self.pad, value=self.pad_value)
+            z = torch.cat([self.conv(x), other, reference.flatten(1)], dim=1)
+        else:
+            state, reference = inputs
+            z = torch.cat([state, reference.flatten(1)], dim=1)
+        h = self.mlp(z)
+        return self.head_u(h), self.head_state(h)
+
+    def forward(self, *inputs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """u (B, 3) clipped to U and the state estimate (B, 8), from raw inputs."""
+        u, state = self.forward_unclipped(*inputs)
+        return torch.minimum(torch.maximum(u, self.u_lower), self.u_upper), state
+
+
+def _random_inputs(policy: PolicyNet, batch: int, seed: int) -> tuple[torch.Tensor, ...]:
+    g = torch.Generator().manual_seed(seed)
+    return tuple(torch.randint(0, 256, t.shape, generator=g, dtype=torch.uint8)
+                 if t.dtype == torch.uint8 else torch.randn(t.shape, generator=g)
+                 for t in policy.example_inputs(batch))
+
+
+def folded_policy(policy: PolicyNet, rtol: float = 1e-4) -> FoldedPolicy:
+    """:class:`FoldedPolicy` of ``policy`` (on the CPU, eval mode), checked against it.
+
+    The check runs both on random inputs and compares the unclipped outputs (u before the clip,
+    so a saturated output cannot hide a difference, and the state estimate); it guards against
+    a trunk whose layout the folding does not know.
+
+    Raises:
+        ConfigError: the folded function differs by more than ``rtol`` of the outputs' scale.
+    """
+    was_training = policy.training
+    policy = policy.to("cpu").eval()
+    try:
+        folded = FoldedPolicy(policy)
+        inputs = _random_inputs(policy, 16, seed=0)
+        with torch.no_grad():
+            batch = dict(zip(policy.input_keys, inputs, strict=True))
+            u_n, x_n = policy.forward_normalized(batch)
+            want = (policy.normalizer.u.denormalize(u_n),
+                    policy.normalizer.state.denormalize(x_n))
+            got = folded.forward_unclipped(*inputs)
+    finally:
+        policy.train(was_training)
+    for name, a, b in zip(("u", "state_estimate"), want, got, strict=True):
+        scale = float(a.abs().max()) + 1.0
+        err = float((a - b).abs().max())
+        require(err <= rtol * scale, "export.fold_normalization",
+                f"the folded {name} differs from the policy's by {err:.3g} (scale {scale:.3g})")
+    return folded
+
+
+def export_onnx(policy: PolicyNet, path: str | Path, opset: int = 17,
+                fold_normalization: bool = True) -> Path:
     """Write ``policy``'s inference graph to ONNX: named inputs, outputs u and state_estimate.
 
-    The batch axis is dynamic; u is clipped to U inside the graph. The file's metadata records
-    the architecture, input names and U. Written atomically (temporary file, then rename).
+    The batch axis is dynamic; u is clipped to U inside the graph. By default the normalisation
+    is folded into the weights (:class:`FoldedPolicy`; equal within float32 rounding);
+    ``fold_normalization=False`` traces ``policy.forward`` with its explicit normalisation nodes.
+    The file's metadata records the architecture, input names, U, the normalisation layout
+    (``folded`` or ``explicit``) and the tubeaug version. Written atomically (temporary file,
+    then rename).
     """
     import onnx
 
     path = Path(path)
     require(path.parent.is_dir(), str(path), "parent folder does not exist")
     was_training = policy.training
-    module = policy.to("cpu").eval()
+    module: nn.Module = policy.to("cpu").eval()
     names = list(policy.input_keys)
     try:
+        if fold_normalization:
+            module = folded_policy(policy)
         with atomic_path(path) as tmp:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -124,6 +300,7 @@ def export_onnx(policy: PolicyNet, path: str | Path, opset: int = 17) -> Path:
                     "tubeaug.inputs": json.dumps(names),
                     "tubeaug.u_lower": json.dumps(list(policy.config.u_lower)),
                     "tubeaug.u_upper": json.dumps(list(policy.config.u_upper)),
+                    "tubeaug.normalization": "folded" if fold_normalization else "explicit",
                     "tubeaug.version": metadata.version("tubeaug")}
             for key, value in meta.items():
                 entry = model.metadata_props.add()
@@ -152,20 +329,32 @@ class OnnxPolicy:
     Args:
         path: file written by :func:`export_onnx`.
         threads: intra-op threads (1 is fastest for batch 1 on a shared CPU).
+        io_binding: run through an I/O binding whose OrtValues share memory with preallocated
+            input and output buffers (the default, fastest); False: ``session.run`` with a feed
+            dict, which converts the inputs and allocates the output at every call.
+        session_options: ONNX Runtime ``SessionOptions`` to use instead of
+            :func:`onnx_session_options` (``threads``); for benchmarks of other settings.
+
+    Attributes:
+        architecture: the policy class the file was exported from.
+        metadata: the file's metadata (``tubeaug.*`` keys, see :func:`export_onnx`).
     """
 
-    def __init__(self, path: str | Path, threads: int = 1) -> None:
+    def __init__(self, path: str | Path, threads: int = 1, io_binding: bool = True,
+                 session_options: Any = None) -> None:
         import onnxruntime as ort
 
         path = Path(path)
         require(path.is_file(), str(path), "ONNX file does not exist")
         require(threads >= 1, "onnx.threads", "must be >= 1")
+        options = session_options if session_options is not None else onnx_session_options(threads)
         try:
-            self.session = ort.InferenceSession(str(path), onnx_session_options(threads),
+            self.session = ort.InferenceSession(str(path), options,
                                                 providers=["CPUExecutionProvider"])
         except Exception as exc:  # onnxruntime raises its own exception types
             raise ConfigError(str(path), f"cannot load the ONNX model ({exc})") from exc
         meta = self.session.get_modelmeta().custom_metadata_map
+        self.metadata: dict[str, str] = dict(meta)
         self.architecture = meta.get("tubeaug.architecture", "unknown")
         shapes = {i.name: tuple(int(d) for d in i.shape[1:]) for i in self.session.get_inputs()}
         self.input_keys = tuple(i.name for i in self.session.get_inputs())
@@ -176,11 +365,30 @@ class OnnxPolicy:
             self._upper = np.asarray(json.loads(meta["tubeaug.u_upper"]), dtype=np.float64)
         except (KeyError, ValueError) as exc:
             raise ConfigError(str(path), "not exported by tubeaug (no U in its metadata)") from exc
+        self.io_binding = io_binding
+        if io_binding:
+            # OrtValues over the numpy buffers: _Inputs.fill writes the inputs in place, the
+            # session writes u into self._u; only u is bound, so nothing else is fetched.
+            self._u = np.zeros((1, len(self._lower)), dtype=np.float32)
+            self._bound = [ort.OrtValue.ortvalue_from_numpy(a)
+                           for a in self._inputs.arrays.values()]
+            self._binding = self.session.io_binding()
+            for key, value in zip(self._inputs.arrays, self._bound, strict=True):
+                self._binding.bind_ortvalue_input(key, value)
+            self._bound.append(ort.OrtValue.ortvalue_from_numpy(self._u))
+            self._binding.bind_ortvalue_output("u", self._bound[-1])
 
     def predict(self, inputs: Mapping[str, np.ndarray]) -> np.ndarray:
         """(3,) float64 command clipped to U."""
-        u = self.session.run(self._outputs, self._inputs.fill(inputs))[0]
-        return np.minimum(np.maximum(u[0].astype(np.float64), self._lower), self._upper)
+        if not self.io_binding:
+            u = self.session.run(self._outputs, self._inputs.fill(inputs))[0]
+            return np.minimum(np.maximum(u[0].astype(np.float64), self._lower), self._upper)
+        self._inputs.fill(inputs)
+        # no RunOptions argument: the wrapper looks an unset option up in it, which raises and
+        # catches an exception at every call (tens of microseconds)
+        self.session.run_with_iobinding(self._binding)
+        u = self._u[0].astype(np.float64)
+        return np.minimum(np.maximum(u, self._lower, out=u), self._upper, out=u)
 
     def run(self, inputs: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """Batched outputs (u (B, 3), state (B, 8)) for named input arrays (B, ...)."""
