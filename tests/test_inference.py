@@ -204,3 +204,24 @@ def test_agent_flies_the_default_runner(tmp_path: Path) -> None:
     np.testing.assert_array_equal(u, runner.predict(x))
     np.testing.assert_allclose(u, TorchPolicy(p).predict(x), rtol=0,
                                atol=ERROR_BOUND * _span(p).min())
+
+
+def test_bench_reports_every_candidate_with_its_error() -> None:
+    from tubeaug.bench.inference import DEFAULT, PREVIOUS, measure
+
+    p = _policy(VisuomotorPolicy, SMALL)
+    xs = _observations(p, 12)
+    obs = []
+    for i, x in enumerate(xs):
+        o = np.zeros(8)
+        o[OTHER_INDEX] = x["other"]
+        obs.append(Observation(t_index=i, o=o, reference=x["reference"], image=x["image"]))
+    out = measure(p, xs, obs, None, repeats=10, warmup=2, block=5, openvino=False)
+    table = out["candidates"]
+    assert out["default"] == DEFAULT and out["previous"] == PREVIOUS
+    assert {DEFAULT, PREVIOUS, "torch_eager", "ort_int8_dynamic", "agent_default"} <= set(table)
+    for name, row in table.items():
+        assert row["median_ms"] > 0 and row["p99_ms"] >= row["median_ms"] >= row["min_ms"], name
+    assert table[DEFAULT]["within_bound"] and table["torch_eager"]["max_abs_du"] == 0.0
+    assert out["fastest_within_bound"] in table and out["repeats"] == 10
+    assert "policy_speedup_vs_expert" not in out  # no expert given

@@ -110,8 +110,9 @@ def bench_render(json_: Annotated[bool, tyro.conf.arg(name="json")] = False,
 
 @bench.command(name="policy")
 def bench_policy(json_: Annotated[bool, tyro.conf.arg(name="json")] = False) -> None:
-    """Batch-1 latency of the policy (torch, ONNX Runtime) and of the expert (Table III);
-    training and augmentation samples/s.
+    """Batch-1 latency and action error of the policy's inference options (torch, ONNX Runtime
+    variants, OpenVINO if installed) timed interleaved with the expert (Table III), the default's
+    speed-up over the expert; training and augmentation samples/s.
 
     Args:
         json_: print one JSON object.

@@ -1,10 +1,16 @@
-"""Policy cost: batch-1 latency in torch and in ONNX Runtime (the paper's Table III), and
-training throughput at batch 32, measured in one process.
+"""Policy cost: batch-1 latency of the inference options and of the expert (the paper's Table
+III), and training throughput at batch 32, measured in one process.
 
-- ``policy_torch_ms_*``: :class:`TorchPolicy.act` of the default visuomotor policy (~0.48 M
-  parameters) on a 64x64 image, wall time per call including the input copies [ms];
-- ``policy_onnx_ms_*``: the same through :class:`OnnxPolicy.act` (single-threaded session);
+- ``inference``: :func:`tubeaug.bench.inference.measure` of the trained default visuomotor
+  policy (~0.48 M parameters, 64x64 images): every candidate runner's latency (median, p99, ...)
+  and max action error against torch, timed interleaved with the expert replaying a recorded
+  flight; the flight's rendered observations are the timed inputs, and with synthetic samples
+  the inputs of the error check;
+- ``policy_torch_ms_*`` / ``policy_onnx_ms_*``: median, p99, mean, min of the torch runner and of
+  the deployment default (:class:`OnnxPolicy` on the folded graph) from that table [ms];
 - ``onnx_speedup_vs_torch``: ratio of the medians;
+- ``policy_speedup_vs_expert``: the expert's median time per action (interleaved replay) over
+  the default's median; ``agent_speedup_vs_expert`` the same with the whole agent step;
 - ``train_samples_per_s``: training steps (forward, backward, Adam) of the same network at
   batch 32 through :func:`tubeaug.learning.trainer.train` on an in-memory synthetic dataset,
   the second epoch (the first warms up), validation excluded;
@@ -19,20 +25,23 @@ from __future__ import annotations
 import os
 import tempfile
 import time
-from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 
-from tubeaug.envs.task import TaskConfig, build_task
+from tubeaug.bench import inference
+from tubeaug.dynamics.state import OTHER_INDEX
+from tubeaug.envs.task import Task, TaskConfig, build_task
 from tubeaug.learning.augment import AugmentConfig, TubeLaw, tube_augment
 from tubeaug.learning.collect import collect
-from tubeaug.learning.inference import OnnxPolicy, TorchPolicy, export_onnx
 from tubeaug.learning.policy import VisuomotorPolicy
+from tubeaug.learning.records import Demonstration
 from tubeaug.learning.store import write_dataset
 from tubeaug.learning.synthetic import regression_samples
 from tubeaug.learning.trainer import TrainConfig, train
+from tubeaug.sim.loop import Observation
 from tubeaug.trajectories.config import LemniscateParams, TrajectoryConfig
 from tubeaug.vision.renderer import Renderer
 
@@ -44,27 +53,18 @@ def _summary(prefix: str, seconds: np.ndarray) -> dict[str, float]:
             f"{prefix}_max": float(ms.max()), f"{prefix}_p99": float(np.percentile(ms, 99))}
 
 
-def _time_calls(act: Callable[[Mapping[str, np.ndarray]], np.ndarray],
-                obs: Mapping[str, np.ndarray], repeats: int, warmup: int) -> np.ndarray:
-    for _ in range(warmup):
-        act(obs)
-    out = np.empty(repeats)
-    for i in range(repeats):
-        t0 = time.perf_counter()
-        act(obs)
-        out[i] = time.perf_counter() - t0
-    return out
-
-
 def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples: int = 3200,
-        seed: int = 0) -> dict[str, float]:
-    """Measure policy latency and training throughput; returns a flat dict of numbers.
+        seed: int = 0, error_samples: int = 200, torch_compile: bool = False) -> dict[str, Any]:
+    """Measure policy latency and training throughput; returns a dict of numbers (the
+    ``inference`` entry nested).
 
     Args:
         threads: torch intra-op threads and ONNX Runtime intra-op threads.
-        repeats: timed batch-1 calls per backend (after ``warmup`` untimed ones).
+        repeats: timed batch-1 calls per candidate (after ``warmup`` untimed ones).
         train_samples: synthetic training samples per epoch (two epochs are run).
         seed: seeds the network's initialisation and the synthetic data.
+        error_samples: synthetic samples in the error check (besides the flight's steps).
+        torch_compile: also measure ``torch.compile`` (about a minute of compilation).
     """
     load = os.getloadavg()[0]
     old_threads = torch.get_num_threads()
@@ -79,34 +79,40 @@ def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples:
             cfg = TrainConfig(epochs=2, batch_size=32, val_fraction=0.0, threads=threads,
                               progress=False, seed=seed)
             result = train(policy, data, cfg, root / "run")
-            onnx_policy = OnnxPolicy(export_onnx(result.policy, root / "policy.onnx"), threads)
-            torch_policy = TorchPolicy(result.policy)
-            sample = regression_samples(1, seed + 1, image_size=64)
-            assert sample.image is not None
-            obs = {"other": sample.other[0], "reference": sample.reference[0],
-                   "image": sample.image[0]}
-            t_onnx = _time_calls(onnx_policy.predict, obs, repeats, warmup)
-            t_torch = _time_calls(torch_policy.predict, obs, repeats, warmup)
     finally:
         torch.set_num_threads(old_threads)
-    out: dict[str, float] = {}
-    out.update(_summary("policy_torch_ms", t_torch))
-    out.update(_summary("policy_onnx_ms", t_onnx))
-    out["onnx_speedup_vs_torch"] = out["policy_torch_ms_median"] / out["policy_onnx_ms_median"]
+    out: dict[str, Any] = {}
     out["train_samples_per_s"] = float(result.history[-1].samples_per_s)
     out["policy_params"] = float(result.policy.num_parameters())
-    out.update(_expert_and_augmentation())
-    out["policy_speedup_vs_expert"] = (out["expert_ms_median"]
-                                       / out["policy_onnx_ms_median"])
+    expert, task, demo = _expert_and_augmentation()
+    out.update(expert)
+    synthetic = regression_samples(error_samples, seed + 1, image_size=64)
+    assert synthetic.image is not None
+    observations = _flight_observations(demo)
+    error_inputs = [{"other": synthetic.other[i], "reference": synthetic.reference[i],
+                     "image": synthetic.image[i]} for i in range(error_samples)]
+    error_inputs += [inference._inputs_of(o) for o in observations]
+    lat = inference.measure(result.policy, error_inputs, observations, task.new_expert,
+                            repeats=repeats, warmup=warmup, threads=threads, seed=seed,
+                            torch_compile=torch_compile)
+    out["inference"] = lat
+    table = lat["candidates"]
+    for prefix, name in (("policy_torch_ms", "torch_eager"), ("policy_onnx_ms", lat["default"])):
+        for key in ("median", "p99", "mean", "min"):
+            out[f"{prefix}_{key}"] = table[name][f"{key}_ms"]
+    out["onnx_speedup_vs_torch"] = out["policy_torch_ms_median"] / out["policy_onnx_ms_median"]
+    out["policy_speedup_vs_expert"] = lat["policy_speedup_vs_expert"]
+    out["agent_speedup_vs_expert"] = lat["agent_speedup_vs_expert"]
     out["threads"] = float(threads)
     out["load_avg_1min"] = float(load)
     return out
 
 
 def _expert_and_augmentation(duration_s: float = 30.0, samples_per_step: int = 50
-                             ) -> dict[str, float]:
+                             ) -> tuple[dict[str, float], Task, Demonstration]:
     """The expert's time per action on one noise episode (Table III's other row), and the
-    throughput of tube augmentation with and without rendering, in this same process."""
+    throughput of tube augmentation with and without rendering, in this same process; with the
+    task and the episode's demonstration."""
     trajectory = TrajectoryConfig(lemniscate=LemniscateParams(duration=duration_s))
     task = build_task(TaskConfig(trajectory=trajectory))
     demos, _ = collect(task, "noise", [0])
@@ -121,4 +127,14 @@ def _expert_and_augmentation(duration_s: float = 30.0, samples_per_step: int = 5
         t0 = time.perf_counter()
         n = len(tube_augment(demo, law, cfg, render=renderer.render_states))
         out["augment_vsa_samples_per_s"] = n / (time.perf_counter() - t0)
-    return out
+    return out, task, demo
+
+
+def _flight_observations(demo: Demonstration) -> list[Observation]:
+    """The observations of a recorded flight, with images rendered at its true states."""
+    with Renderer() as renderer:
+        images = renderer.render_states(demo.x)[:, None]
+    o = demo.x.copy()
+    o[:, OTHER_INDEX] = demo.other
+    return [Observation(t_index=i, o=o[i], reference=demo.reference[i], image=images[i],
+                        state=demo.x[i]) for i in range(len(o))]
