@@ -396,3 +396,55 @@ def _inputs_of(obs: Observation) -> dict[str, np.ndarray]:
     """The inputs dict a visuomotor PolicyAgent builds from ``obs``."""
     assert obs.image is not None
     return {"other": obs.other, "reference": obs.reference, "image": obs.image}
+
+
+class _Shadow:
+    """Flies the expert; other agents act on the same observations, their commands unused. The
+    order of the calls rotates step by step (the first call after the simulator and the renderer
+    meets the coldest caches)."""
+
+    def __init__(self, expert: RTMPCExpert, others: Mapping[str, PolicyAgent]) -> None:
+        self.agents: dict[str, Any] = {"expert": expert, **others}
+        self.seconds: dict[str, list[float]] = {name: [] for name in self.agents}
+
+    def reset(self, obs: Observation) -> None:
+        for agent in self.agents.values():
+            agent.reset(obs)
+
+    def act(self, obs: Observation) -> np.ndarray:
+        names = list(self.agents)
+        k = obs.t_index % len(names)
+        u = None
+        for name in names[k:] + names[:k]:
+            t0 = time.perf_counter()
+            out = self.agents[name].act(obs)
+            self.seconds[name].append(time.perf_counter() - t0)
+            if name == "expert":
+                u = out
+        assert u is not None
+        return u
+
+
+def in_loop(fly: Callable[[Sequence[Any], Sequence[int]], Any],
+            new_expert: Callable[[], RTMPCExpert], runners: Mapping[str, Any],
+            seeds: Sequence[int] = (0, 1, 2)) -> dict[str, float]:
+    """Time per step of the expert and of policy agents acting in shadow in the closed loop.
+
+    The expert flies one episode per seed (one at a time, ``fly(agents, seeds)`` with rendered
+    images); at every step each runner's :class:`PolicyAgent` acts on the same observation
+    (its command is not applied), so the simulator and the renderer run between the calls as in
+    flight. Returns ``loop_<name>_ms_{median,p99}`` for ``expert`` and every runner.
+    """
+    seconds: dict[str, list[float]] = {}
+    for seed in seeds:
+        agent = _Shadow(new_expert(), {n: PolicyAgent(r) for n, r in runners.items()})
+        fly([agent], [seed])
+        for name, values in agent.seconds.items():
+            seconds.setdefault(name, []).extend(values[1:])  # the first step warms up
+    out: dict[str, float] = {}
+    for name, values in seconds.items():
+        ms = 1e3 * np.asarray(values)
+        out[f"loop_{name}_ms_median"] = float(np.median(ms))
+        out[f"loop_{name}_ms_p99"] = float(np.percentile(ms, 99))
+    out["loop_steps"] = float(len(seconds["expert"]))
+    return out

@@ -11,6 +11,13 @@ III), and training throughput at batch 32, measured in one process.
 - ``onnx_speedup_vs_torch``: ratio of the medians;
 - ``policy_speedup_vs_expert``: the expert's median time per action (interleaved replay) over
   the default's median; ``agent_speedup_vs_expert`` the same with the whole agent step;
+  ``policy_speedup_vs_expert_flight`` uses the expert's median in its own flight instead
+  (``expert_ms_*``: measured earlier in the run, with the simulator between its steps, so under
+  other load and colder caches than the policy's calls);
+- ``loop_{expert,default,previous}_ms_*``: time per step in the closed loop, the expert flying
+  three rendered episodes and agents with the default and the previous ONNX runner acting in
+  shadow on the same observations (:func:`tubeaug.bench.inference.in_loop`), and
+  ``agent_speedup_vs_expert_loop``, the ratio of the expert's and the default agent's medians;
 - ``train_samples_per_s``: training steps (forward, backward, Adam) of the same network at
   batch 32 through :func:`tubeaug.learning.trainer.train` on an in-memory synthetic dataset,
   the second epoch (the first warms up), validation excluded;
@@ -36,6 +43,7 @@ from tubeaug.dynamics.state import OTHER_INDEX
 from tubeaug.envs.task import Task, TaskConfig, build_task
 from tubeaug.learning.augment import AugmentConfig, TubeLaw, tube_augment
 from tubeaug.learning.collect import collect
+from tubeaug.learning.inference import OnnxPolicy, export_onnx
 from tubeaug.learning.policy import VisuomotorPolicy
 from tubeaug.learning.records import Demonstration
 from tubeaug.learning.store import write_dataset
@@ -103,6 +111,20 @@ def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples:
     out["onnx_speedup_vs_torch"] = out["policy_torch_ms_median"] / out["policy_onnx_ms_median"]
     out["policy_speedup_vs_expert"] = lat["policy_speedup_vs_expert"]
     out["agent_speedup_vs_expert"] = lat["agent_speedup_vs_expert"]
+    out["policy_speedup_vs_expert_flight"] = (out["expert_ms_median"]
+                                              / out["policy_onnx_ms_median"])
+    with tempfile.TemporaryDirectory(prefix="tubeaug-bench-") as tmp:
+        runners = {
+            "default": OnnxPolicy(export_onnx(result.policy, Path(tmp) / "folded.onnx")),
+            "previous": OnnxPolicy(export_onnx(result.policy, Path(tmp) / "explicit.onnx",
+                                               fold_normalization=False), io_binding=False)}
+        with Renderer() as renderer:
+            def fly(agents: list[Any], seeds: list[int]) -> None:
+                task.fly(agents, seeds, "noise", render=renderer.render_states)
+
+            out.update(inference.in_loop(fly, task.new_expert, runners))
+    out["agent_speedup_vs_expert_loop"] = (out["loop_expert_ms_median"]
+                                           / out["loop_default_ms_median"])
     out["threads"] = float(threads)
     out["load_avg_1min"] = float(load)
     return out
