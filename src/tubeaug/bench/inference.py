@@ -331,7 +331,8 @@ def measure(policy: PolicyNet, error_inputs: Sequence[Inputs], observations: Seq
 
     Returns:
         ``candidates`` {name: summary and errors}, ``default`` and ``previous`` (names),
-        ``fastest_within_bound`` (name), ``error_bound``, ``reference_clipped_fraction`` (the
+        ``fastest_within_bound`` and ``fastest_single_thread_within_bound`` (names; the
+        default runs one thread), ``error_bound``, ``reference_clipped_fraction`` (the
         fraction of the reference's commands at a bound of U, where differences cannot show),
         the expert's interleaved ``expert_replay_ms_*``, ``policy_speedup_vs_expert`` (expert
         median / default median), ``agent_speedup_vs_expert`` (expert median / median of the
@@ -370,6 +371,8 @@ def measure(policy: PolicyNet, error_inputs: Sequence[Inputs], observations: Seq
     out: dict[str, Any] = {
         "candidates": table, "default": DEFAULT, "previous": PREVIOUS,
         "fastest_within_bound": min(ok, key=lambda n: table[n]["median_ms"]),
+        "fastest_single_thread_within_bound": min(
+            (n for n in ok if "threads2" not in n), key=lambda n: table[n]["median_ms"]),
         "error_bound": ERROR_BOUND, "error_inputs": len(error_inputs),
         "reference_clipped_fraction": float(at_bound),
         "default_speedup_vs_previous": (table[PREVIOUS]["median_ms"]
