@@ -242,13 +242,13 @@ def candidates(policy: PolicyNet, workdir: Path, threads: int = 1, openvino: boo
 
 
 def _copy(policy: PolicyNet) -> PolicyNet:
-    clone = type(policy)(policy.config)
+    clone: PolicyNet = type(policy)(policy.config)  # type: ignore[call-arg]
     clone.load_state_dict(policy.state_dict())
     return clone.eval()
 
 
 def _channels_last_copy(policy: PolicyNet) -> PolicyNet:
-    return _copy(policy).to(memory_format=torch.channels_last)
+    return _copy(policy).to(memory_format=torch.channels_last)  # type: ignore[call-overload]
 
 
 def _errors(call: Callable[[Inputs], np.ndarray], inputs: Sequence[Inputs], reference: np.ndarray,
@@ -428,7 +428,7 @@ class _Shadow:
         return u
 
 
-def in_loop(fly: Callable[[Sequence[Any], Sequence[int]], Any],
+def in_loop(fly: Callable[[list[Any], list[int]], Any],
             new_expert: Callable[[], RTMPCExpert], runners: Mapping[str, Any],
             seeds: Sequence[int] = (0, 1, 2)) -> dict[str, float]:
     """Time per step of the expert and of policy agents acting in shadow in the closed loop.

@@ -113,7 +113,8 @@ def _as_f32(a: np.ndarray) -> torch.Tensor:
     return torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32))
 
 
-def _f64(t: torch.Tensor) -> np.ndarray:
+def _f64(t: Any) -> np.ndarray:
+    """A tensor (a buffer or parameter) as a float64 numpy array."""
     return t.detach().to("cpu", torch.float64).numpy()
 
 
@@ -167,12 +168,18 @@ class FoldedPolicy(nn.Module):
     linear layer, the denormalisation of u and of the state into the heads.
     """
 
+    u_lower: torch.Tensor
+    u_upper: torch.Tensor
+
     def __init__(self, policy: PolicyNet) -> None:
         super().__init__()
         require(isinstance(policy, VisuomotorPolicy | StatePolicy), "policy",
                 f"cannot fold the normalisation of a {type(policy).__name__}")
         n = policy.normalizer
         window = policy.config.window
+        linears = list(policy.mlp)
+        first_linear = linears[0]
+        assert isinstance(first_linear, nn.Linear)
         self.input_keys = policy.input_keys
         self.visual = isinstance(policy, VisuomotorPolicy)
         self.pad = (0, 0, 0, 0)
@@ -194,19 +201,18 @@ class FoldedPolicy(nn.Module):
             for c in convs[1:]:
                 layers += [copy.deepcopy(c), nn.ReLU()]
             self.conv = nn.Sequential(*layers, nn.Flatten())
-            n_conv = (policy.mlp[0].in_features - n.other.mean.numel()
-                      - window * n.reference.mean.numel())
-            segments = [(n_conv, None, 1), (n.other.mean.numel(), n.other, 1)]
+            n_conv = (first_linear.in_features - _f64(n.other.mean).size
+                      - window * _f64(n.reference.mean).size)
+            segments = [(n_conv, None, 1), (_f64(n.other.mean).size, n.other, 1)]
         else:
-            segments = [(n.state.mean.numel(), n.state, 1)]
-        segments.append((window * n.reference.mean.numel(), n.reference, window))
-        linears = list(policy.mlp)
-        self.mlp = nn.Sequential(_input_affine(linears[0], segments),
+            segments = [(_f64(n.state.mean).size, n.state, 1)]
+        segments.append((window * _f64(n.reference.mean).size, n.reference, window))
+        self.mlp = nn.Sequential(_input_affine(first_linear, segments),
                                  *copy.deepcopy(linears[1:]))
         self.head_u = _output_affine(policy.head_u, n.u)
         self.head_state = _output_affine(policy.head_state, n.state)
-        self.register_buffer("u_lower", policy.u_lower.detach().clone())
-        self.register_buffer("u_upper", policy.u_upper.detach().clone())
+        self.register_buffer("u_lower", _as_f32(_f64(policy.u_lower)))
+        self.register_buffer("u_upper", _as_f32(_f64(policy.u_upper)))
         self.eval()
 
     def forward_unclipped(self, *inputs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
