@@ -29,11 +29,11 @@ from tubeaug.vision.loader import build_world
 from tubeaug.vision.meshfile import load_mesh_world
 from tubeaug.vision.pool import RendererPool
 from tubeaug.vision.renderer import Renderer
-from tubeaug.vision.world import WorldConfig
+from tubeaug.vision.world import World, WorldConfig
 
 
-def render_rates(world: object, n_views: int = 4096, workers: int = 2, repeats: int = 3,
-                 size: int = 64, seed: int = 0) -> dict[str, float]:
+def render_rates(world: World | WorldConfig, n_views: int = 4096, workers: int = 2,
+                 repeats: int = 3, size: int = 64, seed: int = 0) -> dict[str, float]:
     """Images per second of ``world`` at size x size: batched in one process, and pooled."""
     cam = CameraConfig().with_size(size)
     poses = camera_poses(sample_states(n_views, seed), cam)

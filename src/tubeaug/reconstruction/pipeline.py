@@ -27,6 +27,7 @@ from tubeaug.reconstruction.records import EvaluationInputs, FlightImages
 from tubeaug.reconstruction.report import ReconstructionReport
 from tubeaug.reconstruction.sfm import run_sfm
 from tubeaug.reconstruction.stages import (
+    Progress,
     StageStore,
     atomic_path,
     chain_key,
@@ -56,7 +57,7 @@ def set_threads(n: int) -> None:
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Warning)
 
 
-def _progress(store: StageStore, stage: str, what: str) -> object:
+def _progress(store: StageStore, stage: str, what: str) -> Progress:
     t0 = time.perf_counter()
     marks: set[int] = set()
 

@@ -14,10 +14,11 @@ import numpy as np
 
 from tubeaug.errors import ConfigError, require
 from tubeaug.vision.camera import CameraConfig
+from tubeaug.vision.world import World, WorldConfig
 
 
-def _readonly(a: np.ndarray, dtype: type) -> np.ndarray:
-    out = np.array(a, dtype=dtype, copy=True)
+def _readonly(a: np.ndarray, dtype: type[np.generic]) -> np.ndarray:
+    out: np.ndarray = np.array(a, dtype=dtype, copy=True)
     out.setflags(write=False)
     return out
 
@@ -121,8 +122,8 @@ class EvaluationInputs:
             tube-sample views are drawn uniformly [m, m/s, rad]; None skips those views.
         policy_camera: the policy's camera (intrinsics, resolution, mounting) for the footprint
             and the photometric views.
-        true_world: the true world (a :class:`tubeaug.vision.world.World` or WorldConfig), or
-            None; needed for the geometric and photometric errors.
+        true_world: the true world (a :class:`tubeaug.vision.world.World` or the WorldConfig it
+            is built from), or None; needed for the geometric and photometric errors.
         floor_z: height of the floor [m, world frame] for the coverage test.
         tube_samples: tube-sample views drawn in total (spread over the reference states).
         seed: seed of the tube samples.
@@ -131,7 +132,7 @@ class EvaluationInputs:
     reference: np.ndarray
     tube_half_widths: np.ndarray | None = None
     policy_camera: CameraConfig = CameraConfig()
-    true_world: object | None = None
+    true_world: World | WorldConfig | None = None
     floor_z: float = 0.0
     tube_samples: int = 600
     seed: int = 0

@@ -27,6 +27,9 @@ import numpy as np
 
 LOG = logging.getLogger("tubeaug.reconstruction")
 
+#: A stage's progress callback: called with (done, total); whatever it returns is ignored.
+Progress = Callable[[int, int], object]
+
 
 @contextlib.contextmanager
 def atomic_path(path: Path) -> Iterator[Path]:
@@ -61,7 +64,8 @@ def _remove(p: Path) -> None:
 def save_npz(path: Path, **arrays: np.ndarray) -> Path:
     """Write arrays to ``path`` (.npz, uncompressed) atomically."""
     with atomic_path(path) as tmp, open(tmp, "wb") as f:
-        np.savez(f, **arrays)
+        # numpy's default, named so that no array's name is taken for the keyword
+        np.savez(f, allow_pickle=True, **arrays)
     return Path(path)
 
 
