@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
 
@@ -22,6 +23,23 @@ from tubeaug.errors import ConfigError
 from tubeaug.reconstruction.config import SfmConfig
 from tubeaug.reconstruction.records import FlightImages
 from tubeaug.vision.camera import invert_rigid
+
+if TYPE_CHECKING:
+    import pycolmap
+
+
+class _Sim3dEstimate(TypedDict):
+    """What :func:`pycolmap.estimate_sim3d_robust` returns when it finds a similarity.
+
+    Attributes:
+        tgt_from_src: the similarity from the source to the target points.
+        num_inliers: points within the RANSAC threshold.
+        inlier_mask: (M,) bool, which points are inliers.
+    """
+
+    tgt_from_src: pycolmap.Sim3d
+    num_inliers: int
+    inlier_mask: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,7 +130,7 @@ def extract_and_match(flight: FlightImages, cfg: SfmConfig, work: Path, threads:
     return db, names, median
 
 
-def _mapper_options(cfg: SfmConfig, threads: int) -> object:
+def _mapper_options(cfg: SfmConfig, threads: int) -> pycolmap.IncrementalPipelineOptions:
     import pycolmap
 
     opt = pycolmap.IncrementalPipelineOptions()
@@ -128,7 +146,7 @@ def _mapper_options(cfg: SfmConfig, threads: int) -> object:
     return opt
 
 
-def _incremental(db: Path, work: Path, cfg: SfmConfig, threads: int) -> object:
+def _incremental(db: Path, work: Path, cfg: SfmConfig, threads: int) -> pycolmap.Reconstruction:
     import pycolmap
 
     out = work / "sparse"
@@ -142,7 +160,7 @@ def _incremental(db: Path, work: Path, cfg: SfmConfig, threads: int) -> object:
 
 
 def _triangulate(flight: FlightImages, db: Path, work: Path, cfg: SfmConfig,
-                 threads: int) -> object:
+                 threads: int) -> pycolmap.Reconstruction:
     """A reconstruction at the estimated poses, with points triangulated from the matches."""
     import pycolmap
 
@@ -169,7 +187,7 @@ def _triangulate(flight: FlightImages, db: Path, work: Path, cfg: SfmConfig,
                                        options=_mapper_options(cfg, threads))
 
 
-def _centres(rec: object, n: int) -> tuple[np.ndarray, np.ndarray]:
+def _centres(rec: pycolmap.Reconstruction, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Registered image indices (R,) and their camera centres (R, 3) in the model's frame."""
     idx, centres = [], []
     for im in rec.images.values():
@@ -180,7 +198,8 @@ def _centres(rec: object, n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(idx, int)[order], np.asarray(centres, float).reshape(-1, 3)[order]
 
 
-def align_to_estimates(rec: object, flight: FlightImages, cfg: SfmConfig) -> dict:
+def align_to_estimates(rec: pycolmap.Reconstruction, flight: FlightImages, cfg: SfmConfig
+                       ) -> dict:
     """Fit and apply the Sim3 from the model's camera centres to the estimated ones.
 
     Raises:
@@ -201,7 +220,9 @@ def align_to_estimates(rec: object, flight: FlightImages, cfg: SfmConfig) -> dic
                                              "similarity needs at least 3 cameras spread well "
                                              "beyond the estimates' noise "
                                              f"(sfm.ransac_max_error_m = {cfg.ransac_max_error_m})")
-    est = pycolmap.estimate_sim3d_robust(src, tgt, ransac)
+    # the stub declares Sim3d | None; the binding returns a dict of the estimate, or None
+    est: _Sim3dEstimate | None = pycolmap.estimate_sim3d_robust(  # type: ignore[assignment]
+        src, tgt, ransac)
     inliers = int(est["num_inliers"]) if est else 0
     if not est or inliers < cfg.min_inlier_fraction * len(idx):
         raise ConfigError("poses_estimated", f"the Sim3 alignment to the estimated camera "
@@ -218,7 +239,7 @@ def align_to_estimates(rec: object, flight: FlightImages, cfg: SfmConfig) -> dic
             "sim3_residual_max_m": float(resid.max())}
 
 
-def sparse_model(rec: object, n: int, info: dict) -> SparseModel:
+def sparse_model(rec: pycolmap.Reconstruction, n: int, info: dict) -> SparseModel:
     """Poses (NaN where unregistered) and points of an aligned reconstruction."""
     poses = np.full((n, 4, 4), np.nan)
     for im in rec.images.values():
