@@ -23,23 +23,30 @@ Definitions (all in the world frame, metres):
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from tubeaug.reconstruction.fusion import SurfaceMesh
 from tubeaug.reconstruction.texture import pixel_rays
 from tubeaug.vision.camera import invert_rigid
 
+if TYPE_CHECKING:
+    import open3d as o3d
+
 RAY_HEIGHT_M = 1.0
 
 
-def raycasting_scene(vertices: np.ndarray, faces: np.ndarray) -> object:
+def raycasting_scene(vertices: np.ndarray, faces: np.ndarray
+                     ) -> o3d.t.geometry.RaycastingScene:
     """An Open3D RaycastingScene of one triangle mesh."""
     import open3d as o3d
     import open3d.core as o3c
 
+    cpu = o3c.Device("CPU:0")
     tm = o3d.t.geometry.TriangleMesh()
-    tm.vertex.positions = o3c.Tensor(np.asarray(vertices, np.float32))
-    tm.triangle.indices = o3c.Tensor(np.asarray(faces, np.int32))
+    tm.vertex.positions = o3c.Tensor(np.asarray(vertices, np.float32), o3c.float32, cpu)
+    tm.triangle.indices = o3c.Tensor(np.asarray(faces, np.int32), o3c.int32, cpu)
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(tm)
     return scene
@@ -66,27 +73,30 @@ def sample_surface(mesh: SurfaceMesh, n: int, seed: int = 0) -> np.ndarray:
     return t[:, 0] * w0[:, None] + t[:, 1] * w1[:, None] + t[:, 2] * w2[:, None]
 
 
-def seen_true_surface(true_scene: object, true_poses: np.ndarray, k: np.ndarray,
-                      size: tuple[int, int], step: int = 8) -> np.ndarray:
+def seen_true_surface(true_scene: o3d.t.geometry.RaycastingScene, true_poses: np.ndarray,
+                      k: np.ndarray, size: tuple[int, int], step: int = 8) -> np.ndarray:
     """Points (Q, 3) of the true surface hit by every ``step``-th pixel of every image."""
     import open3d.core as o3c
 
+    cpu = o3c.Device("CPU:0")
     w, h = size
     pts = []
     for t_ic in true_poses:
         rays = pixel_rays(t_ic, k, w, h)[::step, ::step].reshape(-1, 6)
-        t = true_scene.cast_rays(o3c.Tensor(rays))["t_hit"].numpy()
+        t = true_scene.cast_rays(o3c.Tensor(rays, o3c.float32, cpu))["t_hit"].numpy()
         ok = np.isfinite(t)
         pts.append(rays[ok, :3] + rays[ok, 3:] * t[ok, None])
     return np.concatenate(pts) if pts else np.zeros((0, 3))
 
 
-def seen_by_images(points: np.ndarray, true_scene: object, poses: np.ndarray, k: np.ndarray,
-                   size: tuple[int, int], tolerance_m: float = 0.05) -> np.ndarray:
+def seen_by_images(points: np.ndarray, true_scene: o3d.t.geometry.RaycastingScene,
+                   poses: np.ndarray, k: np.ndarray, size: tuple[int, int],
+                   tolerance_m: float = 0.05) -> np.ndarray:
     """Which points (Q, 3) of the true surface some image at ``poses`` (true) saw: inside its
     image, in front, and not occluded (the true surface's depth at that pixel matches)."""
     import open3d.core as o3c
 
+    cpu = o3c.Device("CPU:0")
     w, h = size
     seen = np.zeros(len(points), bool)
     for t_ic in poses:
@@ -102,7 +112,8 @@ def seen_by_images(points: np.ndarray, true_scene: object, poses: np.ndarray, k:
         v = np.round(k[1, 1] * pc[:, 1] / z + k[1, 2]).astype(int)
         inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
         todo, u, v, z = todo[inside], u[inside], v[inside], z[inside]
-        depth = true_scene.cast_rays(o3c.Tensor(pixel_rays(t_ic, k, w, h)))["t_hit"].numpy()
+        rays = o3c.Tensor(pixel_rays(t_ic, k, w, h), o3c.float32, cpu)
+        depth = true_scene.cast_rays(rays)["t_hit"].numpy()
         seen[todo[np.abs(depth[v, u] - z) <= tolerance_m + 0.01 * z]] = True
     return seen
 
@@ -113,12 +124,13 @@ def geometric_errors(mesh: SurfaceMesh, true_vertices: np.ndarray, true_faces: n
     """Accuracy (median, p90 [m]) and completeness (fraction within ``tolerance_m``)."""
     import open3d.core as o3c
 
+    cpu = o3c.Device("CPU:0")
     true_scene = raycasting_scene(true_vertices, true_faces)
     pts = sample_surface(mesh, n_samples).astype(np.float32)
-    dist = true_scene.compute_distance(o3c.Tensor(pts)).numpy()
+    dist = true_scene.compute_distance(o3c.Tensor(pts, o3c.float32, cpu)).numpy()
     seen = seen_true_surface(true_scene, true_poses, k, size).astype(np.float32)
     rec_scene = raycasting_scene(mesh.vertices, mesh.faces)
-    back = rec_scene.compute_distance(o3c.Tensor(seen)).numpy()
+    back = rec_scene.compute_distance(o3c.Tensor(seen, o3c.float32, cpu)).numpy()
     return {"accuracy_median_m": float(np.median(dist)),
             "accuracy_p90_m": float(np.percentile(dist, 90)),
             "completeness": float(np.mean(back <= tolerance_m)),
@@ -169,7 +181,7 @@ def coverage(mesh: SurfaceMesh, points: np.ndarray, tolerance_m: float) -> float
     rays = np.zeros((len(points), 6), np.float32)
     rays[:, :3] = points + np.array([0.0, 0.0, RAY_HEIGHT_M])
     rays[:, 5] = -1.0
-    t = scene.cast_rays(o3c.Tensor(rays))["t_hit"].numpy()
+    t = scene.cast_rays(o3c.Tensor(rays, o3c.float32, o3c.Device("CPU:0")))["t_hit"].numpy()
     return float(np.mean(np.abs(t - RAY_HEIGHT_M) <= tolerance_m))
 
 

@@ -11,13 +11,18 @@ cost grows with triangles, and the appearance is kept in the texture instead.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from tubeaug.errors import ConfigError
 from tubeaug.reconstruction.config import FusionConfig
+from tubeaug.reconstruction.stages import Progress
 from tubeaug.reconstruction.stereo import DepthMaps
 from tubeaug.vision.camera import invert_rigid
+
+if TYPE_CHECKING:
+    import open3d as o3d
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,7 +45,7 @@ class SurfaceMesh:
                                           axis=1).sum())
 
 
-def to_legacy(mesh: SurfaceMesh) -> object:
+def to_legacy(mesh: SurfaceMesh) -> o3d.geometry.TriangleMesh:
     """The mesh as an ``open3d.geometry.TriangleMesh``."""
     import open3d as o3d
 
@@ -48,13 +53,13 @@ def to_legacy(mesh: SurfaceMesh) -> object:
                                      o3d.utility.Vector3iVector(mesh.faces.astype(np.int32)))
 
 
-def from_legacy(mesh: object) -> SurfaceMesh:
+def from_legacy(mesh: o3d.geometry.TriangleMesh) -> SurfaceMesh:
     """A SurfaceMesh of an ``open3d.geometry.TriangleMesh``."""
     return SurfaceMesh(np.asarray(mesh.vertices, dtype=float).reshape(-1, 3),
                        np.asarray(mesh.triangles, dtype=np.int32).reshape(-1, 3))
 
 
-def fuse(depth: DepthMaps, cfg: FusionConfig, progress: object | None = None) -> SurfaceMesh:
+def fuse(depth: DepthMaps, cfg: FusionConfig, progress: Progress | None = None) -> SurfaceMesh:
     """Marching-cubes surface of the TSDF of all depth maps (not yet cleaned).
 
     Raises:
@@ -66,16 +71,16 @@ def fuse(depth: DepthMaps, cfg: FusionConfig, progress: object | None = None) ->
     cpu = o3c.Device("CPU:0")
     grid = o3d.t.geometry.VoxelBlockGrid(
         attr_names=("tsdf", "weight"), attr_dtypes=(o3c.float32, o3c.float32),
-        attr_channels=((1), (1)), voxel_size=cfg.voxel_m, block_resolution=8,
-        block_count=20000, device=cpu)
+        attr_channels=(o3c.SizeVector([1]), o3c.SizeVector([1])), voxel_size=cfg.voxel_m,
+        block_resolution=8, block_count=20000, device=cpu)
     for n in range(len(depth)):
         d = np.ascontiguousarray(depth.depth[n].astype(np.float32)[..., None])
         d[d > cfg.max_depth_m] = 0.0
         if not np.any(d > 0):
             continue
-        image = o3d.t.geometry.Image(o3c.Tensor(d))
-        k = o3c.Tensor(depth.intrinsics[n], o3c.float64)
-        ext = o3c.Tensor(invert_rigid(depth.poses[n]), o3c.float64)
+        image = o3d.t.geometry.Image(o3c.Tensor(d, o3c.float32, cpu))
+        k = o3c.Tensor(depth.intrinsics[n], o3c.float64, cpu)
+        ext = o3c.Tensor(invert_rigid(depth.poses[n]), o3c.float64, cpu)
         blocks = grid.compute_unique_block_coordinates(
             image, k, ext, depth_scale=1.0, depth_max=cfg.max_depth_m,
             trunc_voxel_multiplier=cfg.trunc_voxels)
@@ -83,6 +88,7 @@ def fuse(depth: DepthMaps, cfg: FusionConfig, progress: object | None = None) ->
                        trunc_voxel_multiplier=cfg.trunc_voxels)
         if progress is not None:
             progress(n + 1, len(depth))
+    mesh: o3d.geometry.TriangleMesh | None
     try:
         mesh = grid.extract_triangle_mesh(weight_threshold=cfg.min_weight).to_legacy()
     except RuntimeError:  # Open3D raises on an empty extraction
@@ -105,8 +111,8 @@ def clean_and_simplify(mesh: SurfaceMesh, cfg: FusionConfig) -> tuple[SurfaceMes
     """
     m = to_legacy(mesh)
     before = len(m.triangles)
-    clusters, _, areas = m.cluster_connected_triangles()
-    clusters, areas = np.asarray(clusters), np.asarray(areas)
+    cluster_of, _, cluster_area = m.cluster_connected_triangles()
+    clusters, areas = np.asarray(cluster_of), np.asarray(cluster_area)
     small = areas < cfg.min_component_m2
     m.remove_triangles_by_mask(small[clusters])
     m.remove_unreferenced_vertices()

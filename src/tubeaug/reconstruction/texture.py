@@ -22,13 +22,18 @@ UV convention: OBJ's, v = 0 at the bottom row of the image (as :class:`tubeaug.v
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from tubeaug.errors import ConfigError
 from tubeaug.reconstruction.config import TextureConfig
 from tubeaug.reconstruction.fusion import SurfaceMesh, to_legacy
+from tubeaug.reconstruction.stages import Progress
 from tubeaug.vision.camera import invert_rigid
+
+if TYPE_CHECKING:
+    import open3d as o3d
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,13 +137,14 @@ def sample_bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarr
     return out.reshape(-1)[:m].astype(float)
 
 
-def _scene(mesh: SurfaceMesh) -> object:
+def _scene(mesh: SurfaceMesh) -> o3d.t.geometry.RaycastingScene:
     import open3d as o3d
     import open3d.core as o3c
 
+    cpu = o3c.Device("CPU:0")
     tm = o3d.t.geometry.TriangleMesh()
-    tm.vertex.positions = o3c.Tensor(mesh.vertices.astype(np.float32))
-    tm.triangle.indices = o3c.Tensor(mesh.faces.astype(np.int32))
+    tm.vertex.positions = o3c.Tensor(mesh.vertices.astype(np.float32), o3c.float32, cpu)
+    tm.triangle.indices = o3c.Tensor(mesh.faces.astype(np.int32), o3c.int32, cpu)
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(tm)
     return scene
@@ -156,7 +162,7 @@ def pixel_rays(t_ic: np.ndarray, k: np.ndarray, width: int, height: int) -> np.n
 
 def bake(mesh: SurfaceMesh, corner_uv: np.ndarray, images: np.ndarray, poses: np.ndarray,
          registered: np.ndarray, k: np.ndarray, cfg: TextureConfig, voxel_m: float,
-         progress: object | None = None) -> TexturedMesh:
+         progress: Progress | None = None) -> TexturedMesh:
     """Bake the registered images into the atlas ``corner_uv`` (F, 3, 2) of ``mesh``.
 
     Args:
@@ -169,6 +175,7 @@ def bake(mesh: SurfaceMesh, corner_uv: np.ndarray, images: np.ndarray, poses: np
     """
     import open3d.core as o3c
 
+    cpu = o3c.Device("CPU:0")
     size = cfg.size
     ids, core = _rasterise(corner_uv, size, int(round(2 * cfg.gutter)))
     corners = mesh.vertices[mesh.faces]
@@ -182,7 +189,7 @@ def bake(mesh: SurfaceMesh, corner_uv: np.ndarray, images: np.ndarray, poses: np
     h, w = images.shape[1:]
     frames = np.flatnonzero(registered)
     for n, i in enumerate(frames):
-        hit = scene.cast_rays(o3c.Tensor(pixel_rays(poses[i], k, w, h)))
+        hit = scene.cast_rays(o3c.Tensor(pixel_rays(poses[i], k, w, h), o3c.float32, cpu))
         depth = hit["t_hit"].numpy()
         seen_tri = np.zeros(len(mesh.faces) + 1, bool)
         seen_tri[hit["primitive_ids"].numpy().ravel().astype(np.int64).clip(0, len(mesh.faces))] \

@@ -15,7 +15,7 @@ from tubeaug.reconstruction.evaluate import (
 from tubeaug.reconstruction.records import EvaluationInputs
 from tubeaug.reconstruction.stages import atomic_path
 from tubeaug.reconstruction.texture import pixel_rays
-from tubeaug.vision.camera import camera_poses
+from tubeaug.vision.camera import CameraConfig, camera_poses
 from tubeaug.vision.renderer import Renderer
 from tubeaug.vision.sheets import contact_sheet
 from tubeaug.vision.world import World
@@ -23,12 +23,13 @@ from tubeaug.vision.world import World
 SHEET_VIEWS = 6
 
 
-def white_seen(recon_views: np.ndarray, states: np.ndarray, camera: object, true: World,
+def white_seen(recon_views: np.ndarray, states: np.ndarray, camera: CameraConfig, true: World,
                demo: tuple[np.ndarray, np.ndarray, tuple[int, int]]) -> np.ndarray:
     """(B, H, W) bool: white in the reconstruction's view although a demonstration image (true
     poses, K, size in ``demo``) saw the true surface point behind that pixel."""
     import open3d.core as o3c
 
+    cpu = o3c.Device("CPU:0")
     scene = raycasting_scene(true.vertices, true.faces)
     out = np.zeros(recon_views.shape, bool)
     poses = camera_poses(states, camera)
@@ -38,7 +39,7 @@ def white_seen(recon_views: np.ndarray, states: np.ndarray, camera: object, true
         if not white.any():
             continue
         rays = pixel_rays(poses[b], camera.intrinsics, camera.width, camera.height)[white]
-        t = scene.cast_rays(o3c.Tensor(rays))["t_hit"].numpy()
+        t = scene.cast_rays(o3c.Tensor(rays, o3c.float32, cpu))["t_hit"].numpy()
         hit = np.isfinite(t)
         pts.append(rays[hit, :3] + rays[hit, 3:] * t[hit, None])
         rr, cc = np.nonzero(white)
@@ -87,6 +88,7 @@ def compare_views(recon: World, true: World, evaluation: EvaluationInputs, sheet
         tiles += [ref_true[i], ref_rec[i]]
         labels += [f"true ref {i}", f"recon ref {i}"]
     if tube is not None:
+        assert tube_rec is not None and tube_true is not None  # rendered with the tube states
         out["tube_views"] = photometric_errors(tube_rec, tube_true, seen_tube)
         for i in range(min(SHEET_VIEWS, len(tube))):
             tiles += [tube_true[i], tube_rec[i]]
