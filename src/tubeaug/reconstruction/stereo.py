@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tubeaug.reconstruction.config import StereoConfig
+from tubeaug.reconstruction.stages import Progress
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,7 +57,7 @@ def select_pairs(poses: np.ndarray, registered: np.ndarray, cfg: StereoConfig) -
     cos_max = math.cos(math.radians(cfg.max_axis_angle_deg))
     n = len(poses)
     pairs = []
-    for i in np.flatnonzero(registered):
+    for i in map(int, np.flatnonzero(registered)):
         j = np.arange(max(0, i - cfg.search_window), min(n, i + cfg.search_window + 1))
         j = j[(j != i) & registered[j]]
         if len(j) == 0:
@@ -71,7 +72,7 @@ def select_pairs(poses: np.ndarray, registered: np.ndarray, cfg: StereoConfig) -
             for side in ranked:  # alternate earlier / later partners
                 if side and len(chosen) < cfg.partners:
                     chosen.append(int(side.pop(0)))
-        pairs += [(int(i), k) for k in chosen]
+        pairs += [(i, k) for k in chosen]
     return np.asarray(pairs, dtype=int).reshape(-1, 2)
 
 
@@ -127,7 +128,7 @@ def pair_depth(img_a: np.ndarray, img_b: np.ndarray, t_a: np.ndarray, t_b: np.nd
     n_disp = 16 * max(1, int(math.ceil(f * base / cfg.min_depth_m / 16)))
     n_disp = min(n_disp, 16 * (side // 32))
     bs = cfg.block_size
-    sgbm = cv2.StereoSGBM_create(minDisparity=0, numDisparities=n_disp, blockSize=bs,
+    sgbm = cv2.StereoSGBM.create(minDisparity=0, numDisparities=n_disp, blockSize=bs,
                                  P1=8 * bs * bs, P2=32 * bs * bs, disp12MaxDiff=1,
                                  uniquenessRatio=cfg.uniqueness_ratio,
                                  speckleWindowSize=cfg.speckle_window, speckleRange=2,
@@ -137,7 +138,7 @@ def pair_depth(img_a: np.ndarray, img_b: np.ndarray, t_a: np.ndarray, t_b: np.nd
     kernel = np.ones((bs + 2, bs + 2), np.uint8)
     mask_a = cv2.erode(mask_a.astype(np.uint8), kernel) > 0
     mask_b = cv2.erode(mask_b.astype(np.uint8), kernel) > 0
-    rows, cols = np.indices(disp.shape)
+    rows, cols = np.indices((side, side))  # the disparities' shape, as the rectified images'
     right = np.round(cols - disp).astype(int)
     ok = (disp > 0) & (right >= 0) & (right < side) & mask_a
     ok[ok] &= mask_b[rows[ok], right[ok]]
@@ -146,7 +147,7 @@ def pair_depth(img_a: np.ndarray, img_b: np.ndarray, t_a: np.ndarray, t_b: np.nd
 
 
 def depth_maps(images: np.ndarray, poses: np.ndarray, registered: np.ndarray, k: np.ndarray,
-               cfg: StereoConfig, progress: object | None = None) -> DepthMaps:
+               cfg: StereoConfig, progress: Progress | None = None) -> DepthMaps:
     """Depth maps of all selected pairs of registered images.
 
     Args:
