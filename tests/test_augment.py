@@ -110,3 +110,19 @@ def test_collection_in_the_dr_domain_applies_wind(setup) -> None:
     assert all(np.linalg.norm(e.wind, axis=1).max() > 0 for e in eps)
     _, eps = collect(dataclasses.replace(setup), "noise", [1])
     assert np.linalg.norm(eps[0].wind, axis=1).max() == 0
+
+
+def test_unseen_pixels_are_filled_and_the_seen_ones_kept() -> None:
+    from tubeaug.learning.augment import UNSEEN, fill_unseen
+
+    rng = np.random.default_rng(0)
+    img = rng.integers(0, 240, (6, 1, 64, 64), dtype=np.uint8)
+    img[:3, 0, :20] = UNSEEN  # a third of three images never photographed
+    out = fill_unseen(img, np.random.default_rng(1))
+    seen = img != UNSEEN
+    np.testing.assert_array_equal(out[seen], img[seen])
+    assert (out != UNSEEN).all()
+    filled = out[:3, 0, :20].astype(float)
+    assert filled.std(axis=(1, 2)).min() > 1.0  # texture, not a flat grey
+    assert len({round(float(f.mean())) for f in filled}) == 3  # a different field per image
+    np.testing.assert_array_equal(out, fill_unseen(img, np.random.default_rng(1)))

@@ -33,11 +33,16 @@ class AugmentConfig:
         seed: seed of the sampler.
         steps_per_block: demonstration steps per yielded block (bounds memory: a block holds
             steps_per_block * S images).
+        fill_unseen: replace the pixels where the rendered world has no surface (white, 255:
+            never photographed by the demonstration, for a reconstructed mesh) by smooth random
+            texture of random brightness and contrast, so that the policy learns to ignore
+            those regions instead of relying on white (see :func:`fill_unseen`).
     """
 
     samples_per_step: int = 100
     seed: int = 0
     steps_per_block: int = 20
+    fill_unseen: bool = False
 
     def __post_init__(self) -> None:
         require(self.samples_per_step > 0, "augment.samples_per_step",
@@ -73,6 +78,41 @@ class TubeLaw:
         return np.clip(u_bar + (x - x_bar) @ self.K.T, self.u_lower, self.u_upper)
 
 
+UNSEEN = 255  # the renderer's clear colour: no surface in that direction
+
+
+def fill_unseen(images: np.ndarray, rng: np.random.Generator, cells: int = 8) -> np.ndarray:
+    """``images`` (B, 1, H, W) uint8 with their white pixels (no surface) replaced, per image, by
+    a smooth random field: a ``cells`` x ``cells`` grid of uniform values upsampled bilinearly,
+    of random mean (40..220 grey levels) and contrast (standard deviation 5..60).
+
+    Textured surfaces of the worlds used here never render pure white (the default room's
+    brightest texel renders 241), so 255 marks exactly the pixels without a surface.
+    """
+    out = images.copy()
+    mask = out == UNSEEN
+    rows = np.flatnonzero(mask.reshape(len(out), -1).any(axis=1))
+    if rows.size == 0:
+        return out
+    h, w = out.shape[-2:]
+    grid = rng.random((rows.size, cells, cells))
+    yi = np.linspace(0, cells - 1, h)
+    xi = np.linspace(0, cells - 1, w)
+    y0 = np.minimum(yi.astype(int), cells - 2)
+    x0 = np.minimum(xi.astype(int), cells - 2)
+    fy, fx = (yi - y0)[:, None], (xi - x0)[None, :]
+    g = grid[:, y0][:, :, x0] * (1 - fy) * (1 - fx) + grid[:, y0 + 1][:, :, x0] * fy * (1 - fx) \
+        + grid[:, y0][:, :, x0 + 1] * (1 - fy) * fx + grid[:, y0 + 1][:, :, x0 + 1] * fy * fx
+    g = (g - g.mean(axis=(1, 2), keepdims=True)) / (g.std(axis=(1, 2), keepdims=True) + 1e-6)
+    mean = rng.uniform(40.0, 220.0, (rows.size, 1, 1))
+    contrast = rng.uniform(5.0, 60.0, (rows.size, 1, 1))
+    field = np.clip(np.rint(mean + contrast * g), 0, UNSEEN - 1).astype(np.uint8)
+    for k, r in enumerate(rows):
+        m = mask[r, 0]
+        out[r, 0][m] = field[k][m]
+    return out
+
+
 def sample_tube(x_bar: np.ndarray, law: TubeLaw, s: int, rng: np.random.Generator) -> np.ndarray:
     """States (T, S, 8) drawn uniformly in x_bar_t + Z for each of the T rows of x_bar (T, 8)."""
     u01 = rng.random((x_bar.shape[0], s, NX))
@@ -90,6 +130,7 @@ def iter_tube_samples(demo: Demonstration, law: TubeLaw, cfg: AugmentConfig,
         render: state renderer for VSA; None gives state-only SA samples (no images).
     """
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, demo.seed]))
+    fill_rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, demo.seed, 1]))
     s = cfg.samples_per_step
     for start in range(0, len(demo), cfg.steps_per_block):
         t = np.arange(start, min(start + cfg.steps_per_block, len(demo)))
@@ -101,6 +142,8 @@ def iter_tube_samples(demo: Demonstration, law: TubeLaw, cfg: AugmentConfig,
         image = None
         if render is not None:
             image = render(flat)[:, None]
+            if cfg.fill_unseen:
+                image = fill_unseen(image, fill_rng)
         yield AugmentedSamples(
             other=flat[:, OTHER_INDEX], reference=np.repeat(demo.reference[t], s, axis=0),
             u=u_plus.reshape(-1, 3), x_target=flat, source_step=np.repeat(t, s), image=image,

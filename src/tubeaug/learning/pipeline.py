@@ -68,6 +68,8 @@ class RunConfig:
         min_train_samples: train for at least this many samples (epochs are raised to reach
             it), so that a method with little data (plain BC: 300 rows per demonstration) is
             not under-trained compared with an augmented one; 0 keeps ``train.epochs``.
+        fill_unseen: fill the tube samples' pixels without a surface with random texture
+            (:func:`tubeaug.learning.augment.fill_unseen`), for meshes with holes.
         tensorboard: write per-round scalars (success, expert gap, MSE, times; step: the
             demonstrations so far) as TensorBoard events into the run's ``tensorboard/``.
     """
@@ -80,6 +82,7 @@ class RunConfig:
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     evaluate_every_round: bool = True
     min_train_samples: int = 0
+    fill_unseen: bool = False
     tensorboard: bool = True
 
     def __post_init__(self) -> None:
@@ -262,7 +265,7 @@ def _augment_and_store(spec: MethodSpec, seed: int, m: int, task: Task, cfg: Run
     dataset, written whole or not at all. Returns the number of augmented samples."""
     law = TubeLaw.of_design(task.design)
     aug = AugmentConfig(samples_per_step=max(spec.samples_per_step, 1), seed=seed * 1000 + m,
-                        steps_per_block=cfg.steps_per_block)
+                        steps_per_block=cfg.steps_per_block, fill_unseen=cfg.fill_unseen)
     partial = path.with_name("partial-" + path.name)
     partial.unlink(missing_ok=True)
     n_samples = 0
