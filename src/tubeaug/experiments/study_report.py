@@ -1,0 +1,146 @@
+"""The reconstruction study's table, figure and report, from its records alone."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from tubeaug.eval.metrics import confidence_interval
+from tubeaug.eval.plots import save_figure
+from tubeaug.experiments.study import StudyConfig, StudyRecord, read_records
+from tubeaug.io import atomic_write_text, read_json
+from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS, Domain
+
+FORMATS = ("png", "svg")
+
+
+def _ci(values: list[float], scale: float = 1.0) -> tuple[float, float, float]:
+    return confidence_interval(np.asarray(values, dtype=float) * scale)
+
+
+@dataclass(frozen=True)
+class StudyRow:
+    """One condition's statistics over its seeds.
+
+    Attributes:
+        condition, family, level, series: from the condition.
+        seeds: records it rests on.
+        success: per domain, (mean, CI low, CI high) of the success rate [%].
+        gap: per domain, the mean expert gap [%] (over the seeds that have one).
+    """
+
+    condition: str
+    family: str
+    level: float
+    series: str
+    seeds: int
+    success: dict[Domain, tuple[float, float, float]]
+    gap: dict[Domain, float]
+
+
+def rows(cfg: StudyConfig, records: list[StudyRecord]) -> list[StudyRow]:
+    """One row per condition (see :class:`StudyRow`)."""
+    out = []
+    for c in cfg.conditions:
+        mine = [r for r in records if r.condition.name == c.name]
+        success = {d: _ci([r.evaluation[d].policy.success_rate for r in mine], 100.0)
+                   for d in DEPLOYMENT_DOMAINS}
+        gap = {d: _ci([r.evaluation[d].expert_gap for r in mine])[0] for d in DEPLOYMENT_DOMAINS}
+        out.append(StudyRow(c.name, c.family, c.level, c.series, len(mine), success, gap))
+    return out
+
+
+def _fmt(v: float | int | str) -> str:
+    if isinstance(v, float):
+        return "-" if not np.isfinite(v) else f"{v:.1f}"
+    return str(v)
+
+
+def table(table_rows: list[StudyRow]) -> tuple[str, str]:
+    """(Markdown, CSV) of the rows."""
+    md = ["| condition | seeds | success noise % | success noise+wind % | gap noise % | "
+          "gap noise+wind % |", "|---|---|---|---|---|---|"]
+    head = ["condition", "family", "level", "series", "seeds"] + [
+        f"{k}_{d}" for d in DEPLOYMENT_DOMAINS
+        for k in ("success", "success_lo", "success_hi", "gap")]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(head)
+    for r in table_rows:
+        nums = [v for d in DEPLOYMENT_DOMAINS for v in (*r.success[d], r.gap[d])]
+        w.writerow([r.condition, r.family, f"{r.level:.6g}", r.series, r.seeds,
+                    *(f"{v:.6g}" for v in nums)])
+        cells = []
+        for d in DEPLOYMENT_DOMAINS:
+            mean, lo, hi = r.success[d]
+            cells.append(_fmt(mean) if lo == hi or not np.isfinite(lo) else
+                         f"{_fmt(mean)} ({_fmt(max(lo, 0.0))}–{_fmt(min(hi, 100.0))})")
+        cells += [_fmt(r.gap[d]) for d in DEPLOYMENT_DOMAINS]
+        md.append(f"| {r.condition} | {r.seeds} | " + " | ".join(cells) + " |")
+    return "\n".join(md), buf.getvalue()
+
+
+def figure(table_rows: list[StudyRow], path: Path) -> list[Path]:
+    """Success against degradation level: one column per family with levels, one row per
+    deployment domain, a line per series, 95 % intervals as error bars, the true-room
+    reference dashed."""
+    import matplotlib.pyplot as plt
+
+    families = [f for f in dict.fromkeys(r.family for r in table_rows)
+                if sum(1 for r in table_rows if r.family == f) > 1]
+    ref = next((r for r in table_rows if r.family == "reference"), None)
+    cols = max(1, len(families))
+    fig, axes = plt.subplots(2, cols, figsize=(3.2 * cols, 6), squeeze=False, sharey=True)
+    for j, fam in enumerate(families):
+        mine = [r for r in table_rows if r.family == fam]
+        for i, d in enumerate(DEPLOYMENT_DOMAINS):
+            ax = axes[i, j]
+            for k, series in enumerate(dict.fromkeys(r.series for r in mine)):
+                pts = sorted((r for r in mine if r.series == series), key=lambda r: r.level)
+                x = np.array([r.level for r in pts])
+                y, lo, hi = (np.array([r.success[d][n] for r in pts]) for n in range(3))
+                err = np.vstack([np.clip(y - lo, 0, None), np.clip(hi - y, 0, None)])
+                ax.errorbar(x, y, yerr=np.nan_to_num(err), marker="o", ms=3, capsize=2,
+                            color=f"C{k}", label=series)
+            if ref is not None:
+                ax.axhline(ref.success[d][0], color="k", ls="--", lw=0.8, label="true room")
+            ax.set_ylim(-3, 103)
+            ax.grid(alpha=0.3)
+            if i == 0:
+                ax.set_title(fam)
+            if i == 1:
+                ax.set_xlabel("level")
+            if j == 0:
+                ax.set_ylabel(f"success {d} [%]")
+    axes[0, 0].legend(fontsize=7)
+    return save_figure(fig, path, FORMATS)
+
+
+def make_study_report(out: Path) -> Path:
+    """Write ``table.md``/``table.csv``, ``figure.png``/``.svg`` and ``report.md`` of the study in
+    ``out`` from ``out/study.json`` and the records."""
+    out = Path(out)
+    cfg = read_json(out / "study.json", StudyConfig)
+    cfg = dataclasses.replace(cfg, out=out)
+    records = read_records(cfg)
+    table_rows = rows(cfg, records)
+    md, text = table(table_rows)
+    atomic_write_text(out / "table.md", md + "\n")
+    atomic_write_text(out / "table.csv", text)
+    figure(table_rows, out / "figure")
+    machines = sorted({f"{r.machine.cpu} ({', '.join(r.machine.isa)})" for r in records})
+    report = "\n".join([
+        "# The reconstruction study", "",
+        f"Method `{cfg.method}` from one demonstration per seed; seeds "
+        f"{', '.join(map(str, cfg.seeds))}; {cfg.run.train.epochs} epochs; "
+        f"{cfg.run.eval_episodes} evaluation episodes per domain on seeds shared with the "
+        "expert. Success in % (mean over seeds, 95 % Student-t interval); expert gap in %.",
+        "", md, "", "![success against degradation](figure.png)", "",
+        f"{len(records)} records; measured on {'; '.join(machines)}.", ""])
+    atomic_write_text(out / "report.md", report)
+    return out / "report.md"
