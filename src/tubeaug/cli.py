@@ -213,6 +213,10 @@ CONFIG_COMMANDS = {
     "sweep": "The paper's evaluation protocol over methods and seeds (Tables I-III, Figures "
              "4-6 with `tubeaug report`); `--backend ray [--ray-address HOST:PORT]` for a "
              "cluster; rerun the same command to resume.",
+    "study": "The reconstruction study: a policy from one demonstration per seed, its tube "
+             "samples rendered from the true room, the seed's own reconstruction or a degraded "
+             "room, deployed with cameras that differ photometrically; table, figure and "
+             "report in the results folder; rerun the same command to resume.",
 }
 
 
@@ -222,6 +226,13 @@ def learn_cmd() -> None:
     the expert in both domains. Options: --preset NAME or --config FILE, --json, and any
     config field (see `tubeaug learn --help`)."""
     config_command("learn", [])  # pragma: no cover - `main` dispatches before tyro sees it
+
+
+@app.command(name="study")
+def study_cmd() -> None:
+    """The reconstruction study (mesh imperfections, deployment cameras, remedies). Options:
+    --preset NAME or --config FILE and any config field (see `tubeaug study --help`)."""
+    config_command("study", [])  # pragma: no cover - `main` dispatches before tyro sees it
 
 
 @app.command(name="sweep")
@@ -284,6 +295,15 @@ def config_command(name: str, argv: list[str]) -> None:
         result = run_learn(cfg, progress=not as_json)
         if as_json:
             print(dumps(result))
+        return
+    if name == "study":
+        from tubeaug.experiments.study import StudyConfig, run_study
+        from tubeaug.experiments.study_report import make_study_report
+
+        study, _ = config_cli(StudyConfig, "study", argv, "tubeaug study", CONFIG_COMMANDS[name],
+                              default_preset="reconstruction")
+        run_study(study)
+        print(f"wrote {make_study_report(study.out)}")
         return
     from tubeaug.experiments.sweep import run_sweep
     from tubeaug.experiments.sweep_config import SweepConfig

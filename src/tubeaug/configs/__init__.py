@@ -78,7 +78,8 @@ class Shortcut:
 
 
 def config_cli(cls: type[T], prefix: str, argv: Sequence[str], prog: str, summary: str,
-               shortcuts: Sequence[Shortcut] = ()) -> tuple[T, bool]:
+               shortcuts: Sequence[Shortcut] = (), default_preset: str = "quick"
+               ) -> tuple[T, bool]:
     """(config, --json given) from the command line ``argv`` (see the module docstring)."""
     first = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
     first.add_argument("--preset", default=None)
@@ -90,14 +91,15 @@ def config_cli(cls: type[T], prefix: str, argv: Sequence[str], prog: str, summar
         else:
             first.add_argument(sc.flag, action="store_const", const="", default=None)
     known, rest = first.parse_known_args(list(argv))
-    base = load_config(cls, prefix, known.preset, known.config)
+    base = load_config(cls, prefix, known.preset, known.config, default_preset)
     for sc in shortcuts:
         value = getattr(known, sc.flag.lstrip("-").replace("-", "_"))
         if value is not None:
             base = sc.apply(base, value)
     names = ", ".join(preset_names(prefix))
     extra = "".join(f" {sc.flag} {sc.help};" for sc in shortcuts)
-    description = (f"{summary} Start from --preset NAME ({names}; default quick) or --config "
+    description = (f"{summary} Start from --preset NAME ({names}; default {default_preset}) or "
+                   f"--config "
                    f"FILE (YAML with the same fields); --json prints the result as JSON;{extra} "
                    f"any field below overrides the loaded value.")
     cfg = tyro.cli(cls, default=base, args=rest, prog=prog, description=description)

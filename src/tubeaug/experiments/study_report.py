@@ -117,7 +117,8 @@ def figure(table_rows: list[StudyRow], path: Path) -> list[Path]:
                 ax.set_xlabel("level")
             if j == 0:
                 ax.set_ylabel(f"success {d} [%]")
-    axes[0, 0].legend(fontsize=7)
+    if families:
+        axes[0, 0].legend(fontsize=7)
     return save_figure(fig, path, FORMATS)
 
 

@@ -1,0 +1,46 @@
+"""The reconstruction study's machinery on a tiny study: trained and evaluation-only conditions,
+degraded augmentation worlds, resumable records, the table from the records."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from helpers import short
+
+from tubeaug.experiments.study import Condition, StudyConfig, read_records, run_study
+from tubeaug.experiments.study_report import make_study_report
+from tubeaug.learning.pipeline import RunConfig
+from tubeaug.learning.trainer import TrainConfig
+from tubeaug.sim.disturbances import Domain
+from tubeaug.vision.degradation import Degradation
+from tubeaug.vision.photometric import Photometric
+
+
+def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) -> None:
+    cfg = StudyConfig(
+        out=tmp_path / "study", method="vsa-2+bc", seeds=(0,), task=short(2.0), workers=1,
+        run=RunConfig(eval_episodes=2, train=TrainConfig(epochs=1, progress=False)),
+        conditions=(
+            Condition("true room", "reference"),
+            Condition("holes 30%", "holes", 0.3, augment="degraded",
+                      degrade=Degradation(holes=0.3, max_edge_m=1.0)),
+            Condition("dark camera", "camera gain", 0.5, deploy_camera=Photometric(gain=0.5),
+                      trained_as="true room"),
+        ))
+    records = {r.condition.name: r for r in run_study(cfg, say=lambda _m: None)}
+    assert set(records) == {"true room", "holes 30%", "dark camera"}
+    assert records["holes 30%"].augment_world == "true room, holes 30%"
+    assert records["dark camera"].training is None  # it evaluated the true room's policy
+    assert records["true room"].training is not None
+    for r in records.values():
+        assert r.evaluation[Domain.NOISE].policy.episodes == 2
+    stamp = (tmp_path / "study" / "holes-30" / "seed_0" / "record.json").stat().st_mtime_ns
+    again = run_study(cfg, say=lambda _m: None)  # finished records are read, not redone
+    assert len(again) == 3
+    assert (tmp_path / "study" / "holes-30" / "seed_0" / "record.json").stat().st_mtime_ns == stamp
+    report = make_study_report(tmp_path / "study")
+    table = (tmp_path / "study" / "table.csv").read_text().splitlines()
+    assert len(table) == 4 and table[1].startswith("true room,reference")
+    assert "dark camera" in report.read_text()
+    assert (tmp_path / "study" / "figure.png").stat().st_size > 1000
+    assert len(read_records(cfg)) == 3
