@@ -125,7 +125,10 @@ class FusionConfig:
             them; the detail is kept in the texture). Measured on the default demonstration:
             1,000 / 1,500 / 3,000 triangles render 1,200 / 980 / 670 images/s at 64 x 64 in one
             process on the loaded 2-core machine (the 12-triangle true room: 3,100) with
-            tube-view white fractions of 4.7 / 4.6 / 4.5 % and equal grey-level errors.
+            tube-view white fractions of 4.7 / 4.6 / 4.5 % and equal grey-level errors; 300
+            triangles (the default) render at 0.67 of the true room's rate pooled over 2
+            processes (1,500: 0.29), at 1.2 cm median / 3.0 cm p90 surface error (1,500:
+            1.1 / 2.6 cm) and 5.1 % white tube-view pixels (1,500: 4.6 %).
         min_coverage: a mesh covering less than this fraction of the flight footprint is an
             error, raised before any mesh is written.
     """
@@ -135,7 +138,7 @@ class FusionConfig:
     max_depth_m: float = 7.0
     min_weight: float = 2.0
     min_component_m2: float = 0.25
-    target_triangles: int = 1500
+    target_triangles: int = 300
     min_coverage: float = 0.05
 
     def __post_init__(self) -> None:
