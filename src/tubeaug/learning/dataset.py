@@ -11,7 +11,9 @@ visuomotor policy and the input of the state policy.
 Lazy mode decodes whole HDF5 chunks on demand into a per-process LRU cache (so datasets larger
 than memory work and a batch of neighbouring rows costs one decode); file handles are opened per
 process on first use, so ``DataLoader`` workers each get their own. In-memory mode loads every
-array once (for datasets that fit; ``in_memory=None`` decides from the uncompressed size).
+array once into one array per key, all groups concatenated (for datasets that fit;
+``in_memory=None`` decides from the uncompressed size); :meth:`PolicyDataset.tensors` shares
+them with torch without a copy, so a trainer gathers a batch with one index per array.
 ``dataset[i]`` gives one row, ``dataset[index_array]`` a batch (rows in the given order).
 """
 
@@ -71,6 +73,8 @@ class PolicyDataset(Dataset):
         if isinstance(paths, str | Path):
             paths = [paths]
         self.paths = tuple(Path(p) for p in paths)
+        self._options = {"demonstrations": demonstrations, "samples": samples,
+                         "cache_mb": cache_mb}
         require(len(self.paths) > 0, "dataset.paths", "no dataset file given")
         require(cache_mb > 0, "dataset.cache_mb", "must be positive")
         self._cache_limit = int(cache_mb * 2**20)
@@ -125,13 +129,39 @@ class PolicyDataset(Dataset):
         if in_memory is None:
             in_memory = nbytes <= memory_limit_mb * 2**20
         self.in_memory = bool(in_memory)
-        self._memory: list[dict[str, np.ndarray]] = []
+        self._memory: dict[str, np.ndarray] = {}
         if self.in_memory:
-            for s in self._sources:
-                with _guard(self.paths[s.file], f"read {s.group}"):
-                    arrays = group_arrays(self._file(s.file)[s.group])
-                    self._memory.append({k: self._cast(k, arrays[k][()]) for k in self.keys})
-            self.close()
+            self._load()
+
+    def _load(self) -> None:
+        """Read every group into one preallocated array per key (no concatenation copy)."""
+        for n, src in enumerate(self._sources):
+            lo = int(self._offsets[n])
+            with _guard(self.paths[src.file], f"read {src.group}"):
+                arrays = group_arrays(self._file(src.file)[src.group])
+                for k in self.keys:
+                    if k not in self._memory:
+                        dtype = np.uint8 if k == "image" else np.float32
+                        shape = (len(self), *arrays[k].shape[1:])
+                        self._memory[k] = np.empty(shape, dtype=dtype)
+                    self._memory[k][lo:lo + src.length] = self._cast(k, arrays[k][()])
+        self.close()
+
+    def to_memory(self) -> PolicyDataset:
+        """This dataset in memory: itself if it already is, else a new in-memory copy."""
+        if self.in_memory:
+            return self
+        return PolicyDataset(self.paths, images=self.has_image, in_memory=True, **self._options)
+
+    def tensors(self) -> dict[str, torch.Tensor]:
+        """Every row as torch tensors sharing the in-memory arrays (no copy): image uint8
+        (len, 1, H, W), the rest float32.
+
+        Raises:
+            ConfigError: the dataset is read lazily (see :meth:`to_memory`).
+        """
+        require(self.in_memory, "dataset.in_memory", "tensors() needs an in-memory dataset")
+        return {k: torch.from_numpy(self._memory[k]) for k in self.keys}
 
     # -- bookkeeping -------------------------------------------------------------------------
     def __len__(self) -> int:
@@ -186,8 +216,6 @@ class PolicyDataset(Dataset):
         return block
 
     def _rows(self, s: int, key: str, rows: np.ndarray) -> np.ndarray:
-        if self.in_memory:
-            return self._memory[s][key][rows]
         c = self._sources[s].chunk_rows
         cids = rows // c
         first = int(cids[0])
@@ -208,6 +236,8 @@ class PolicyDataset(Dataset):
         if idx.size and (idx.min() < 0 or idx.max() >= n):
             raise ConfigError("dataset.index", f"indices must lie in [0, {n}), got "
                                                f"[{idx.min()}, {idx.max()}]")
+        if self.in_memory:
+            return {k: self._memory[k][idx] for k in self.keys}
         src = np.searchsorted(self._offsets, idx, side="right") - 1
         local = idx - self._offsets[src]
         uniq = np.unique(src)
