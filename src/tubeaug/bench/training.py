@@ -1,0 +1,352 @@
+"""Training throughput: the fast path against the previous one (fp32, batch 32), in one run.
+
+Every configuration trains the default visuomotor policy (~0.48 M parameters, 64x64 images)
+through :func:`tubeaug.learning.trainer.train` on the same HDF5 file (written with
+:func:`tubeaug.learning.data.write_dataset` from :func:`~tubeaug.learning.synthetic.
+regression_samples`), one epoch per timed block, so the numbers include the real data path.
+Each configuration runs in its own worker process (the CPU tuning of the fast path changes
+process-wide state that the baseline must not inherit); the parent lets one worker at a time
+run a block, alternating the configurations ``repeats`` times, and reports medians, so a
+neighbour's load shifts every configuration alike. Results:
+
+- ``train_samples_per_s``: the fast path (``TrainConfig`` defaults, ``batch_size``);
+- ``train_samples_per_s_fp32_b32``: the previous path: fp32, batch 32, contiguous layout,
+  torch's default Adam, no runtime tuning (what ``train()`` did before the fast path; its batches
+  now come from the same in-memory gather, which was and is ~1-2 % of a step);
+- ``train_speedup``: their ratio; optional ``train_samples_per_s_<name>`` for extra
+  configurations (``fast_b32``: the fast path at the paper's batch, ``fast_2threads``,
+  ``fast_lazy``: chunk-cached HDF5 reads instead of in-memory tensors);
+- ``*_cpu_share``: CPU seconds per wall second of a block (< 1: the core was shared);
+- ``profile_*``: where a fast-path step's time goes (data gather, forward, backward, optimiser
+  step; fractions of wall time, measured on the same engine ``train()`` uses) and the top
+  operators by self CPU time;
+- context: ``precision`` (resolved), ``threads``, ``batch_size``, ``cpu_model``, ``cpu_flags``,
+  ``cpu_native_bf16``, ``load_avg_1min_start`` / ``_end``, ``torch_version``.
+
+:func:`learning_quality` measures what a batch size and learning rate learn for a fixed number of
+samples (validation loss through ``train()``) on the regression task and on
+:func:`tube_like_samples`, a dataset with the structure of tube-augmented data.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing as mp
+import os
+import platform
+import tempfile
+import time
+from multiprocessing.connection import Connection
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+DEFAULT_BATCH = 256
+BASELINE = {"precision": "fp32", "batch_size": 32, "channels_last": False,
+            "fused_optimizer": False, "tune_runtime": False}
+_EXTRA = {
+    "fast_b32": {"batch_size": 32},
+    "fast_2threads": {"threads": 2},
+    "fast_lazy": {"in_memory": False},
+}
+_FLAGS = ("avx2", "avx512f", "avx512bw", "avx512vl", "avx512_vnni", "avx512_bf16", "amx_tile",
+          "amx_bf16", "amx_fp16", "asimd", "sve", "bf16")
+
+
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def _worker(conn: Connection, path: str, overrides: dict[str, Any], seed: int) -> None:
+    """Serve "block" (one timed epoch through train()) and "profile" requests until "stop"."""
+    import torch
+
+    from tubeaug.learning.policy import VisuomotorPolicy
+    from tubeaug.learning.trainer import TrainConfig, resolve_precision, train
+
+    cfg = TrainConfig(epochs=1, val_fraction=0.0, progress=False, seed=seed, **overrides)
+    torch.set_num_threads(cfg.threads)
+    with tempfile.TemporaryDirectory(prefix="tubeaug-bench-train-") as tmp:
+        n = 0
+        while True:
+            cmd = conn.recv()
+            if cmd == "stop":
+                break
+            if isinstance(cmd, tuple) and cmd[0] == "profile":
+                conn.send(_profile(path, cfg, seed, steps=cmd[1]))
+                continue
+            torch.manual_seed(seed)
+            policy = VisuomotorPolicy()
+            n += 1
+            c0, w0 = time.process_time(), time.perf_counter()
+            result = train(policy, path, cfg, Path(tmp) / f"run{n}")
+            share = (time.process_time() - c0) / (time.perf_counter() - w0)
+            conn.send({"samples_per_s": result.history[-1].samples_per_s, "cpu_share": share,
+                       "precision": resolve_precision(cfg.precision, cfg.device)})
+
+
+def _profile(path: str, cfg: Any, seed: int, steps: int) -> dict[str, Any]:
+    """Phase fractions of ``steps`` fast-path steps and the top operators of 10 more."""
+    import torch
+    from torch.profiler import ProfilerActivity, profile
+
+    from tubeaug.learning.policy import VisuomotorPolicy
+    from tubeaug.learning.trainer import (
+        StepEngine,
+        _as_dataset,
+        _runtime,
+        epoch_batches,
+        resolve_precision,
+    )
+
+    torch.manual_seed(seed)
+    policy = VisuomotorPolicy()
+    dataset = _as_dataset(path, policy, cfg)
+    rows = np.arange(len(dataset))
+    policy.fit_normalization(dataset.statistics(rows))
+    engine = StepEngine(policy, dataset, cfg, resolve_precision(cfg.precision, cfg.device))
+    batches = epoch_batches(dataset, rows, cfg, 0)
+    batches = [batches[i % len(batches)] for i in range(steps + 15)]
+    times = np.zeros(4)
+    policy.train()
+    with _runtime(cfg):
+        for i, b in enumerate(batches[:steps + 5]):
+            t = [time.perf_counter()]
+            batch = engine.gather(b)
+            t.append(time.perf_counter())
+            total, _, _ = engine.forward(batch)
+            t.append(time.perf_counter())
+            engine.backward(total)
+            t.append(time.perf_counter())
+            engine.step()
+            t.append(time.perf_counter())
+            if i >= 5:  # warm-up steps excluded
+                times += np.diff(t)
+        with profile(activities=[ProfilerActivity.CPU]) as prof:
+            for b in batches[steps + 5:]:
+                total, _, _ = engine.forward(engine.gather(b))
+                engine.backward(total)
+                engine.step()
+    frac = times / times.sum()
+    ops = sorted(prof.key_averages(), key=lambda e: e.self_cpu_time_total, reverse=True)
+    all_us = sum(e.self_cpu_time_total for e in ops)
+    top = "; ".join(f"{e.key} {100 * e.self_cpu_time_total / all_us:.1f}%" for e in ops[:10])
+    return {"profile_data_frac": float(frac[0]), "profile_forward_frac": float(frac[1]),
+            "profile_backward_frac": float(frac[2]), "profile_optimizer_frac": float(frac[3]),
+            "profile_ms_per_step": float(1e3 * times.sum() / steps), "profile_top_ops": top}
+
+
+LR_RULES = ("const", "sqrt", "linear")
+
+
+def scaled_lr(batch_size: int, rule: str, base_lr: float = 1e-3, base_batch: int = 32) -> float:
+    """Learning rate for ``batch_size``: ``base_lr`` (const), scaled by sqrt(B / 32) or B / 32."""
+    ratio = batch_size / base_batch
+    return base_lr * {"const": 1.0, "sqrt": ratio**0.5, "linear": ratio}[rule]
+
+
+def tube_like_samples(steps: int, per_step: int, seed: int, image_size: int = 64,
+                      window: int = 31) -> Any:
+    """Samples shaped like tube-augmented data: ``per_step`` states drawn in a box around each
+    step of a smooth trajectory, sharing that step's reference window; the label is a fixed
+    feedback/feedforward law of the state and the window, clipped to U.
+
+    The image shows the state's horizontal position (a spot); o_other is the velocity, roll and
+    pitch; the height is not observed, so part of the label is not predictable (as with real
+    data, the validation loss has a floor). Validation splits by steps hold out whole clusters.
+    """
+    from tubeaug.learning.policy import PolicyConfig
+    from tubeaug.learning.records import AugmentedSamples
+    from tubeaug.learning.synthetic import fake_demonstration, spot_images
+
+    demo = fake_demonstration(steps, seed, image_size=image_size, window=window, images=False)
+    rng = np.random.default_rng([seed, 0x70BE])
+    step = np.repeat(np.arange(steps), per_step)
+    half = np.array([0.25, 0.25, 0.1, 0.3, 0.3, 0.1, 0.1, 0.1])
+    x = demo.x_bar[step] + half * rng.uniform(-1.0, 1.0, (len(step), len(half)))
+    ref = demo.reference[step]
+    err = ref[:, 0] - x
+    ahead = ref[:, min(10, window - 1)] - ref[:, 0]
+    u = np.stack([0.4 * err[:, 0] + 0.3 * err[:, 3] + 0.5 * ahead[:, 3],
+                  0.4 * err[:, 1] + 0.3 * err[:, 4] + 0.5 * ahead[:, 4],
+                  1.0 * err[:, 2] + 0.5 * err[:, 5] + 0.5 * ahead[:, 5]], axis=1)
+    cfg = PolicyConfig()
+    u = np.clip(u, cfg.u_lower, cfg.u_upper)
+    image = spot_images(0.5 + 0.3 * np.tanh(x[:, :2]), image_size)
+    return AugmentedSamples(other=x[:, 3:], reference=ref, u=u, x_target=x, source_step=step,
+                            image=image, seed=seed)
+
+
+def learning_quality(batch_sizes: tuple[int, ...] = (32, 64, 128, 256, 512),
+                     rules: tuple[str, ...] = ("sqrt",), datasets: tuple[str, ...] = (
+                         "regression", "tube"), epochs: int = 8, samples: int = 16384,
+                     seed: int = 0, **train_overrides: Any) -> list[dict[str, Any]]:
+    """Train the default visuomotor policy for ``epochs`` epochs of ``samples`` rows per
+    (dataset, batch size, learning-rate rule) and return one record per run: validation losses
+    (normalised MSE, whole steps held out) after every epoch, the final one and the best, and the
+    median training throughput over the epochs after the first."""
+    import torch
+
+    from tubeaug.errors import require
+    from tubeaug.learning.data import write_dataset
+    from tubeaug.learning.policy import VisuomotorPolicy
+    from tubeaug.learning.synthetic import regression_samples
+    from tubeaug.learning.trainer import TrainConfig, train
+
+    require(set(rules) <= set(LR_RULES), "bench.rules", f"must be among {LR_RULES}")
+    require(set(datasets) <= {"regression", "tube"}, "bench.datasets",
+            "must be among ('regression', 'tube')")
+    out: list[dict[str, Any]] = []
+    with tempfile.TemporaryDirectory(prefix="tubeaug-bench-quality-") as tmp:
+        for name in datasets:
+            if name == "regression":
+                data = regression_samples(samples, seed, image_size=64)
+            else:
+                data = tube_like_samples(max(1, samples // 50), 50, seed)
+            path = write_dataset(Path(tmp) / f"{name}.h5", samples=[data])
+            for batch in batch_sizes:
+                for rule in rules:
+                    cfg = TrainConfig(epochs=epochs, batch_size=batch, lr=scaled_lr(batch, rule),
+                                      val_fraction=0.1, progress=False, seed=seed,
+                                      **train_overrides)
+                    torch.manual_seed(seed)
+                    t0 = time.perf_counter()
+                    res = train(VisuomotorPolicy(), path, cfg, Path(tmp) / f"{name}-{batch}-{rule}")
+                    hist = res.history
+                    out.append({
+                        "dataset": name, "batch_size": batch, "rule": rule, "lr": cfg.lr,
+                        "val_loss": hist[-1].val_loss, "val_u_loss": hist[-1].val_u_loss,
+                        "best_val_loss": min(r.val_loss for r in hist),
+                        "train_loss": hist[-1].train_loss,
+                        "val_curve": [round(r.val_loss, 5) for r in hist],
+                        "samples_per_s": float(np.median([r.samples_per_s for r in hist[1:]]
+                                                         or [hist[0].samples_per_s])),
+                        "seconds": time.perf_counter() - t0,
+                        "load_avg_1min": os.getloadavg()[0],
+                    })
+    return out
+
+
+def _ask(proc: Any, conn: Connection, request: Any) -> Any:
+    """Send ``request`` to a worker and wait for its answer; fail if the worker died."""
+    conn.send(request)
+    while not conn.poll(1.0):
+        if not proc.is_alive():
+            raise RuntimeError(f"benchmark worker exited with code {proc.exitcode}")
+    return conn.recv()
+
+
+def run(samples: int = 8192, repeats: int = 5, batch_size: int = DEFAULT_BATCH,
+        threads: int = 1, extra: tuple[str, ...] = ("fast_b32", "fast_2threads"),
+        profile: bool = True, profile_steps: int = 40, seed: int = 0) -> dict[str, Any]:
+    """Measure the fast and the previous training path in one run; returns a flat dict.
+
+    Args:
+        samples: rows of the synthetic HDF5 file (one epoch per timed block).
+        repeats: timed blocks per configuration, interleaved (after one untimed warm-up each).
+        batch_size: batch of the fast path.
+        threads: torch threads of the fast path and the baseline.
+        extra: more configurations to interleave, from ``fast_b32``, ``fast_2threads`` and
+            ``fast_lazy``.
+        profile: add the phase profile of the fast path (``profile_steps`` timed steps).
+        seed: seeds the data and the initialisation.
+    """
+    import torch
+
+    from tubeaug.errors import require
+    from tubeaug.learning.data import write_dataset
+    from tubeaug.learning.synthetic import regression_samples
+    from tubeaug.learning.trainer import TrainConfig, cpu_native_bf16
+
+    require(repeats >= 1, "bench.repeats", "must be >= 1")
+    require(profile_steps >= 1, "bench.profile_steps", "must be >= 1")
+    require(samples >= batch_size, "bench.samples", "must be at least one batch")
+    unknown = set(extra) - set(_EXTRA)
+    require(not unknown, "bench.extra", f"unknown {sorted(unknown)}; known: {sorted(_EXTRA)}")
+    fast = {"batch_size": batch_size, "threads": threads}
+    configs = {"fast": fast, "fp32_b32": {**BASELINE, "threads": threads}}
+    configs.update({name: {**fast, **_EXTRA[name]} for name in extra})
+    for overrides in configs.values():  # fail here on bad values, not inside a worker
+        TrainConfig(**overrides)
+    load_start = os.getloadavg()[0]
+    ctx = mp.get_context("spawn")
+    results: dict[str, list[dict[str, Any]]] = {name: [] for name in configs}
+    out: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory(prefix="tubeaug-bench-train-") as tmp:
+        path = write_dataset(Path(tmp) / "train.h5",
+                             samples=[regression_samples(samples, seed, image_size=64)])
+        workers: dict[str, tuple[Any, Connection]] = {}
+        try:
+            for name, overrides in configs.items():
+                parent, child = ctx.Pipe()
+                proc = ctx.Process(target=_worker, args=(child, str(path), overrides, seed),
+                                   daemon=True)
+                proc.start()
+                workers[name] = (proc, parent)
+            for rep in range(repeats + 1):
+                for name, (proc, conn) in workers.items():
+                    got = _ask(proc, conn, "block")
+                    if rep > 0:
+                        results[name].append(got)
+            if profile:
+                out.update(_ask(*workers["fast"], ("profile", profile_steps)))
+        finally:
+            for proc, conn in workers.values():
+                try:
+                    conn.send("stop")
+                except (BrokenPipeError, OSError):
+                    pass
+                proc.join(timeout=30)
+                if proc.is_alive():
+                    proc.terminate()
+    med = {name: float(np.median([r["samples_per_s"] for r in rs]))
+           for name, rs in results.items()}
+    out["train_samples_per_s"] = med["fast"]
+    out["train_samples_per_s_fp32_b32"] = med["fp32_b32"]
+    out["train_speedup"] = med["fast"] / med["fp32_b32"]
+    for name in extra:
+        out[f"train_samples_per_s_{name}"] = med[name]
+    for name, rs in results.items():
+        out[f"{name}_samples_per_s_all"] = [round(r["samples_per_s"], 1) for r in rs]
+        out[f"{name}_cpu_share"] = float(np.median([r["cpu_share"] for r in rs]))
+    out["precision"] = results["fast"][0]["precision"]
+    out["threads"] = threads
+    out["batch_size"] = batch_size
+    out["samples"] = samples
+    out["repeats"] = repeats
+    out["cpu_model"] = _cpu_model()
+    caps = {}
+    try:
+        caps = torch.cpu.get_capabilities()
+    except Exception:
+        pass
+    flags = set(_cpu_flags_list()) | {k for k, v in caps.items() if v is True}
+    out["cpu_flags"] = " ".join(f for f in _FLAGS if f in flags)
+    out["cpu_native_bf16"] = cpu_native_bf16()
+    out["load_avg_1min_start"] = float(load_start)
+    out["load_avg_1min_end"] = float(os.getloadavg()[0])
+    out["torch_version"] = torch.__version__
+    out["config_fast"] = dataclasses.asdict(TrainConfig(**fast))
+    return out
+
+
+def _cpu_flags_list() -> list[str]:
+    from tubeaug.learning.trainer import _cpu_flags
+
+    return sorted(_cpu_flags())
+
+
+if __name__ == "__main__":  # pragma: no cover - manual use
+    import json
+    import sys
+
+    kwargs = json.loads(sys.argv[1]) if len(sys.argv) > 1 else {}
+    print(json.dumps(run(**kwargs), indent=1))

@@ -1,0 +1,37 @@
+"""The training benchmark runs end to end (tiny sizes) and reports what it promises."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tubeaug.bench import training
+from tubeaug.errors import ConfigError
+
+
+@pytest.mark.slow  # worker processes import torch: ~20-50 s
+def test_run_reports_both_paths_and_the_profile() -> None:
+    out = training.run(samples=128, repeats=1, batch_size=64, extra=(), profile_steps=4)
+    for key in ("train_samples_per_s", "train_samples_per_s_fp32_b32"):
+        assert out[key] > 0, key
+    assert out["train_speedup"] == pytest.approx(
+        out["train_samples_per_s"] / out["train_samples_per_s_fp32_b32"])
+    assert out["precision"] in ("fp32", "bf16") and out["batch_size"] == 64
+    fracs = [out[f"profile_{k}_frac"] for k in ("data", "forward", "backward", "optimizer")]
+    assert all(0 <= f <= 1 for f in fracs) and sum(fracs) == pytest.approx(1.0)
+    assert "convolution" in out["profile_top_ops"]
+    assert out["cpu_model"] and isinstance(out["cpu_native_bf16"], bool)
+    with pytest.raises(ConfigError, match="bench.extra"):
+        training.run(samples=256, extra=("nope",))
+
+
+def test_tube_like_samples_and_learning_quality() -> None:
+    s = training.tube_like_samples(20, 5, seed=0)
+    assert len(s) == 100 and s.image.shape == (100, 1, 64, 64)
+    assert np.array_equal(s.source_step, np.repeat(np.arange(20), 5))
+    assert training.scaled_lr(128, "sqrt") == pytest.approx(2e-3)
+    assert training.scaled_lr(128, "linear") == pytest.approx(4e-3)
+    recs = training.learning_quality(batch_sizes=(32,), datasets=("tube",), epochs=2,
+                                     samples=300)
+    assert len(recs) == 1 and recs[0]["batch_size"] == 32
+    assert np.isfinite(recs[0]["val_loss"]) and len(recs[0]["val_curve"]) == 2
