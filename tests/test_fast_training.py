@@ -4,6 +4,7 @@ returns exactly what the lazy reader does."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -240,3 +241,20 @@ def test_callback_records_are_epoch_records(tmp_path: Path) -> None:
     got: list[EpochRecord] = []
     train(_new(), path, TrainConfig(epochs=1, progress=False), tmp_path / "r", callback=got.append)
     assert len(got) == 1 and got[0].samples_per_s > 0
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
+@pytest.mark.parametrize("precision", ["auto", "fp16"])
+def test_cuda_amp_trains(tmp_path: Path, precision: str) -> None:
+    path = _data(tmp_path, 400, seed=11)
+    cfg = TrainConfig(epochs=4, lr=3e-3, device="cuda", precision=precision, progress=False)
+    result = train(_new(), path, cfg, tmp_path / precision)
+    losses = [r.train_loss for r in result.history]
+    assert np.isfinite(losses).all() and losses[-1] < 0.5 * losses[0]
+    impl = _ckpt_impl(tmp_path / precision)
+    want = {"auto": "bf16" if torch.cuda.is_bf16_supported() else "fp16", "fp16": "fp16"}
+    assert impl["precision"] == want[precision]
+    # resumable with the scaler's state
+    more = train(_new(), path, dataclasses.replace(cfg, epochs=5), tmp_path / precision,
+                 resume=True)
+    assert len(more.history) == 5 and np.isfinite(more.history[-1].train_loss)

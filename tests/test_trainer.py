@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -151,8 +152,9 @@ def test_train_config_validation() -> None:
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
 def test_cuda_training_matches_cpu_closely(tmp_path: Path) -> None:
     path = _data(tmp_path, "c.h5", 300, seed=7)
-    cpu = train(_new(), path, QUICK, tmp_path / "cpu")
-    gpu = train(_new(), path, TrainConfig(epochs=3, progress=False, seed=5, device="cuda"),
-                tmp_path / "gpu")
+    # fp32 on both sides: precision "auto" would pick AMP on the GPU (and bf16 on some CPUs)
+    cpu = train(_new(), path, dataclasses.replace(QUICK, precision="fp32"), tmp_path / "cpu")
+    gpu = train(_new(), path, TrainConfig(epochs=3, progress=False, seed=5, device="cuda",
+                                          precision="fp32"), tmp_path / "gpu")
     for a, b in zip(cpu.policy.parameters(), gpu.policy.parameters(), strict=True):
         assert torch.allclose(a, b, atol=1e-3)
