@@ -15,7 +15,8 @@ neighbour's load shifts every configuration alike. Results:
   now come from the same in-memory gather, which was and is ~1-2 % of a step);
 - ``train_speedup``: their ratio; optional ``train_samples_per_s_<name>`` for extra
   configurations (``fast_b32``: the fast path at the paper's batch, ``fast_2threads``,
-  ``fast_lazy``: chunk-cached HDF5 reads instead of in-memory tensors);
+  ``fast_lazy``: chunk-cached HDF5 reads instead of in-memory tensors; ``no_tune``,
+  ``no_channels_last``, ``no_fused``: the fast path without that part);
 - ``*_cpu_share``: CPU seconds per wall second of a block (< 1: the core was shared);
 - ``profile_*``: where a fast-path step's time goes (data gather, forward, backward, optimiser
   step; fractions of wall time, measured on the same engine ``train()`` uses) and the top
@@ -49,6 +50,10 @@ _EXTRA = {
     "fast_b32": {"batch_size": 32},
     "fast_2threads": {"threads": 2},
     "fast_lazy": {"in_memory": False},
+    # the fast path without one of its parts (an ablation)
+    "no_tune": {"tune_runtime": False},
+    "no_channels_last": {"channels_last": False},
+    "no_fused": {"fused_optimizer": False},
 }
 _FLAGS = ("avx2", "avx512f", "avx512bw", "avx512vl", "avx512_vnni", "avx512_bf16", "amx_tile",
           "amx_bf16", "amx_fp16", "asimd", "sve", "bf16")
@@ -254,8 +259,8 @@ def run(samples: int = 8192, repeats: int = 5, batch_size: int = DEFAULT_BATCH,
         repeats: timed blocks per configuration, interleaved (after one untimed warm-up each).
         batch_size: batch of the fast path.
         threads: torch threads of the fast path and the baseline.
-        extra: more configurations to interleave, from ``fast_b32``, ``fast_2threads`` and
-            ``fast_lazy``.
+        extra: more configurations to interleave, from ``fast_b32``, ``fast_2threads``,
+            ``fast_lazy``, ``no_tune``, ``no_channels_last`` and ``no_fused``.
         profile: add the phase profile of the fast path (``profile_steps`` timed steps).
         seed: seeds the data and the initialisation.
     """
