@@ -48,6 +48,9 @@ BASELINE = {"precision": "fp32", "batch_size": 32, "channels_last": False,
             "fused_optimizer": False, "tune_runtime": False}
 _EXTRA = {
     "fast_b32": {"batch_size": 32},
+    "fast_b64": {"batch_size": 64},
+    "fast_b128": {"batch_size": 128},
+    "fast_b512": {"batch_size": 512},
     "fast_2threads": {"threads": 2},
     "fast_lazy": {"in_memory": False},
     # the fast path without one of its parts (an ablation)
@@ -193,11 +196,13 @@ def tube_like_samples(steps: int, per_step: int, seed: int, image_size: int = 64
 def learning_quality(batch_sizes: tuple[int, ...] = (32, 64, 128, 256, 512),
                      rules: tuple[str, ...] = ("sqrt",), datasets: tuple[str, ...] = (
                          "regression", "tube"), epochs: int = 8, samples: int = 16384,
-                     seed: int = 0, **train_overrides: Any) -> list[dict[str, Any]]:
+                     seed: int = 0, base_lr: float = 1e-3, **train_overrides: Any
+                     ) -> list[dict[str, Any]]:
     """Train the default visuomotor policy for ``epochs`` epochs of ``samples`` rows per
-    (dataset, batch size, learning-rate rule) and return one record per run: validation losses
-    (normalised MSE, whole steps held out) after every epoch, the final one and the best, and the
-    median training throughput over the epochs after the first."""
+    (dataset, batch size, learning-rate rule scaling ``base_lr`` from batch 32) and return one
+    record per run: validation losses (normalised MSE, whole steps held out) after every epoch,
+    the final one and the best, and the median training throughput over the epochs after the
+    first (not comparable between runs on a shared machine: use :func:`run` for that)."""
     import torch
 
     from tubeaug.errors import require
@@ -219,9 +224,9 @@ def learning_quality(batch_sizes: tuple[int, ...] = (32, 64, 128, 256, 512),
             path = write_dataset(Path(tmp) / f"{name}.h5", samples=[data])
             for batch in batch_sizes:
                 for rule in rules:
-                    cfg = TrainConfig(epochs=epochs, batch_size=batch, lr=scaled_lr(batch, rule),
-                                      val_fraction=0.1, progress=False, seed=seed,
-                                      **train_overrides)
+                    lr = scaled_lr(batch, rule, base_lr)
+                    cfg = TrainConfig(epochs=epochs, batch_size=batch, lr=lr, val_fraction=0.1,
+                                      progress=False, seed=seed, **train_overrides)
                     torch.manual_seed(seed)
                     t0 = time.perf_counter()
                     res = train(VisuomotorPolicy(), path, cfg, Path(tmp) / f"{name}-{batch}-{rule}")
