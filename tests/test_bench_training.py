@@ -16,6 +16,7 @@ def test_run_reports_both_paths_and_the_profile() -> None:
         assert out[key] > 0, key
     assert out["train_speedup"] == pytest.approx(
         out["train_samples_per_s"] / out["train_samples_per_s_fp32_b32"])
+    assert out["train_speedup_paired"] > 0
     assert out["precision"] in ("fp32", "bf16") and out["batch_size"] == 64
     fracs = [out[f"profile_{k}_frac"] for k in ("data", "forward", "backward", "optimizer")]
     assert all(0 <= f <= 1 for f in fracs) and sum(fracs) == pytest.approx(1.0)

@@ -13,9 +13,11 @@ neighbour's load shifts every configuration alike. Results:
 - ``train_samples_per_s_fp32_b32``: the previous path: fp32, batch 32, contiguous layout,
   torch's default Adam, no runtime tuning (what ``train()`` did before the fast path; its batches
   now come from the same in-memory gather, which was and is ~1-2 % of a step);
-- ``train_speedup``: their ratio; optional ``train_samples_per_s_<name>`` for extra
-  configurations (``fast_b32``: the fast path at the paper's batch, ``fast_2threads``,
-  ``fast_lazy``: chunk-cached HDF5 reads instead of in-memory tensors; ``no_tune``,
+- ``train_speedup``: their ratio (``train_speedup_paired``: the median of the ratios within
+  each repetition, less sensitive to load that drifts during the run);
+- optional ``train_samples_per_s_<name>`` for the extra configurations of :data:`EXTRA`
+  (``fast_b<B>``: the fast path at batch B, ``fast_2threads``, ``fast_lazy``: chunk-cached
+  HDF5 reads instead of in-memory tensors, ``fast_bf16``: bf16 forced; ``no_tune``,
   ``no_channels_last``, ``no_fused``: the fast path without that part);
 - ``*_cpu_share``: CPU seconds per wall second of a block (< 1: the core was shared);
 - ``profile_*``: where a fast-path step's time goes (data gather, forward, backward, optimiser
@@ -43,16 +45,18 @@ from typing import Any
 
 import numpy as np
 
-DEFAULT_BATCH = 256
+DEFAULT_BATCH = 128  # the recommended batch (docs/learning.md)
 BASELINE = {"precision": "fp32", "batch_size": 32, "channels_last": False,
             "fused_optimizer": False, "tune_runtime": False}
-_EXTRA = {
+EXTRA: dict[str, dict[str, Any]] = {
     "fast_b32": {"batch_size": 32},
     "fast_b64": {"batch_size": 64},
     "fast_b128": {"batch_size": 128},
+    "fast_b256": {"batch_size": 256},
     "fast_b512": {"batch_size": 512},
     "fast_2threads": {"threads": 2},
     "fast_lazy": {"in_memory": False},
+    "fast_bf16": {"precision": "bf16"},  # forced: emulated (slow) on CPUs without native bf16
     # the fast path without one of its parts (an ablation)
     "no_tune": {"tune_runtime": False},
     "no_channels_last": {"channels_last": False},
@@ -264,8 +268,7 @@ def run(samples: int = 8192, repeats: int = 5, batch_size: int = DEFAULT_BATCH,
         repeats: timed blocks per configuration, interleaved (after one untimed warm-up each).
         batch_size: batch of the fast path.
         threads: torch threads of the fast path and the baseline.
-        extra: more configurations to interleave, from ``fast_b32``, ``fast_2threads``,
-            ``fast_lazy``, ``no_tune``, ``no_channels_last`` and ``no_fused``.
+        extra: more configurations to interleave, names of :data:`EXTRA`.
         profile: add the phase profile of the fast path (``profile_steps`` timed steps).
         seed: seeds the data and the initialisation.
     """
@@ -279,11 +282,11 @@ def run(samples: int = 8192, repeats: int = 5, batch_size: int = DEFAULT_BATCH,
     require(repeats >= 1, "bench.repeats", "must be >= 1")
     require(profile_steps >= 1, "bench.profile_steps", "must be >= 1")
     require(samples >= batch_size, "bench.samples", "must be at least one batch")
-    unknown = set(extra) - set(_EXTRA)
-    require(not unknown, "bench.extra", f"unknown {sorted(unknown)}; known: {sorted(_EXTRA)}")
+    unknown = set(extra) - set(EXTRA)
+    require(not unknown, "bench.extra", f"unknown {sorted(unknown)}; known: {sorted(EXTRA)}")
     fast = {"batch_size": batch_size, "threads": threads}
     configs = {"fast": fast, "fp32_b32": {**BASELINE, "threads": threads}}
-    configs.update({name: {**fast, **_EXTRA[name]} for name in extra})
+    configs.update({name: {**fast, **EXTRA[name]} for name in extra})
     for overrides in configs.values():  # fail here on bad values, not inside a worker
         TrainConfig(**overrides)
     load_start = os.getloadavg()[0]
@@ -322,6 +325,10 @@ def run(samples: int = 8192, repeats: int = 5, batch_size: int = DEFAULT_BATCH,
     out["train_samples_per_s"] = med["fast"]
     out["train_samples_per_s_fp32_b32"] = med["fp32_b32"]
     out["train_speedup"] = med["fast"] / med["fp32_b32"]
+    # the ratio within each repetition (neighbouring blocks see similar load), then the median
+    out["train_speedup_paired"] = float(np.median(
+        [f["samples_per_s"] / b["samples_per_s"]
+         for f, b in zip(results["fast"], results["fp32_b32"], strict=True)]))
     for name in extra:
         out[f"train_samples_per_s_{name}"] = med[name]
     for name, rs in results.items():
