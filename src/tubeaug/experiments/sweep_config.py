@@ -19,7 +19,7 @@ BACKENDS = ("local", "ray")
 # Fields that change how a sweep runs, not what it computes: they may differ on a rerun.
 EXECUTION_FIELDS = ("methods", "seeds", "out", "backend", "ray_address", "ray_max_retries",
                     "workers", "cpus_per_task", "gpus_per_task", "device")
-EXECUTION_TRAIN_FIELDS = ("device", "threads", "num_workers", "progress")
+EXECUTION_TRAIN_FIELDS = ("device", "threads", "num_workers", "progress", "tensorboard")
 
 
 @dataclass(frozen=True)
@@ -149,6 +149,6 @@ def fingerprint(cfg: SweepConfig) -> dict[str, Any]:
         data.pop(key)
     for key in EXECUTION_TRAIN_FIELDS:
         data["run"]["train"].pop(key, None)
-    for key in ("rounds", "demos_per_round"):  # replaced by the schedules
+    for key in ("rounds", "demos_per_round", "tensorboard"):  # schedules; how it runs
         data["run"].pop(key)
     return data

@@ -41,6 +41,7 @@ from tqdm.auto import tqdm
 
 from tubeaug.errors import ConfigError, require
 from tubeaug.io import atomic_write_text
+from tubeaug.learning.board import Board
 from tubeaug.learning.dataset import PolicyDataset
 from tubeaug.learning.policy import (
     PolicyNet,
@@ -95,6 +96,8 @@ class TrainConfig:
             the large activation buffers are reused instead of page-faulted in at every step);
             during the run, freeze the garbage collector's existing objects and flush denormals
             to zero.
+        tensorboard: write each epoch's losses, learning rate and samples/s as TensorBoard
+            events into ``out_dir/tensorboard`` (``tensorboard --logdir`` on a parent folder).
     """
 
     lr: float = 1e-3
@@ -114,6 +117,7 @@ class TrainConfig:
     fused_optimizer: bool = True
     in_memory: bool | None = None
     tune_runtime: bool = True
+    tensorboard: bool = True
 
     def __post_init__(self) -> None:
         require(self.lr > 0, "train.lr", f"must be positive, got {self.lr}")
@@ -524,10 +528,16 @@ def train(policy: PolicyNet, datasets: PolicyDataset | str | Path | Sequence[str
             history = [EpochRecord(**r) for r in json.loads(state["history"])]
             start = int(state["epoch"])
             _set_rng_states(state["rng"])
-        with _runtime(cfg):
+        with _runtime(cfg), Board(out / "tensorboard", cfg.tensorboard, purge_step=start + 1
+                                  ) as board:
             for epoch in range(start, cfg.epochs):
                 record = _run_epoch(engine, train_rows, val_rows, epoch)
                 history.append(record)
+                board.scalars(record.epoch, {
+                    "train/loss": record.train_loss, "train/u_loss": record.train_u_loss,
+                    "train/aux_loss": record.train_aux_loss, "val/loss": record.val_loss,
+                    "val/u_loss": record.val_u_loss, "val/aux_loss": record.val_aux_loss,
+                    "train/lr": cfg.lr, "train/samples_per_s": record.samples_per_s})
                 ckpt = {"policy": policy_payload(policy),
                         "optimizer": engine.optimizer.state_dict(),
                         "epoch": epoch + 1, "rng": _rng_states(),
