@@ -24,7 +24,7 @@ from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import h5py
 import numpy as np
@@ -36,6 +36,14 @@ from tubeaug.learning.normalization import NormStats
 from tubeaug.learning.store import group_arrays, guard, open_checked
 
 KEYS = ("image", "other", "reference", "u", "state")
+
+
+class _Options(TypedDict):
+    """The constructor options an in-memory copy (:meth:`PolicyDataset.to_memory`) inherits."""
+
+    demonstrations: bool
+    samples: bool
+    cache_mb: float
 
 
 @dataclass(frozen=True)
@@ -73,8 +81,8 @@ class PolicyDataset(Dataset):
         if isinstance(paths, str | Path):
             paths = [paths]
         self.paths = tuple(Path(p) for p in paths)
-        self._options = {"demonstrations": demonstrations, "samples": samples,
-                         "cache_mb": cache_mb}
+        self._options: _Options = {"demonstrations": demonstrations, "samples": samples,
+                                   "cache_mb": cache_mb}
         require(len(self.paths) > 0, "dataset.paths", "no dataset file given")
         require(cache_mb > 0, "dataset.cache_mb", "must be positive")
         self._cache_limit = int(cache_mb * 2**20)
