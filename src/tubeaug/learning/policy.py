@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -114,6 +114,8 @@ class PolicyNet(nn.Module, ABC):
 
     architecture: ClassVar[str]
     input_keys: ClassVar[tuple[str, ...]]
+    u_lower: torch.Tensor  # buffer: lower corner of U
+    u_upper: torch.Tensor  # buffer: upper corner of U
 
     def __init__(self, config: PolicyConfig, trunk_width: int) -> None:
         super().__init__()
@@ -215,7 +217,7 @@ class StatePolicy(PolicyNet):
         return torch.cat([n.state.normalize(batch["state"]), ref], dim=1)
 
 
-ARCHITECTURES: dict[str, type[PolicyNet]] = {
+ARCHITECTURES: dict[str, Callable[[PolicyConfig], PolicyNet]] = {
     VisuomotorPolicy.architecture: VisuomotorPolicy,
     StatePolicy.architecture: StatePolicy,
 }
