@@ -303,7 +303,9 @@ class StepEngine:
         images = "image" in policy.input_keys
         self.memory_format = (torch.channels_last if cfg.channels_last and images
                               else torch.contiguous_format)
-        policy.to(device=self.device, memory_format=self.memory_format)
+        # Module.to takes a keyword memory_format (documented), which torch's overloads omit.
+        policy.to(device=self.device,
+                  memory_format=self.memory_format)  # type: ignore[call-overload]
         self.tensors: dict[str, torch.Tensor] | None = None
         if dataset.in_memory:
             self.tensors = dataset.tensors()
@@ -392,7 +394,9 @@ def _short(value: Any, limit: int = 240) -> str:
 
 
 def _rng_states() -> dict[str, Any]:
-    np_state = np.random.get_state()
+    np_state = np.random.get_state(legacy=True)
+    if not isinstance(np_state, tuple):  # the global generator is always the legacy MT19937
+        raise TypeError(f"unexpected numpy global RNG state {type(np_state).__name__}")
     states: dict[str, Any] = {
         "torch": torch.get_rng_state(),
         "numpy": [np_state[0], torch.from_numpy(np_state[1].astype(np.int64)), *np_state[2:]],
@@ -551,7 +555,8 @@ def train(policy: PolicyNet, datasets: PolicyDataset | str | Path | Sequence[str
                 if callback is not None:
                     callback(record)
     finally:
-        policy.to("cpu", memory_format=torch.contiguous_format)
+        # Module.to takes a keyword memory_format (documented), which torch's overloads omit.
+        policy.to("cpu", memory_format=torch.contiguous_format)  # type: ignore[call-overload]
     policy.eval()
     save_policy(policy, policy_path)
     return TrainResult(policy, tuple(history), policy_path, ckpt_path)
@@ -591,5 +596,8 @@ def _run_epoch(engine: StepEngine, train_rows: np.ndarray, val_rows: np.ndarray,
     if cfg.progress:
         tqdm.write(f"epoch {epoch + 1}/{cfg.epochs}: train {train_loss[0]:.4f} "
                    f"(u {train_loss[1]:.4f}, aux {train_loss[2]:.4f}), val {val[0]:.4f}")
-    return EpochRecord(epoch + 1, *map(float, train_loss), *val,
+    return EpochRecord(epoch + 1,
+                       train_loss=float(train_loss[0]), train_u_loss=float(train_loss[1]),
+                       train_aux_loss=float(train_loss[2]),
+                       val_loss=val[0], val_u_loss=val[1], val_aux_loss=val[2],
                        seconds=time.perf_counter() - t0, samples_per_s=len(train_rows) / t_train)
