@@ -39,9 +39,10 @@ import os
 import platform
 import tempfile
 import time
+from collections.abc import Mapping
 from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
@@ -63,9 +64,23 @@ from tubeaug.learning.trainer import (
 from tubeaug.machine import cpu_flags
 
 DEFAULT_BATCH = 128  # the recommended batch (docs/learning.md)
-BASELINE = {"precision": "fp32", "batch_size": 32, "channels_last": False,
-            "fused_optimizer": False, "tune_runtime": False}
-EXTRA: dict[str, dict[str, Any]] = {
+
+
+class Overrides(TypedDict, total=False):
+    """The :class:`TrainConfig` fields a benchmarked configuration sets (the rest: defaults)."""
+
+    batch_size: int
+    threads: int
+    precision: str
+    channels_last: bool
+    fused_optimizer: bool
+    in_memory: bool | None
+    tune_runtime: bool
+
+
+BASELINE: Overrides = {"precision": "fp32", "batch_size": 32, "channels_last": False,
+                       "fused_optimizer": False, "tune_runtime": False}
+EXTRA: dict[str, Overrides] = {
     "fast_b32": {"batch_size": 32},
     "fast_b64": {"batch_size": 64},
     "fast_b128": {"batch_size": 128},
@@ -94,7 +109,7 @@ def _cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-def _worker(conn: Connection, path: str, overrides: dict[str, Any], seed: int) -> None:
+def _worker(conn: Connection, path: str, overrides: Overrides, seed: int) -> None:
     """Serve "block" (one timed epoch through train()) and "profile" requests until "stop"."""
     import torch
 
@@ -274,8 +289,8 @@ def run(samples: int = 8192, repeats: int = 5, batch_size: int = DEFAULT_BATCH,
     require(samples >= batch_size, "bench.samples", "must be at least one batch")
     unknown = set(extra) - set(EXTRA)
     require(not unknown, "bench.extra", f"unknown {sorted(unknown)}; known: {sorted(EXTRA)}")
-    fast = {"batch_size": batch_size, "threads": threads}
-    configs = {"fast": fast, "fp32_b32": {**BASELINE, "threads": threads}}
+    fast: Overrides = {"batch_size": batch_size, "threads": threads}
+    configs: dict[str, Overrides] = {"fast": fast, "fp32_b32": {**BASELINE, "threads": threads}}
     configs.update({name: {**fast, **EXTRA[name]} for name in extra})
     for overrides in configs.values():  # fail here on bad values, not inside a worker
         TrainConfig(**overrides)
@@ -330,7 +345,7 @@ def run(samples: int = 8192, repeats: int = 5, batch_size: int = DEFAULT_BATCH,
     out["samples"] = samples
     out["repeats"] = repeats
     out["cpu_model"] = _cpu_model()
-    caps = {}
+    caps: Mapping[str, Any] = {}
     try:
         caps = torch.cpu.get_capabilities()
     except Exception:
