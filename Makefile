@@ -13,6 +13,7 @@ run: setup
 
 test: setup
 	$(VENV)/bin/ruff check src tests
+	$(VENV)/bin/mypy
 	$(PY) -m pytest -q
 
 test-slow: setup
@@ -20,6 +21,7 @@ test-slow: setup
 
 lint: setup
 	$(VENV)/bin/ruff check src tests
+	$(VENV)/bin/mypy
 
 bench: setup
 	$(VENV)/bin/tubeaug bench expert
