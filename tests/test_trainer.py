@@ -158,3 +158,17 @@ def test_cuda_training_matches_cpu_closely(tmp_path: Path) -> None:
                                           precision="fp32"), tmp_path / "gpu")
     for a, b in zip(cpu.policy.parameters(), gpu.policy.parameters(), strict=True):
         assert torch.allclose(a, b, atol=1e-3)
+
+
+def test_cosine_schedule_decays_from_lr_to_zero() -> None:
+    from tubeaug.learning.trainer import learning_rate
+
+    cfg = TrainConfig(lr=2e-3, epochs=4, lr_schedule="cosine", progress=False)
+    assert learning_rate(cfg, 0, 0, 10) == pytest.approx(2e-3)
+    assert learning_rate(cfg, 2, 0, 10) == pytest.approx(1e-3)  # half-way
+    assert learning_rate(cfg, 3, 9, 10) == pytest.approx(2e-3 * 0.5 * (1 + np.cos(np.pi * 0.975)))
+    steps = [learning_rate(cfg, e, i, 10) for e in range(4) for i in range(10)]
+    assert all(a > b for a, b in zip(steps, steps[1:], strict=False))
+    assert learning_rate(TrainConfig(lr=2e-3, progress=False), 3, 9, 10) == 2e-3
+    with pytest.raises(ConfigError, match="train.lr_schedule"):
+        TrainConfig(lr_schedule="step")

@@ -26,6 +26,7 @@ import ctypes
 import dataclasses
 import gc
 import json
+import math
 import platform
 import random
 import time
@@ -53,12 +54,13 @@ from tubeaug.learning.policy import (
 )
 from tubeaug.machine import cpu_flags
 
+LR_SCHEDULES = ("constant", "cosine")
 CHECKPOINT_NAME = "checkpoint.pt"
 POLICY_NAME = "policy.pt"
 HISTORY_NAME = "history.json"
 # Fields that change the result: a resumed run must use the same values.
-_RESULT_FIELDS = ("lr", "batch_size", "val_fraction", "aux_weight", "seed", "weight_decay",
-                  "shuffle_window")
+_RESULT_FIELDS = ("lr", "lr_schedule", "batch_size", "val_fraction", "aux_weight", "seed",
+                  "weight_decay", "shuffle_window")
 PRECISIONS = ("auto", "fp32", "bf16", "fp16")
 _DTYPES = {"bf16": torch.bfloat16, "fp16": torch.float16}
 
@@ -96,11 +98,15 @@ class TrainConfig:
             the large activation buffers are reused instead of page-faulted in at every step);
             during the run, freeze the garbage collector's existing objects and flush denormals
             to zero.
+        lr_schedule: "constant" (the paper's) or "cosine": the learning rate decays from
+            ``lr`` to 0 along a half cosine over all the run's steps (computed from the epoch and
+            the step, so a resumed run follows the same schedule).
         tensorboard: write each epoch's losses, learning rate and samples/s as TensorBoard
             events into ``out_dir/tensorboard`` (``tensorboard --logdir`` on a parent folder).
     """
 
     lr: float = 1e-3
+    lr_schedule: str = "constant"
     batch_size: int = 32
     epochs: int = 50
     val_fraction: float = 0.1
@@ -121,6 +127,8 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         require(self.lr > 0, "train.lr", f"must be positive, got {self.lr}")
+        require(self.lr_schedule in LR_SCHEDULES, "train.lr_schedule",
+                f"must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
         require(self.batch_size >= 1, "train.batch_size", f"must be >= 1, got {self.batch_size}")
         require(self.epochs >= 1, "train.epochs", f"must be >= 1, got {self.epochs}")
         require(0 <= self.val_fraction < 1, "train.val_fraction",
@@ -541,7 +549,8 @@ def train(policy: PolicyNet, datasets: PolicyDataset | str | Path | Sequence[str
                     "train/loss": record.train_loss, "train/u_loss": record.train_u_loss,
                     "train/aux_loss": record.train_aux_loss, "val/loss": record.val_loss,
                     "val/u_loss": record.val_u_loss, "val/aux_loss": record.val_aux_loss,
-                    "train/lr": cfg.lr, "train/samples_per_s": record.samples_per_s})
+                    "train/lr": engine.optimizer.param_groups[0]["lr"],
+                    "train/samples_per_s": record.samples_per_s})
                 ckpt = {"policy": policy_payload(policy),
                         "optimizer": engine.optimizer.state_dict(),
                         "epoch": epoch + 1, "rng": _rng_states(),
@@ -573,6 +582,14 @@ def _batches(engine: StepEngine, batches: list[np.ndarray]) -> Iterator[dict[str
             yield engine.gather(rows)
 
 
+def learning_rate(cfg: TrainConfig, epoch: int, step: int, steps_per_epoch: int) -> float:
+    """The learning rate of ``step`` of ``epoch`` (both from 0) under ``cfg.lr_schedule``."""
+    if cfg.lr_schedule == "constant":
+        return cfg.lr
+    done = (epoch * steps_per_epoch + step) / max(cfg.epochs * steps_per_epoch, 1)
+    return 0.5 * cfg.lr * (1.0 + math.cos(math.pi * done))
+
+
 def _run_epoch(engine: StepEngine, train_rows: np.ndarray, val_rows: np.ndarray, epoch: int
                ) -> EpochRecord:
     cfg, policy, device = engine.cfg, engine.policy, engine.device
@@ -583,6 +600,9 @@ def _run_epoch(engine: StepEngine, train_rows: np.ndarray, val_rows: np.ndarray,
     bar = tqdm(_batches(engine, batches), total=len(batches), disable=not cfg.progress,
                desc=f"epoch {epoch + 1}/{cfg.epochs}", leave=False)
     for i, batch in enumerate(bar):
+        lr = learning_rate(cfg, epoch, i, len(batches))
+        for group in engine.optimizer.param_groups:
+            group["lr"] = lr
         total, lu, lx = engine.forward(batch)
         engine.backward(total)
         engine.step()
