@@ -270,17 +270,21 @@ def _ask(proc: Any, conn: Connection, request: Any) -> Any:
 
 def run(samples: int = 8192, repeats: int = 5, batch_size: int = DEFAULT_BATCH,
         threads: int = 1, extra: tuple[str, ...] = ("fast_b32", "fast_2threads"),
-        profile: bool = True, profile_steps: int = 40, seed: int = 0) -> dict[str, Any]:
+        profile: bool = True, profile_steps: int = 40, seed: int = 0,
+        baseline_threads: int | None = None) -> dict[str, Any]:
     """Measure the fast and the previous training path in one run; returns a flat dict.
 
     Args:
         samples: rows of the synthetic HDF5 file (one epoch per timed block).
         repeats: timed blocks per configuration, interleaved (after one untimed warm-up each).
         batch_size: batch of the fast path.
-        threads: torch threads of the fast path and the baseline.
+        threads: torch threads of the fast path (and of the baseline unless
+            ``baseline_threads`` is given).
         extra: more configurations to interleave, names of :data:`EXTRA`.
         profile: add the phase profile of the fast path (``profile_steps`` timed steps).
         seed: seeds the data and the initialisation.
+        baseline_threads: torch threads of the previous path (default ``threads``): 1 compares
+            a fast path that uses all cores with the previous single-threaded default.
     """
     import torch
 
@@ -290,7 +294,9 @@ def run(samples: int = 8192, repeats: int = 5, batch_size: int = DEFAULT_BATCH,
     unknown = set(extra) - set(EXTRA)
     require(not unknown, "bench.extra", f"unknown {sorted(unknown)}; known: {sorted(EXTRA)}")
     fast: Overrides = {"batch_size": batch_size, "threads": threads}
-    configs: dict[str, Overrides] = {"fast": fast, "fp32_b32": {**BASELINE, "threads": threads}}
+    base_threads = threads if baseline_threads is None else baseline_threads
+    configs: dict[str, Overrides] = {"fast": fast,
+                                     "fp32_b32": {**BASELINE, "threads": base_threads}}
     configs.update({name: {**fast, **EXTRA[name]} for name in extra})
     for overrides in configs.values():  # fail here on bad values, not inside a worker
         TrainConfig(**overrides)
@@ -341,6 +347,7 @@ def run(samples: int = 8192, repeats: int = 5, batch_size: int = DEFAULT_BATCH,
         out[f"{name}_cpu_share"] = float(np.median([r["cpu_share"] for r in rs]))
     out["precision"] = results["fast"][0]["precision"]
     out["threads"] = threads
+    out["baseline_threads"] = base_threads
     out["batch_size"] = batch_size
     out["samples"] = samples
     out["repeats"] = repeats

@@ -201,6 +201,7 @@ class FoldedPolicy(nn.Module):
             for c in convs[1:]:
                 layers += [copy.deepcopy(c), nn.ReLU()]
             self.conv = nn.Sequential(*layers, nn.Flatten())
+            self.blur = copy.deepcopy(policy.blur)
             n_conv = (first_linear.in_features - _f64(n.other.mean).size
                       - window * _f64(n.reference.mean).size)
             segments = [(n_conv, None, 1), (_f64(n.other.mean).size, n.other, 1)]
@@ -219,7 +220,7 @@ class FoldedPolicy(nn.Module):
         """u (B, 3) before the clip to U and the state estimate (B, 8), from raw inputs."""
         if self.visual:
             image, other, reference = inputs
-            x = F.pad(image.to(torch.float32), self.pad, value=self.pad_value)
+            x = F.pad(self.blur(image.to(torch.float32)), self.pad, value=self.pad_value)
             z = torch.cat([self.conv(x), other, reference.flatten(1)], dim=1)
         else:
             state, reference = inputs

@@ -18,6 +18,7 @@ U pulls the output into U anyway.
 from __future__ import annotations
 
 import dataclasses
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -27,6 +28,7 @@ from typing import Any, ClassVar
 
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from tubeaug.dynamics.params import VehicleParams
 from tubeaug.dynamics.state import NU, NX
@@ -60,6 +62,10 @@ class PolicyConfig:
         u_upper: upper corner of U.
         min_std: floor of every normalisation std of physical quantities (SI units).
         image_min_std: floor of the image std [grey levels].
+        input_blur_px: a fixed Gaussian low-pass of the image before everything else, sigma
+            [px] (0: none). It removes the fine texture in which renders of a reconstructed
+            mesh (a blend of views, blurrier) differ from the camera's own images, so that a
+            policy trained on the former sees the same input from the latter.
     """
 
     image_size: int = 64
@@ -72,6 +78,7 @@ class PolicyConfig:
     u_upper: tuple[float, ...] = field(default_factory=lambda: _U_UPPER)
     min_std: float = 1e-2
     image_min_std: float = 1.0
+    input_blur_px: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("conv_channels", "conv_kernels", "conv_strides", "hidden", "u_lower",
@@ -96,6 +103,8 @@ class PolicyConfig:
                                   f"{self.u_lower} vs {self.u_upper}")
         require(self.min_std > 0, "policy.min_std", "must be positive")
         require(self.image_min_std > 0, "policy.image_min_std", "must be positive")
+        require(0 <= self.input_blur_px <= 8, "policy.input_blur_px",
+                f"must lie in [0, 8] px, got {self.input_blur_px}")
 
     def feature_side(self) -> int:
         """Side of the last conv layer's feature map [px]."""
@@ -175,6 +184,32 @@ class PolicyNet(nn.Module, ABC):
                      for k in self.input_keys)
 
 
+class GaussianBlur(nn.Module):
+    """A fixed (not trained) Gaussian low-pass of single-channel images (B, 1, H, W), edges
+    replicated; the identity for sigma 0. Its kernel is rebuilt from the config (a buffer that
+    is not saved) and is part of the exported ONNX graph."""
+
+    kernel: torch.Tensor
+
+    def __init__(self, sigma_px: float) -> None:
+        super().__init__()
+        self.sigma_px = float(sigma_px)
+        radius = int(math.ceil(3 * self.sigma_px)) if self.sigma_px > 0 else 0
+        x = torch.arange(-radius, radius + 1, dtype=torch.float64)
+        g = torch.exp(-0.5 * (x / max(self.sigma_px, 1e-12)) ** 2)
+        g = (g / g.sum()).to(torch.float32)
+        self.radius = radius
+        self.register_buffer("kernel", (g[:, None] * g[None, :])[None, None].clone(),
+                             persistent=False)  # derived from the config, not saved
+
+    def forward(self, image: torch.Tensor) -> torch.Tensor:
+        if self.radius == 0:
+            return image
+        r = self.radius
+        padded = F.pad(image, (r, r, r, r), mode="replicate")
+        return F.conv2d(padded, self.kernel.to(padded.dtype))
+
+
 class VisuomotorPolicy(PolicyNet):
     """pi(image, o_other, X_des) -> u, the paper's visuomotor policy (Fig. 3)."""
 
@@ -193,10 +228,11 @@ class VisuomotorPolicy(PolicyNet):
             convs += [nn.Conv2d(c_in, int(c), int(k), int(s), int(k) // 2), nn.ReLU()]
             c_in = int(c)
         self.conv = nn.Sequential(*convs, nn.Flatten())
+        self.blur = GaussianBlur(config.input_blur_px)
 
     def trunk(self, batch: Batch) -> torch.Tensor:
         n = self.normalizer
-        img = n.image.normalize(batch["image"].to(torch.float32))
+        img = n.image.normalize(self.blur(batch["image"].to(torch.float32)))
         ref = n.reference.normalize(batch["reference"]).flatten(1)
         return torch.cat([self.conv(img), n.other.normalize(batch["other"]), ref], dim=1)
 
