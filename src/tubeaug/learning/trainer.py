@@ -41,9 +41,10 @@ from torch.utils.data import DataLoader
 from tqdm.auto import tqdm
 
 from tubeaug.errors import ConfigError, require
-from tubeaug.io import atomic_write_text
+from tubeaug.io import atomic_write_text, to_jsonable
 from tubeaug.learning.board import Board
 from tubeaug.learning.dataset import PolicyDataset
+from tubeaug.learning.jitter import PhotometricJitter
 from tubeaug.learning.policy import (
     PolicyNet,
     atomic_torch_save,
@@ -60,7 +61,7 @@ POLICY_NAME = "policy.pt"
 HISTORY_NAME = "history.json"
 # Fields that change the result: a resumed run must use the same values.
 _RESULT_FIELDS = ("lr", "lr_schedule", "batch_size", "val_fraction", "aux_weight", "seed",
-                  "weight_decay", "shuffle_window")
+                  "weight_decay", "shuffle_window", "photometric")
 PRECISIONS = ("auto", "fp32", "bf16", "fp16")
 _DTYPES = {"bf16": torch.bfloat16, "fp16": torch.float16}
 
@@ -101,6 +102,8 @@ class TrainConfig:
         lr_schedule: "constant" (the paper's) or "cosine": the learning rate decays from
             ``lr`` to 0 along a half cosine over all the run's steps (computed from the epoch and
             the step, so a resumed run follows the same schedule).
+        photometric: photometric augmentation of each batch's images (a remedy for deployment
+            cameras that differ from the renders; :mod:`tubeaug.learning.jitter`); None: off.
         tensorboard: write each epoch's losses, learning rate and samples/s as TensorBoard
             events into ``out_dir/tensorboard`` (``tensorboard --logdir`` on a parent folder).
     """
@@ -123,6 +126,7 @@ class TrainConfig:
     fused_optimizer: bool = True
     in_memory: bool | None = None
     tune_runtime: bool = True
+    photometric: PhotometricJitter | None = None
     tensorboard: bool = True
 
     def __post_init__(self) -> None:
@@ -502,7 +506,7 @@ def train(policy: PolicyNet, datasets: PolicyDataset | str | Path | Sequence[str
     fingerprint = {"data": dataset.fingerprint(), "architecture": policy.architecture,
                    "policy_config": dataclasses.asdict(policy.config),
                    "train": {k: getattr(cfg, k) for k in _RESULT_FIELDS}, "impl": impl}
-    fingerprint = json.loads(json.dumps(fingerprint))  # tuples -> lists, as stored
+    fingerprint = json.loads(json.dumps(to_jsonable(fingerprint)))  # tuples -> lists, as stored
 
     state = None
     if ckpt_path.exists():
@@ -603,6 +607,11 @@ def _run_epoch(engine: StepEngine, train_rows: np.ndarray, val_rows: np.ndarray,
         lr = learning_rate(cfg, epoch, i, len(batches))
         for group in engine.optimizer.param_groups:
             group["lr"] = lr
+        if cfg.photometric is not None and "image" in batch:
+            seed = np.random.SeedSequence([cfg.seed, epoch, i]).generate_state(1)[0]
+            gen = torch.Generator().manual_seed(int(seed))
+            batch["image"] = cfg.photometric.apply(batch["image"].cpu(), gen).to(
+                batch["image"].device)
         total, lu, lx = engine.forward(batch)
         engine.backward(total)
         engine.step()

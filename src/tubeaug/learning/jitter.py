@@ -1,0 +1,73 @@
+"""Photometric augmentation during training: each batch's images seen through a random camera.
+
+A remedy for deployment cameras that differ from the renders (exposure, gain, response curve,
+blur, noise): a fraction ``p`` of a batch's images get a random gain, gamma and offset, a
+Gaussian blur (half of them) and Gaussian noise; the rest stay as rendered, so the clean case
+keeps its share of the training signal. Deterministic in (seed, epoch, step), so a resumed
+training jitters the same way.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch.nn import functional as F
+
+from tubeaug.errors import require
+
+
+@dataclass(frozen=True)
+class PhotometricJitter:
+    """Ranges of the random camera (uniform draws per image).
+
+    Attributes:
+        p: fraction of the images jittered.
+        gain: (low, high) factor on the normalised intensity.
+        gamma: (low, high) exponent of the normalised intensity.
+        offset: (low, high) added grey levels.
+        blur_px: sigma of the blur applied to half of the jittered images [px].
+        noise: largest standard deviation of the additive noise [grey levels].
+    """
+
+    p: float = 0.8
+    gain: tuple[float, float] = (0.7, 1.4)
+    gamma: tuple[float, float] = (0.7, 1.4)
+    offset: tuple[float, float] = (-15.0, 15.0)
+    blur_px: float = 1.0
+    noise: float = 6.0
+
+    def __post_init__(self) -> None:
+        require(0 <= self.p <= 1, "jitter.p", f"is a fraction, got {self.p}")
+        for name in ("gain", "gamma", "offset"):
+            lo, hi = getattr(self, name)
+            require(lo <= hi, f"jitter.{name}", f"needs low <= high, got {(lo, hi)}")
+        require(self.gain[0] > 0 and self.gamma[0] > 0, "jitter.gain",
+                "gain and gamma must be positive")
+        require(self.blur_px >= 0 and self.noise >= 0, "jitter.blur_px",
+                "blur and noise must be >= 0")
+
+    def apply(self, images: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+        """``images`` (B, 1, H, W) uint8 through random cameras (a new uint8 tensor)."""
+        b = images.shape[0]
+
+        def uniform(lo: float, hi: float) -> torch.Tensor:
+            return lo + (hi - lo) * torch.rand(b, 1, 1, 1, generator=generator)
+
+        on = (torch.rand(b, 1, 1, 1, generator=generator) < self.p).to(torch.float32)
+        x = images.to(torch.float32) / 255.0
+        x = x ** (1 + on * (uniform(*self.gamma) - 1))
+        x = x * (1 + on * (uniform(*self.gain) - 1)) * 255.0 + on * uniform(*self.offset)
+        if self.blur_px > 0:
+            r = int(torch.ceil(torch.tensor(3 * self.blur_px)))
+            k = torch.exp(-0.5 * (torch.arange(-r, r + 1, dtype=torch.float32)
+                                  / self.blur_px) ** 2)
+            k = (k / k.sum())
+            kernel = (k[:, None] * k[None, :])[None, None]
+            blurred = F.conv2d(F.pad(x, (r, r, r, r), mode="replicate"), kernel)
+            which = on * (torch.rand(b, 1, 1, 1, generator=generator) < 0.5).to(torch.float32)
+            x = which * blurred + (1 - which) * x
+        if self.noise > 0:
+            sigma = on * uniform(0.0, self.noise)
+            x = x + sigma * torch.randn(x.shape, generator=generator)
+        return x.round().clamp(0, 255).to(torch.uint8)

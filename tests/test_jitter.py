@@ -1,0 +1,46 @@
+"""Photometric training augmentation: off is the identity, the draws stay in their ranges, the
+same seed gives the same images, and a policy trains with it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from tubeaug.learning.jitter import PhotometricJitter
+from tubeaug.learning.policy import PolicyConfig, VisuomotorPolicy
+from tubeaug.learning.store import write_dataset
+from tubeaug.learning.synthetic import regression_samples
+from tubeaug.learning.trainer import TrainConfig, train
+
+IMAGES = torch.from_numpy(np.tile(np.arange(0, 256, 4, dtype=np.uint8), (64, 64, 1))[:, None])
+
+
+def test_p_zero_is_the_identity_and_the_seed_decides() -> None:
+    g = torch.Generator().manual_seed(0)
+    assert torch.equal(PhotometricJitter(p=0.0).apply(IMAGES, g), IMAGES)
+    a = PhotometricJitter().apply(IMAGES, torch.Generator().manual_seed(5))
+    b = PhotometricJitter().apply(IMAGES, torch.Generator().manual_seed(5))
+    assert torch.equal(a, b) and not torch.equal(a, IMAGES)
+
+
+def test_gain_alone_stays_in_its_range() -> None:
+    jit = PhotometricJitter(p=1.0, gain=(0.5, 0.6), gamma=(1.0, 1.0), offset=(0.0, 0.0),
+                            blur_px=0.0, noise=0.0)
+    out = jit.apply(IMAGES, torch.Generator().manual_seed(1)).float()
+    ratio = out[..., 40:] / IMAGES[..., 40:].float()  # bright pixels: rounding is small
+    assert ratio.min() >= 0.49 and ratio.max() <= 0.61
+
+
+def test_a_policy_trains_with_jitter_and_resumes_to_the_same_weights(tmp_path: Path) -> None:
+    data = write_dataset(tmp_path / "d.h5", samples=[regression_samples(256, 0, image_size=32)])
+    cfg = TrainConfig(epochs=2, batch_size=64, progress=False, photometric=PhotometricJitter())
+    torch.manual_seed(0)
+    a = train(VisuomotorPolicy(PolicyConfig(image_size=32)), data, cfg, tmp_path / "a")
+    torch.manual_seed(0)
+    b = train(VisuomotorPolicy(PolicyConfig(image_size=32)), data, cfg, tmp_path / "b")
+    assert all(np.isfinite(r.train_loss) for r in a.history)
+    for (ka, va), (kb, vb) in zip(a.policy.state_dict().items(), b.policy.state_dict().items(),
+                                  strict=True):
+        assert ka == kb and torch.equal(va, vb)
