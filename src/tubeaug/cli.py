@@ -123,7 +123,8 @@ def bench_render(json_: Annotated[bool, tyro.conf.arg(name="json")] = False,
 def bench_policy(json_: Annotated[bool, tyro.conf.arg(name="json")] = False) -> None:
     """Batch-1 latency and action error of the policy's inference options (torch, ONNX Runtime
     variants, OpenVINO if installed) timed interleaved with the expert (Table III), the default's
-    speed-up over the expert; training and augmentation samples/s.
+    speed-up over the expert; training samples/s, fast path vs fp32 batch 32 (train_speedup);
+    augmentation samples/s.
 
     Args:
         json_: print one JSON object.

@@ -18,9 +18,12 @@ III), and training throughput at batch 32, measured in one process.
   three rendered episodes and agents with the default and the previous ONNX runner acting in
   shadow on the same observations (:func:`tubeaug.bench.inference.in_loop`), and
   ``agent_speedup_vs_expert_loop``, the ratio of the expert's and the default agent's medians;
-- ``train_samples_per_s``: training steps (forward, backward, Adam) of the same network at
-  batch 32 through :func:`tubeaug.learning.trainer.train` on an in-memory synthetic dataset,
-  the second epoch (the first warms up), validation excluded;
+- ``train_samples_per_s`` (the fast path: batch 128, channels-last, fused Adam, in-memory
+  uint8 batches, bf16 where the CPU has it, ``train_threads`` threads),
+  ``train_samples_per_s_fp32_b32`` (the previous path: fp32, batch 32, one thread) and their
+  ratio ``train_speedup``: :func:`tubeaug.bench.training.run` through the real data path (an
+  HDF5 file read by :func:`tubeaug.learning.trainer.train`'s loader), interleaved in one run
+  (``train_*`` keys: all of its numbers, the phase profile included);
 - context: ``threads`` (torch intra-op threads used everywhere here), ``load_avg_1min`` (the
   machine's load when the run started: on a shared machine the numbers depend on it).
 
@@ -38,7 +41,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from tubeaug.bench import inference
+from tubeaug.bench import inference, training
 from tubeaug.dynamics.state import OTHER_INDEX
 from tubeaug.envs.task import Task, TaskConfig, build_task
 from tubeaug.learning.augment import AugmentConfig, TubeLaw, tube_augment
@@ -62,17 +65,22 @@ def _summary(prefix: str, seconds: np.ndarray) -> dict[str, float]:
 
 
 def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples: int = 3200,
-        seed: int = 0, error_samples: int = 200, torch_compile: bool = False) -> dict[str, Any]:
+        seed: int = 0, error_samples: int = 200, torch_compile: bool = False,
+        train_threads: int | None = None, train_repeats: int = 3) -> dict[str, Any]:
     """Measure policy latency and training throughput; returns a dict of numbers (the
     ``inference`` entry nested).
 
     Args:
         threads: torch intra-op threads and ONNX Runtime intra-op threads.
         repeats: timed batch-1 calls per candidate (after ``warmup`` untimed ones).
-        train_samples: synthetic training samples per epoch (two epochs are run).
+        train_samples: synthetic training samples per epoch of the network whose inference is
+            timed (two epochs).
         seed: seeds the network's initialisation and the synthetic data.
         error_samples: synthetic samples in the error check (besides the flight's steps).
         torch_compile: also measure ``torch.compile`` (about a minute of compilation).
+        train_threads: torch threads of the fast training path (default: all cores); the
+            previous path keeps its one thread.
+        train_repeats: timed epochs per training configuration.
     """
     load = os.getloadavg()[0]
     old_threads = torch.get_num_threads()
@@ -90,7 +98,10 @@ def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples:
     finally:
         torch.set_num_threads(old_threads)
     out: dict[str, Any] = {}
-    out["train_samples_per_s"] = float(result.history[-1].samples_per_s)
+    fast_threads = train_threads if train_threads is not None else (os.cpu_count() or 1)
+    speed = training.run(threads=fast_threads, baseline_threads=1, repeats=train_repeats,
+                         extra=("fast_b32",), seed=seed)
+    out.update({k if k.startswith("train_") else f"train_{k}": v for k, v in speed.items()})
     out["policy_params"] = float(result.policy.num_parameters())
     expert, task, demo = _expert_and_augmentation()
     out.update(expert)
