@@ -5,11 +5,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 from helpers import short
 
+from tubeaug.errors import ConfigError
 from tubeaug.experiments.study import Condition, StudyConfig, read_records, run_study
 from tubeaug.experiments.study_report import make_study_report
+from tubeaug.learning.jitter import PhotometricJitter
 from tubeaug.learning.pipeline import RunConfig
+from tubeaug.learning.policy import load_policy
 from tubeaug.learning.trainer import TrainConfig
 from tubeaug.sim.disturbances import Domain
 from tubeaug.vision.degradation import Degradation
@@ -23,7 +27,8 @@ def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) ->
         conditions=(
             Condition("true room", "reference"),
             Condition("holes 30%", "holes", 0.3, augment="degraded",
-                      degrade=Degradation(holes=0.3, max_edge_m=1.0)),
+                      degrade=Degradation(holes=0.3, max_edge_m=1.0), input_blur_px=1.5,
+                      photometric=PhotometricJitter(p=1.0)),
             Condition("dark camera", "camera gain", 0.5, deploy_camera=Photometric(gain=0.5),
                       trained_as="true room"),
         ))
@@ -32,6 +37,13 @@ def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) ->
     assert records["holes 30%"].augment_world == "true room, holes 30%"
     assert records["dark camera"].training is None  # it evaluated the true room's policy
     assert records["true room"].training is not None
+    # the remedies reach the trained network (its input low-pass) and the trainer (its jitter)
+    blurred = load_policy(tmp_path / "study" / "holes-30" / "seed_0" / "round_00" / "train"
+                          / "policy.pt")
+    assert blurred.config.input_blur_px == 1.5
+    plain = load_policy(tmp_path / "study" / "true-room" / "seed_0" / "round_00" / "train"
+                        / "policy.pt")
+    assert plain.config.input_blur_px == 0.0
     for r in records.values():
         assert r.evaluation[Domain.NOISE].policy.episodes == 2
     stamp = (tmp_path / "study" / "holes-30" / "seed_0" / "record.json").stat().st_mtime_ns
@@ -44,3 +56,9 @@ def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) ->
     assert "dark camera" in report.read_text()
     assert (tmp_path / "study" / "figure.png").stat().st_size > 1000
     assert len(read_records(cfg)) == 3
+
+
+def test_an_evaluation_only_condition_cannot_carry_remedies() -> None:
+    with pytest.raises(ConfigError, match="evaluation-only condition trains nothing"):
+        Condition("dark", "camera gain", 0.5, deploy_camera=Photometric(gain=0.5),
+                  trained_as="true room", input_blur_px=1.0)

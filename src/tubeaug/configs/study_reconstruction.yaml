@@ -1,5 +1,5 @@
 # The reconstruction study (docs/results/reconstruction/): VSA-100+BC from ONE demonstration per
-# seed, the quick main job's training (20 epochs), 20 evaluation episodes per domain in the
+# seed, the quick main job's training (10 epochs, batch 32), 20 evaluation episodes per domain in the
 # true room, 2 seeds. Conditions: where the tube samples' images come from (the true room, the
 # seed's own reconstruction, the true room degraded in one way at a few levels), the remedies
 # (random texture where the mesh has no surface; photometric invariance), and deployment
@@ -12,10 +12,14 @@ run:
   rounds: 1
   demos_per_round: 1
   eval_episodes: 20
-  train: {epochs: 20}
+  train: {epochs: 10, batch_size: 32}
 conditions:
   - {name: true room, family: reference}
+  - {name: true room + jitter, family: reference, series: remedy,
+     photometric: {p: 0.8}}
   - {name: reconstruction, family: reconstruction, level: 0, augment: reconstruction}
+  - {name: reconstruction + input blur 1.5 px, family: reconstruction, level: 0,
+     series: remedy, augment: reconstruction, input_blur_px: 1.5}
   - {name: reconstruction + fill, family: reconstruction, level: 0, series: remedy,
      augment: reconstruction, fill_unseen: true}
   - {name: "reconstruction, deployed in it", family: paper setting, augment: reconstruction,
@@ -60,3 +64,11 @@ conditions:
      deploy_camera: {blur_px: 1.5}, trained_as: true room}
   - {name: camera noise 8, family: "camera noise [grey levels]", level: 8,
      deploy_camera: {noise: 8.0}, trained_as: true room}
+  - {name: camera gain 0.6 + jitter, family: camera gain, level: 0.6, series: remedy,
+     deploy_camera: {gain: 0.6}, trained_as: true room + jitter}
+  - {name: camera gamma 1.4 + jitter, family: camera gamma, level: 1.4, series: remedy,
+     deploy_camera: {gamma: 1.4}, trained_as: true room + jitter}
+  - {name: camera blur 1.5 px + jitter, family: "camera blur [px]", level: 1.5,
+     series: remedy, deploy_camera: {blur_px: 1.5}, trained_as: true room + jitter}
+  - {name: camera noise 8 + jitter, family: "camera noise [grey levels]", level: 8,
+     series: remedy, deploy_camera: {noise: 8.0}, trained_as: true room + jitter}

@@ -31,6 +31,7 @@ from tubeaug.eval.records import PolicyEvaluation
 from tubeaug.experiments.backends import LocalBackend
 from tubeaug.experiments.sweep_config import available_cores
 from tubeaug.io import read_json, write_json
+from tubeaug.learning.jitter import PhotometricJitter
 from tubeaug.learning.methods import MethodSpec
 from tubeaug.learning.pipeline import (
     RoundRecord,
@@ -70,6 +71,10 @@ class Condition:
         deploy_in_reconstruction: fly the demonstration and evaluate in the reconstruction
             too (the paper's setting) instead of the true room.
         fill_unseen: remedy: random texture where the augmentation world has no surface.
+        input_blur_px: remedy: the policy's fixed Gaussian low-pass of its input image [px]
+            (``policy.input_blur_px``; 0: none), which removes the fine detail a
+            reconstruction gets wrong.
+        photometric: remedy: random cameras during training (``train.photometric``).
         deploy_camera: evaluate the policies of condition ``trained_as`` with this camera.
         trained_as: for an evaluation-only condition, whose policies it evaluates.
     """
@@ -82,6 +87,8 @@ class Condition:
     degrade: Degradation | None = None
     deploy_in_reconstruction: bool = False
     fill_unseen: bool = False
+    input_blur_px: float = 0.0
+    photometric: PhotometricJitter | None = None
     deploy_camera: Photometric | None = None
     trained_as: str | None = None
 
@@ -94,6 +101,11 @@ class Condition:
         require((self.deploy_camera is None) == (self.trained_as is None),
                 f"condition {self.name}.trained_as",
                 "an evaluation-only condition needs both deploy_camera and trained_as")
+        require(self.trained_as is None or (not self.fill_unseen and self.input_blur_px == 0
+                                            and self.photometric is None),
+                f"condition {self.name}.trained_as",
+                "an evaluation-only condition trains nothing: its remedies are those of the "
+                "condition it evaluates")
 
     @property
     def slug(self) -> str:
@@ -212,7 +224,10 @@ def run_study_task(task: StudyTask) -> StudyRecord:
     with Renderer(deploy_world, cfg.camera) as deploy:
         training = None
         if c.trains:
-            run = dataclasses.replace(cfg.run, fill_unseen=c.fill_unseen)
+            run = dataclasses.replace(
+                cfg.run, fill_unseen=c.fill_unseen,
+                policy=dataclasses.replace(cfg.run.policy, input_blur_px=c.input_blur_px),
+                train=dataclasses.replace(cfg.run.train, photometric=c.photometric))
             augment = Renderer(augment_world, cfg.camera) if augment_world is not None else None
             try:
                 training = run_method(

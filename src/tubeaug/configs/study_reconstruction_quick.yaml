@@ -1,0 +1,54 @@
+# The reconstruction study cut to about half an hour on 2 CPU cores (the run committed in
+# docs/results/reconstruction/): ONE seed, VSA-100+BC from one demonstration, the quick main
+# job's training (10 epochs, batch 32), 20 evaluation episodes per domain in the true room.
+# The full design (study_reconstruction.yaml: 2 seeds, more levels) is ~4x the cost.
+# Conditions: the augmentation world (true room, the seed's own reconstruction, the true room
+# degraded one way), the remedies (random texture where the mesh has no surface; a fixed input
+# low-pass; random cameras in training) and deployment cameras that differ photometrically
+# from the renders (evaluation-only: they re-fly trained policies).
+preset: reconstruction_quick
+out: runs/study-reconstruction-quick
+method: vsa-100+bc
+seeds: [0]
+run:
+  rounds: 1
+  demos_per_round: 1
+  eval_episodes: 20
+  train: {epochs: 10, batch_size: 32}
+conditions:
+  - {name: true room, family: reference}
+  - {name: true room + jitter, family: reference, series: remedy,
+     photometric: {p: 0.8}}
+  - {name: reconstruction, family: reconstruction, level: 0, augment: reconstruction}
+  - {name: reconstruction + fill, family: reconstruction, level: 0, series: remedy,
+     augment: reconstruction, fill_unseen: true}
+  - {name: reconstruction + input blur 1.5 px, family: reconstruction, level: 0,
+     series: remedy, augment: reconstruction, input_blur_px: 1.5}
+  - {name: "reconstruction, deployed in it", family: paper setting, augment: reconstruction,
+     deploy_in_reconstruction: true}
+  - {name: holes 30%, family: "holes [area fraction]", level: 0.3, augment: degraded,
+     degrade: {holes: 0.3, max_edge_m: 0.5}}
+  - {name: holes 30% + fill, family: "holes [area fraction]", level: 0.3, series: remedy,
+     augment: degraded, degrade: {holes: 0.3, max_edge_m: 0.5}, fill_unseen: true}
+  - {name: vertex noise 15 cm, family: "vertex noise [m]", level: 0.15, augment: degraded,
+     degrade: {vertex_noise_m: 0.15, max_edge_m: 0.5}}
+  - {name: texture blur 8 cm, family: "texture blur [m]", level: 0.08, augment: degraded,
+     degrade: {blur_m: 0.08}}
+  - {name: shifted 25 cm, family: "misalignment [m]", level: 0.25, augment: degraded,
+     degrade: {translation_m: [0.25, 0.0, 0.0]}}
+  - {name: camera gain 0.6, family: camera gain, level: 0.6, deploy_camera: {gain: 0.6},
+     trained_as: true room}
+  - {name: camera gain 0.6 + jitter, family: camera gain, level: 0.6, series: remedy,
+     deploy_camera: {gain: 0.6}, trained_as: true room + jitter}
+  - {name: camera gamma 1.4, family: camera gamma, level: 1.4, deploy_camera: {gamma: 1.4},
+     trained_as: true room}
+  - {name: camera gamma 1.4 + jitter, family: camera gamma, level: 1.4, series: remedy,
+     deploy_camera: {gamma: 1.4}, trained_as: true room + jitter}
+  - {name: camera blur 1.5 px, family: "camera blur [px]", level: 1.5,
+     deploy_camera: {blur_px: 1.5}, trained_as: true room}
+  - {name: camera blur 1.5 px + jitter, family: "camera blur [px]", level: 1.5,
+     series: remedy, deploy_camera: {blur_px: 1.5}, trained_as: true room + jitter}
+  - {name: camera noise 8, family: "camera noise [grey levels]", level: 8,
+     deploy_camera: {noise: 8.0}, trained_as: true room}
+  - {name: camera noise 8 + jitter, family: "camera noise [grey levels]", level: 8,
+     series: remedy, deploy_camera: {noise: 8.0}, trained_as: true room + jitter}
