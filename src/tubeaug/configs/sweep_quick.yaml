@@ -1,4 +1,4 @@
-# A reduced run of the paper's protocol that finishes in under an hour on 2 CPU cores
+# A reduced run of the paper's protocol that finishes in about a quarter of an hour on 2 CPU cores
 # (one worker per core); per-job costs in docs/evaluation.md. Reduced relative to the paper
 # (sweep_paper.yaml):
 #   - methods: 8 instead of 18: BC, DAgger, DR+BC, DR+DAgger, VSA-50+{BC,DAgger} (S = 50
@@ -6,8 +6,9 @@
 #   - seeds: 2 instead of 10 (the 95 % intervals are correspondingly wide);
 #   - baselines: M = 5 rounds of K = 4 demonstrations (20 in all) instead of 15 x 10 (150);
 #   - VSA/SA: M = 2, K = 1 as in the paper;
-#   - epochs: 20 instead of 50.
-# Unchanged: 20 evaluation episodes per domain on the shared seeds, batch 32, lr 1e-3,
+#   - training: 10 epochs instead of 50 at batch 32 (the paper's), at least 60,000 samples
+#     per round (the early baseline rounds have 1,200 rows), on the fast path.
+# Unchanged: 20 evaluation episodes per domain on the shared seeds, lr 1e-3,
 # full 30 s episodes, the same expert, environment and networks.
 preset: quick
 methods: [bc, dagger, dr+bc, dr+dagger, vsa-50+bc, vsa-50+dagger, sa-50+bc, sa-50+dagger]
@@ -19,7 +20,8 @@ backend: local
 run:
   eval_episodes: 20
   evaluate_every_round: true
+  min_train_samples: 60000
   train:
-    epochs: 20
+    epochs: 10
     batch_size: 32
     lr: 0.001
