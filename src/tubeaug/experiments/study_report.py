@@ -5,13 +5,15 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from tubeaug.eval.metrics import confidence_interval
+from tubeaug.eval.metrics import confidence_interval, wilson_interval
 from tubeaug.eval.plots import save_figure
+from tubeaug.eval.records import EpisodeStats
 from tubeaug.experiments.study import StudyConfig, StudyRecord, read_records
 from tubeaug.io import atomic_write_text, read_json
 from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS, Domain
@@ -23,6 +25,15 @@ def _ci(values: list[float], scale: float = 1.0) -> tuple[float, float, float]:
     return confidence_interval(np.asarray(values, dtype=float) * scale)
 
 
+def _pooled_success(stats: Iterable[EpisodeStats]) -> tuple[float, float, float]:
+    """Success rate [%] over the episodes of every seed, with its 95 % Wilson interval."""
+    stats = list(stats)
+    k = sum(round(s.success_rate * s.episodes) for s in stats)
+    n = sum(s.episodes for s in stats)
+    rate, lo, hi = wilson_interval(k, n)
+    return rate * 100.0, lo * 100.0, hi * 100.0
+
+
 @dataclass(frozen=True)
 class StudyRow:
     """One condition's statistics over its seeds.
@@ -30,7 +41,8 @@ class StudyRow:
     Attributes:
         condition, family, level, series: from the condition.
         seeds: records it rests on.
-        success: per domain, (mean, CI low, CI high) of the success rate [%].
+        success: per domain, the success rate [%] over every seed's episodes, with its 95 %
+            Wilson interval (low, high).
         gap: per domain, the mean expert gap [%] (over the seeds that have one).
     """
 
@@ -48,7 +60,7 @@ def rows(cfg: StudyConfig, records: list[StudyRecord]) -> list[StudyRow]:
     out = []
     for c in cfg.conditions:
         mine = [r for r in records if r.condition.name == c.name]
-        success = {d: _ci([r.evaluation[d].policy.success_rate for r in mine], 100.0)
+        success = {d: _pooled_success(r.evaluation[d].policy for r in mine)
                    for d in DEPLOYMENT_DOMAINS}
         gap = {d: _ci([r.evaluation[d].expert_gap for r in mine])[0] for d in DEPLOYMENT_DOMAINS}
         out.append(StudyRow(c.name, c.family, c.level, c.series, len(mine), success, gap))
@@ -86,13 +98,43 @@ def table(table_rows: list[StudyRow]) -> tuple[str, str]:
 
 
 def figure(table_rows: list[StudyRow], path: Path) -> list[Path]:
-    """Success against degradation level: one column per family with levels, one row per
-    deployment domain, a line per series, 95 % intervals as error bars, the true-room
-    reference dashed."""
+    """Success of every condition: one panel per deployment domain, one bar per condition in
+    the table's order (coloured by series: plain or remedy), 95 % intervals as error bars,
+    the true room's success dashed."""
+    import matplotlib.pyplot as plt
+
+    ref = next((r for r in table_rows if r.family == "reference"), None)
+    series = list(dict.fromkeys(r.series for r in table_rows))
+    y = np.arange(len(table_rows))[::-1]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 0.32 * len(table_rows) + 1.2), sharey=True,
+                             squeeze=False)
+    for ax, d in zip(axes[0], DEPLOYMENT_DOMAINS, strict=True):
+        val, lo, hi = (np.array([r.success[d][n] for r in table_rows]) for n in range(3))
+        err = np.nan_to_num(np.vstack([np.clip(val - lo, 0, None), np.clip(hi - val, 0, None)]))
+        colours = [f"C{series.index(r.series)}" for r in table_rows]
+        ax.barh(y, val, xerr=err, color=colours, capsize=2, height=0.7)
+        if ref is not None:
+            ax.axvline(ref.success[d][0], color="k", ls="--", lw=0.8)
+        ax.set_xlim(0, 103)
+        ax.set_xlabel(f"success {d} [%]")
+        ax.grid(axis="x", alpha=0.3)
+    axes[0, 0].set_yticks(y, [r.condition for r in table_rows], fontsize=7)
+    handles = [plt.Rectangle((0, 0), 1, 1, color=f"C{k}") for k in range(len(series))]
+    fig.legend(handles, series, fontsize=7, loc="upper center", ncol=len(series))
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / fig.get_figheight()))
+    return save_figure(fig, path, FORMATS)
+
+
+def level_figure(table_rows: list[StudyRow], path: Path) -> list[Path]:
+    """Success against degradation level: one column per family with two or more levels, one
+    row per deployment domain, a line per series, 95 % intervals as error bars, the
+    true-room reference dashed (nothing is written when no family has two levels)."""
     import matplotlib.pyplot as plt
 
     families = [f for f in dict.fromkeys(r.family for r in table_rows)
-                if sum(1 for r in table_rows if r.family == f) > 1]
+                if len({r.level for r in table_rows if r.family == f}) > 1]
+    if not families:
+        return []
     ref = next((r for r in table_rows if r.family == "reference"), None)
     cols = max(1, len(families))
     fig, axes = plt.subplots(2, cols, figsize=(3.2 * cols, 6), squeeze=False, sharey=True)
@@ -134,14 +176,18 @@ def make_study_report(out: Path) -> Path:
     atomic_write_text(out / "table.md", md + "\n")
     atomic_write_text(out / "table.csv", text)
     figure(table_rows, out / "figure")
+    levels = level_figure(table_rows, out / "figure_levels")
     machines = sorted({f"{r.machine.cpu} ({', '.join(r.machine.isa)})" for r in records})
     report = "\n".join([
         "# The reconstruction study", "",
         f"Method `{cfg.method}` from one demonstration per seed; seeds "
         f"{', '.join(map(str, cfg.seeds))}; {cfg.run.train.epochs} epochs; "
         f"{cfg.run.eval_episodes} evaluation episodes per domain on seeds shared with the "
-        "expert. Success in % (mean over seeds, 95 % Student-t interval); expert gap in %.",
-        "", md, "", "![success against degradation](figure.png)", "",
+        "expert. Success in % over every seed's episodes with its 95 % Wilson interval "
+        "(episodes treated as independent, so the seed-to-seed spread of training is not in "
+        "it); expert gap in % (mean over seeds).",
+        "", md, "", "![success per condition](figure.png)", "",
+        *(["![success against degradation level](figure_levels.png)", ""] if levels else []),
         f"{len(records)} records; measured on {'; '.join(machines)}.", ""])
     atomic_write_text(out / "report.md", report)
     return out / "report.md"
