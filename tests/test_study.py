@@ -8,9 +8,10 @@ from pathlib import Path
 import pytest
 from helpers import short
 
+from tubeaug.cli import main
 from tubeaug.errors import ConfigError
 from tubeaug.experiments.study import Condition, StudyConfig, read_records, run_study
-from tubeaug.experiments.study_report import make_study_report
+from tubeaug.experiments.study_report import archive_study, make_study_report
 from tubeaug.learning.jitter import PhotometricJitter
 from tubeaug.learning.pipeline import RunConfig
 from tubeaug.learning.policy import load_policy
@@ -56,6 +57,14 @@ def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) ->
     assert "dark camera" in report.read_text()
     assert (tmp_path / "study" / "figure.png").stat().st_size > 1000
     assert len(read_records(cfg)) == 3
+    # the archive holds the records only, and `tubeaug report` regenerates the same table
+    archive_study(tmp_path / "study", tmp_path / "archive")
+    kept = {p.suffix for p in (tmp_path / "archive").rglob("*") if p.is_file()}
+    assert kept <= {".json", ".md", ".csv", ".png", ".svg"}, kept
+    (tmp_path / "archive" / "table.csv").unlink()
+    assert main(["report", str(tmp_path / "archive")]) == 0
+    assert ((tmp_path / "archive" / "table.csv").read_text()
+            == (tmp_path / "study" / "table.csv").read_text())
 
 
 def test_an_evaluation_only_condition_cannot_carry_remedies() -> None:

@@ -398,16 +398,25 @@ def reconstruct_cmd(
 @app.command(name="report")
 def report_cmd(results_dir: tyro.conf.Positional[Path], archive: Path | None = None) -> None:
     """Tables I-III and Figures 4-6 (Markdown, CSV, PNG, SVG) of a sweep's results folder, in
-    its report/ folder.
+    its report/ folder; for a study's folder (it holds study.json), its table and figures.
 
     Args:
-        results_dir: the folder a `tubeaug sweep` wrote (it holds sweep.json).
-        archive: also copy the records (sweep.json, every job.json and Fig. 6 file; no
-            datasets or checkpoints) into this folder and write the report there, so that
-            `tubeaug report ARCHIVE` regenerates it from the records alone.
+        results_dir: the folder a `tubeaug sweep` (sweep.json) or `tubeaug study` (study.json)
+            wrote.
+        archive: also copy the records (sweep.json, every job.json and Fig. 6 file; a study's
+            records and reconstruction reports; no datasets, checkpoints or meshes) into this
+            folder and write the report there, so that `tubeaug report ARCHIVE` regenerates it
+            from the records alone.
     """
     from tubeaug.experiments.report import archive_records, make_report
+    from tubeaug.experiments.study import STUDY_FILE
+    from tubeaug.experiments.study_report import archive_study, make_study_report
 
+    if (Path(results_dir) / STUDY_FILE).is_file():
+        print(f"wrote {make_study_report(results_dir)}")
+        if archive is not None:
+            print(f"wrote {archive_study(results_dir, archive)}")
+        return
     print(f"wrote {make_report(results_dir)}")
     if archive is not None:
         print(f"wrote {archive_records(results_dir, archive)}")

@@ -53,6 +53,7 @@ from tubeaug.vision.renderer import Renderer
 from tubeaug.vision.world import WorldConfig
 
 RECORD_FILE = "record.json"
+STUDY_FILE = "study.json"
 AUGMENT_SOURCES = ("true", "reconstruction", "degraded")
 
 
@@ -269,7 +270,7 @@ def run_study(cfg: StudyConfig, say: Callable[[str], None] = print) -> list[Stud
     """Reconstruct each seed's demonstration (once), then run every (condition, seed) not
     finished earlier, trained conditions first; returns every record."""
     out = Path(cfg.out)
-    write_json(out / "study.json", cfg)
+    write_json(out / STUDY_FILE, cfg)
     meshes: dict[int, str] = {}
     needs_mesh = any(c.augment == "reconstruction" or c.deploy_in_reconstruction
                      for c in cfg.conditions)

@@ -14,8 +14,14 @@ import numpy as np
 from tubeaug.eval.metrics import confidence_interval, wilson_interval
 from tubeaug.eval.plots import save_figure
 from tubeaug.eval.records import EpisodeStats
-from tubeaug.experiments.study import StudyConfig, StudyRecord, read_records
-from tubeaug.io import atomic_write_text, read_json
+from tubeaug.experiments.study import (
+    RECORD_FILE,
+    STUDY_FILE,
+    StudyConfig,
+    StudyRecord,
+    read_records,
+)
+from tubeaug.io import atomic_write_bytes, atomic_write_text, read_json
 from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS, Domain
 
 FORMATS = ("png", "svg")
@@ -168,7 +174,7 @@ def make_study_report(out: Path) -> Path:
     """Write ``table.md``/``table.csv``, ``figure.png``/``.svg`` and ``report.md`` of the study in
     ``out`` from ``out/study.json`` and the records."""
     out = Path(out)
-    cfg = read_json(out / "study.json", StudyConfig)
+    cfg = read_json(out / STUDY_FILE, StudyConfig)
     cfg = dataclasses.replace(cfg, out=out)
     records = read_records(cfg)
     table_rows = rows(cfg, records)
@@ -191,3 +197,31 @@ def make_study_report(out: Path) -> Path:
         f"{len(records)} records; measured on {'; '.join(machines)}.", ""])
     atomic_write_text(out / "report.md", report)
     return out / "report.md"
+
+
+RECONSTRUCTION_FILES = ("report.json", "report.md", "contact_sheet.png")
+
+
+def archive_study(out: Path, dest: Path) -> Path:
+    """Copy a study's records (``study.json``, every condition's record, each seed's
+    reconstruction report and contact sheet; no datasets, checkpoints or meshes) into ``dest``
+    and write its report there: a small folder from which :func:`make_study_report` (``tubeaug
+    report DEST``) regenerates the table and figures.
+
+    Returns:
+        The path of the report.
+    """
+    out, dest = Path(out), Path(dest)
+    cfg = read_json(out / STUDY_FILE, StudyConfig)
+    atomic_write_bytes(dest / STUDY_FILE, (out / STUDY_FILE).read_bytes())
+    for c in cfg.conditions:
+        for seed in cfg.seeds:
+            rel = Path(c.slug) / f"seed_{seed}" / RECORD_FILE
+            if (out / rel).is_file():
+                atomic_write_bytes(dest / rel, (out / rel).read_bytes())
+    for seed in cfg.seeds:
+        rel = Path("reconstruction") / f"seed_{seed}"
+        for name in RECONSTRUCTION_FILES:
+            if (out / rel / name).is_file():
+                atomic_write_bytes(dest / rel / name, (out / rel / name).read_bytes())
+    return make_study_report(dest)
