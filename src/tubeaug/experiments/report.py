@@ -250,8 +250,9 @@ def archive_records(results_dir: Path, dest: Path) -> Path:
     return make_report(dest)
 
 
-def make_report(results_dir: Path) -> Path:
-    """Write the tables, figures and ``report.md`` of a sweep into ``results_dir/report``.
+def make_report(results_dir: Path, figures: bool = True) -> Path:
+    """Write the tables, figures and ``report.md`` of a sweep into ``results_dir/report``
+    (``figures=False``: the tables and ``report.md`` only, e.g. to audit committed tables).
 
     Returns:
         The path of ``report.md``.
@@ -268,11 +269,13 @@ def make_report(results_dir: Path) -> Path:
                            ("table_3", t3_md, t3_csv), ("curves", c_md, c_csv)):
         atomic_write_text(out / f"{name}.md", md + "\n")
         atomic_write_text(out / f"{name}.csv", text)
-    figure_curves(rows, "demonstrations", "demonstrations collected", out / "figure_4")
-    figure_curves(rows, "cumulative_time_s", "cumulative training time (collection + "
-                                             "training) [s]", out / "figure_5")
+    if figures:
+        figure_curves(rows, "demonstrations", "demonstrations collected", out / "figure_4")
+        figure_curves(rows, "cumulative_time_s", "cumulative training time (collection + "
+                                                 "training) [s]", out / "figure_5")
     best = best_method(methods)
-    fig6 = figure_trajectory(results_dir, best, out) if best is not None else None
+    fig6 = (figure_trajectory(results_dir, best, out, draw=figures) if best is not None
+            else None)
     text = report_markdown(sweep, methods, {"t1": t1_md, "t2": t2_md, "t3": t3_md,
                                             "paper": paper_comparison(methods)},
                            best_vsa=best_vsa, fig6=fig6)

@@ -56,16 +56,18 @@ def figure_curves(rows: list[dict[str, Any]], x_key: str, x_label: str, path: Pa
     return save_figure(fig, path, FORMATS)
 
 
-def figure_trajectory(results_dir: Path, best: MethodResults, out: Path
+def figure_trajectory(results_dir: Path, best: MethodResults, out: Path, draw: bool = True
                       ) -> dict[str, Any] | None:
     """Fig. 6: the best method's policy on the first wind evaluation episode of its first
-    finished seed (and the expert on the same episode). Returns what was plotted, or None."""
+    finished seed (and the expert on the same episode). Returns what was plotted (with
+    ``draw=False`` what would be, without drawing), or None."""
     for seed in sorted(best.finished):
         path = Path(results_dir) / best.name / f"seed_{seed}" / TRAJECTORY_FILE
         if not path.is_file():
             continue
         pair = EpisodePair.load(path)
-        pair.plot(out / "figure_6", f"{best.name} (seed {seed})", FORMATS)
+        if draw:
+            pair.plot(out / "figure_6", f"{best.name} (seed {seed})", FORMATS)
         return {"method": best.name, "seed": seed, "episode": pair.seed,
                 "outcome": pair.outcome, "expert_outcome": pair.expert_outcome}
     return None

@@ -1,0 +1,29 @@
+"""The committed results are regenerated, table for table, from their own records:
+``tubeaug report docs/results/<name>`` needs nothing but the records committed beside it."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from tubeaug.experiments.report import make_report
+
+RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
+COMPARED = ("table_1.csv", "table_1.md", "table_2.csv", "table_2.md", "table_3.csv",
+            "table_3.md", "curves.csv", "curves.md", "report.md")
+
+
+@pytest.mark.parametrize("name", ["standard"])
+def test_committed_sweep_tables_regenerate_from_the_committed_records(name: str,
+                                                                       tmp_path: Path) -> None:
+    committed = RESULTS / name
+    assert (committed / "sweep.json").is_file(), f"{committed} has no records"
+    copy = tmp_path / name
+    shutil.copytree(committed, copy, ignore=shutil.ignore_patterns("report"))
+    make_report(copy, figures=False)  # the tables and report.md; the figures are drawn from them
+    for file in COMPARED:
+        assert (copy / "report" / file).read_text() == (committed / "report" / file).read_text(), \
+            f"{name}/report/{file} differs from what its records give"
+
