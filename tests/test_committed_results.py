@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from tubeaug.experiments.report import make_report
+from tubeaug.experiments.study_report import make_study_report
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 COMPARED = ("table_1.csv", "table_1.md", "table_2.csv", "table_2.md", "table_3.csv",
@@ -27,3 +28,14 @@ def test_committed_sweep_tables_regenerate_from_the_committed_records(name: str,
         assert (copy / "report" / file).read_text() == (committed / "report" / file).read_text(), \
             f"{name}/report/{file} differs from what its records give"
 
+
+
+def test_committed_study_table_regenerates_from_the_committed_records(tmp_path: Path) -> None:
+    committed = RESULTS / "reconstruction"
+    assert (committed / "study.json").is_file(), f"{committed} has no records"
+    copy = tmp_path / "reconstruction"
+    shutil.copytree(committed, copy,
+                    ignore=shutil.ignore_patterns("table.*", "report.md", "figure*"))
+    make_study_report(copy)
+    for file in ("table.csv", "table.md", "report.md"):
+        assert (copy / file).read_text() == (committed / file).read_text(), file

@@ -12,7 +12,7 @@ real robot) unless the condition deploys in the reconstruction (the paper's sett
 simulator itself rendered from the reconstructed mesh).
 
 Each (condition, seed) leaves ``out/<condition>/seed_<s>/record.json`` (atomically; a rerun
-skips finished ones); each seed's reconstruction is made once, in ``out/reconstruction/seed_<s>``.
+skips finished ones); each seed's reconstruction is made once, in ``out/reconstructions/seed_<s>``.
 """
 
 from __future__ import annotations
@@ -54,6 +54,7 @@ from tubeaug.vision.world import WorldConfig
 
 RECORD_FILE = "record.json"
 STUDY_FILE = "study.json"
+MESH_DIR = "reconstructions"  # out/reconstructions/seed_<s>: each seed's reconstruction
 AUGMENT_SOURCES = ("true", "reconstruction", "degraded")
 
 
@@ -153,6 +154,9 @@ class StudyConfig:
                 f"must be a tube-augmented visuomotor method (vsa-S+...), got {self.method!r}")
         names = [c.name for c in self.conditions]
         require(len(set(names)) == len(names), "conditions", f"names repeat: {names}")
+        slugs = [c.slug for c in self.conditions]
+        require(len(set(slugs)) == len(slugs) and MESH_DIR not in slugs, "conditions",
+                f"names must give distinct folders other than {MESH_DIR!r}: {slugs}")
         trained = {c.name for c in self.conditions if c.trains}
         for c in self.conditions:
             require(c.trained_as is None or c.trained_as in trained,
@@ -279,7 +283,7 @@ def run_study(cfg: StudyConfig, say: Callable[[str], None] = print) -> list[Stud
                           policy_camera=cfg.camera,
                           seed=collection_seeds(seed, 0, cfg.run.demos_per_round)[0])
         report = reconstruct_demonstration(cfg.reconstruct, demo,
-                                           out / "reconstruction" / f"seed_{seed}")
+                                           out / MESH_DIR / f"seed_{seed}")
         meshes[seed] = report.mesh
         say(f"[study] seed {seed}: reconstruction {report.mesh}, coverage {report.coverage:.3f}")
     workers = cfg.workers if cfg.workers is not None else available_cores()

@@ -15,6 +15,7 @@ from tubeaug.eval.metrics import confidence_interval, wilson_interval
 from tubeaug.eval.plots import save_figure
 from tubeaug.eval.records import EpisodeStats
 from tubeaug.experiments.study import (
+    MESH_DIR,
     RECORD_FILE,
     STUDY_FILE,
     StudyConfig,
@@ -220,7 +221,7 @@ def archive_study(out: Path, dest: Path) -> Path:
             if (out / rel).is_file():
                 atomic_write_bytes(dest / rel, (out / rel).read_bytes())
     for seed in cfg.seeds:
-        rel = Path("reconstruction") / f"seed_{seed}"
+        rel = Path(MESH_DIR) / f"seed_{seed}"
         for name in RECONSTRUCTION_FILES:
             if (out / rel / name).is_file():
                 atomic_write_bytes(dest / rel / name, (out / rel / name).read_bytes())
