@@ -16,7 +16,7 @@ COMPARED = ("table_1.csv", "table_1.md", "table_2.csv", "table_2.md", "table_3.c
             "table_3.md", "curves.csv", "curves.md", "report.md")
 
 
-@pytest.mark.parametrize("name", ["quick", "standard"])
+@pytest.mark.parametrize("name", ["quick", "standard", "fp32-check"])
 def test_committed_sweep_tables_regenerate_from_the_committed_records(name: str,
                                                                        tmp_path: Path) -> None:
     committed = RESULTS / name
