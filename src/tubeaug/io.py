@@ -27,7 +27,7 @@ import os
 import socket
 import types
 import typing
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -69,6 +69,17 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
     return Path(path)
+
+
+def copy_records(src: str | Path, dest: str | Path, names: Iterable[str | Path]) -> list[Path]:
+    """Copy the files ``src/<name>`` that exist to ``dest/<name>`` (atomically, folders made);
+    returns the names copied. An archive of a run's small records (no datasets)."""
+    copied = []
+    for name in names:
+        if (Path(src) / name).is_file():
+            atomic_write_bytes(Path(dest) / name, (Path(src) / name).read_bytes())
+            copied.append(Path(name))
+    return copied
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:

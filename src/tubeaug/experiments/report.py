@@ -32,7 +32,7 @@ from tubeaug.experiments.results import (
     nanmean,
     success,
 )
-from tubeaug.io import atomic_write_bytes, atomic_write_text
+from tubeaug.io import atomic_write_text, copy_records
 from tubeaug.sim.disturbances import Domain
 
 # The paper's Table I (SV-C): baselines after 150 demonstrations, VSA after 2.
@@ -239,14 +239,10 @@ def archive_records(results_dir: Path, dest: Path) -> Path:
     """
     sweep = read_sweep(Path(results_dir))
     dest = Path(dest)
-    atomic_write_bytes(dest / SWEEP_FILE, (Path(results_dir) / SWEEP_FILE).read_bytes())
-    for method in sweep.methods:
-        for seed in sweep.seeds:
-            rel = Path(method) / f"seed_{seed}"
-            for name in (JOB_FILE, TRAJECTORY_FILE):
-                src = Path(results_dir) / rel / name
-                if src.is_file():
-                    atomic_write_bytes(dest / rel / name, src.read_bytes())
+    names: list[str | Path] = [SWEEP_FILE]
+    names += [Path(method) / f"seed_{seed}" / name for method in sweep.methods
+              for seed in sweep.seeds for name in (JOB_FILE, TRAJECTORY_FILE)]
+    copy_records(results_dir, dest, names)
     return make_report(dest)
 
 

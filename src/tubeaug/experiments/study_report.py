@@ -22,7 +22,7 @@ from tubeaug.experiments.study import (
     StudyRecord,
     read_records,
 )
-from tubeaug.io import atomic_write_bytes, atomic_write_text, read_json
+from tubeaug.io import atomic_write_text, copy_records, read_json
 from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS, Domain
 
 FORMATS = ("png", "svg")
@@ -35,7 +35,7 @@ def _ci(values: list[float], scale: float = 1.0) -> tuple[float, float, float]:
 def _pooled_success(stats: Iterable[EpisodeStats]) -> tuple[float, float, float]:
     """Success rate [%] over the episodes of every seed, with its 95 % Wilson interval."""
     stats = list(stats)
-    k = sum(round(s.success_rate * s.episodes) for s in stats)
+    k = sum(s.outcomes.get("success", 0) for s in stats)
     n = sum(s.episodes for s in stats)
     rate, lo, hi = wilson_interval(k, n)
     return rate * 100.0, lo * 100.0, hi * 100.0
@@ -214,15 +214,10 @@ def archive_study(out: Path, dest: Path) -> Path:
     """
     out, dest = Path(out), Path(dest)
     cfg = read_json(out / STUDY_FILE, StudyConfig)
-    atomic_write_bytes(dest / STUDY_FILE, (out / STUDY_FILE).read_bytes())
-    for c in cfg.conditions:
-        for seed in cfg.seeds:
-            rel = Path(c.slug) / f"seed_{seed}" / RECORD_FILE
-            if (out / rel).is_file():
-                atomic_write_bytes(dest / rel, (out / rel).read_bytes())
-    for seed in cfg.seeds:
-        rel = Path(MESH_DIR) / f"seed_{seed}"
-        for name in RECONSTRUCTION_FILES:
-            if (out / rel / name).is_file():
-                atomic_write_bytes(dest / rel / name, (out / rel / name).read_bytes())
+    names = [Path(STUDY_FILE)]
+    names += [Path(c.slug) / f"seed_{seed}" / RECORD_FILE for c in cfg.conditions
+              for seed in cfg.seeds]
+    names += [Path(MESH_DIR) / f"seed_{seed}" / name for seed in cfg.seeds
+              for name in RECONSTRUCTION_FILES]
+    copy_records(out, dest, names)
     return make_study_report(dest)
