@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from tubeaug.experiments.report import make_report
+from tubeaug.experiments.report import archive_records, make_report
 from tubeaug.experiments.study_report import make_study_report
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
@@ -39,3 +39,14 @@ def test_committed_study_table_regenerates_from_the_committed_records(tmp_path: 
     make_study_report(copy)
     for file in ("table.csv", "table.md", "report.md"):
         assert (copy / file).read_text() == (committed / file).read_text(), file
+
+
+def test_archiving_an_archive_copies_exactly_its_records(tmp_path: Path) -> None:
+    committed = RESULTS / "quick"
+    archive_records(committed, tmp_path / "again")
+    def records(root: Path) -> set[Path]:
+        return {p.relative_to(root) for p in root.rglob("*")
+                if p.is_file() and "report" not in p.parts and p.name != "discussion.md"}
+    assert records(tmp_path / "again") == records(committed)
+    for rel in records(committed):
+        assert (tmp_path / "again" / rel).read_bytes() == (committed / rel).read_bytes(), rel
