@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tubeaug.errors import ConfigError
-from tubeaug.vision.camera import (
+from tubeaug.vision.camera.pinhole import (
     T_BC_DOWNWARD,
     CameraConfig,
     camera_poses,

@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 
 from tubeaug.errors import ConfigError
-from tubeaug.vision import degrade
-from tubeaug.vision.camera import CameraConfig
-from tubeaug.vision.loader import build_world
-from tubeaug.vision.meshfile import export_obj
-from tubeaug.vision.meshops import longest_edge, subdivide, weld_ids
-from tubeaug.vision.renderer import Renderer
-from tubeaug.vision.room import default_room
-from tubeaug.vision.world import World, WorldConfig
+from tubeaug.vision.camera.pinhole import CameraConfig
+from tubeaug.vision.render.renderer import Renderer
+from tubeaug.vision.worlds import degrade
+from tubeaug.vision.worlds.loader import build_world
+from tubeaug.vision.worlds.meshfile import export_obj
+from tubeaug.vision.worlds.meshops import longest_edge, subdivide, weld_ids
+from tubeaug.vision.worlds.room import default_room
+from tubeaug.vision.worlds.world import World, WorldConfig
 
 SMALL = WorldConfig(room_size=(4.0, 3.0, 2.0), texels_per_m=32.0)
 VIEWS = np.array([[0.2, -0.3, 1.2, 0, 0, 0, 0.0, 0.0], [-0.8, 0.4, 1.0, 0, 0, 0, 0.3, -0.2],

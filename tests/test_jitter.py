@@ -1,5 +1,6 @@
 """Photometric training augmentation: off is the identity, the draws stay in their ranges, the
-same seed gives the same images, and a policy trains with it."""
+same seed gives the same images, each image is the deployment camera's model with its drawn
+parameters, and a policy trains with it."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from tubeaug.learning.policy import PolicyConfig, VisuomotorPolicy
 from tubeaug.learning.store import write_dataset
 from tubeaug.learning.synthetic import regression_samples
 from tubeaug.learning.trainer import TrainConfig, train
+from tubeaug.vision.camera.photometric import Photometric
 
 IMAGES = torch.from_numpy(np.tile(np.arange(0, 256, 4, dtype=np.uint8), (64, 64, 1))[:, None])
 
@@ -31,6 +33,23 @@ def test_gain_alone_stays_in_its_range() -> None:
     out = jit.apply(IMAGES, torch.Generator().manual_seed(1)).float()
     ratio = out[..., 40:] / IMAGES[..., 40:].float()  # bright pixels: rounding is small
     assert ratio.min() >= 0.49 and ratio.max() <= 0.61
+
+
+def test_each_jittered_image_is_the_deployment_camera_with_its_draws() -> None:
+    # One model: a training image through its drawn (gain, gamma, offset) equals the numpy
+    # deployment camera with those parameters, bit for bit.
+    jit = PhotometricJitter(p=0.5, gain=(0.6, 1.4), gamma=(0.7, 1.5), offset=(-20.0, 20.0),
+                            blur_px=0.0, noise=0.0)
+    images = IMAGES[:16]
+    draws = jit.sample(len(images), torch.Generator().manual_seed(2))
+    out = jit.apply(images, torch.Generator().manual_seed(2)).numpy()
+    jittered = 0
+    for i in range(len(images)):
+        camera = Photometric(gain=float(draws.gain[i]), gamma=float(draws.gamma[i]),
+                             offset=float(draws.offset[i]))
+        jittered += not camera.identity
+        np.testing.assert_array_equal(out[i], camera.apply(images[i].numpy()))
+    assert 0 < jittered < len(images)  # both kinds were checked
 
 
 def test_a_policy_trains_with_jitter_and_resumes_to_the_same_weights(tmp_path: Path) -> None:

@@ -13,11 +13,11 @@ import trimesh
 from PIL import Image
 
 from tubeaug.errors import ConfigError
-from tubeaug.vision.camera import CameraConfig, camera_poses, project
-from tubeaug.vision.loader import build_world
-from tubeaug.vision.renderer import Renderer
-from tubeaug.vision.teximage import read_texture, srgb_to_linear
-from tubeaug.vision.world import World, WorldConfig
+from tubeaug.vision.camera.pinhole import CameraConfig, camera_poses, project
+from tubeaug.vision.render.renderer import Renderer
+from tubeaug.vision.textures.image_files import read_texture, srgb_to_linear
+from tubeaug.vision.worlds.loader import build_world
+from tubeaug.vision.worlds.world import World, WorldConfig
 
 HALF_DARK = np.vstack([np.full((32, 64), 30, np.uint8), np.full((32, 64), 220, np.uint8)])
 HOVER = np.array([[0.0, 0.0, 1.0, 0, 0, 0, 0, 0]])  # 1 m above the origin, level

@@ -13,17 +13,17 @@ from PIL import Image
 from tubeaug.cli import main
 from tubeaug.configs import from_dict
 from tubeaug.errors import ConfigError
-from tubeaug.vision.coverage import (
+from tubeaug.vision.render.renderer import Renderer
+from tubeaug.vision.worlds.coverage import (
     FlightArea,
     flight_area_coverage,
     require_flight_area_coverage,
 )
-from tubeaug.vision.loader import build_world
-from tubeaug.vision.meshfile import export_obj
-from tubeaug.vision.placement import similarity_parts
-from tubeaug.vision.renderer import Renderer
-from tubeaug.vision.room import default_room
-from tubeaug.vision.world import World, WorldConfig, textured_quad
+from tubeaug.vision.worlds.loader import build_world
+from tubeaug.vision.worlds.meshfile import export_obj
+from tubeaug.vision.worlds.placement import similarity_parts
+from tubeaug.vision.worlds.room import default_room
+from tubeaug.vision.worlds.world import World, WorldConfig, textured_quad
 
 SMALL_ROOM = {"room_size": (4.0, 3.0, 2.0), "texels_per_m": 16.0}
 

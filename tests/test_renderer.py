@@ -11,13 +11,14 @@ from PIL import Image
 
 from tubeaug.bench.render import sample_states
 from tubeaug.errors import ConfigError
-from tubeaug.vision.base import ViewRenderer
-from tubeaug.vision.camera import CameraConfig, camera_poses, project
-from tubeaug.vision.loader import build_world
-from tubeaug.vision.pool import RendererPool
-from tubeaug.vision.renderer import EGLUnavailableError, Renderer
-from tubeaug.vision.sheets import contact_sheet, render_along_reference, render_single
-from tubeaug.vision.world import World, WorldConfig
+from tubeaug.experiments.sheets import render_along_reference
+from tubeaug.vision.camera.pinhole import CameraConfig, camera_poses, project
+from tubeaug.vision.render.base import ViewRenderer
+from tubeaug.vision.render.pool import RendererPool
+from tubeaug.vision.render.renderer import EGLUnavailableError, Renderer
+from tubeaug.vision.sheets import contact_sheet, render_single
+from tubeaug.vision.worlds.loader import build_world
+from tubeaug.vision.worlds.world import World, WorldConfig
 
 # states inside the flight box with tilts up to 0.6 rad (walls and floor in view)
 random_states = sample_states

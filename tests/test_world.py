@@ -11,12 +11,12 @@ import trimesh
 from PIL import Image
 
 from tubeaug.errors import ConfigError
-from tubeaug.vision.camera import CameraConfig
-from tubeaug.vision.loader import build_world
-from tubeaug.vision.meshfile import export_obj
-from tubeaug.vision.renderer import Renderer
-from tubeaug.vision.room import default_room
-from tubeaug.vision.world import World, WorldConfig, textured_quad
+from tubeaug.vision.camera.pinhole import CameraConfig
+from tubeaug.vision.render.renderer import Renderer
+from tubeaug.vision.worlds.loader import build_world
+from tubeaug.vision.worlds.meshfile import export_obj
+from tubeaug.vision.worlds.room import default_room
+from tubeaug.vision.worlds.world import World, WorldConfig, textured_quad
 
 HALF_DARK = np.vstack([np.full((32, 64), 30, np.uint8), np.full((32, 64), 220, np.uint8)])
 

@@ -1,10 +1,12 @@
 """Photometric augmentation during training: each batch's images seen through a random camera.
 
-A remedy for deployment cameras that differ from the renders (exposure, gain, response curve,
-blur, noise): a fraction ``p`` of a batch's images get a random gain, gamma and offset, a
-Gaussian blur (half of them) and Gaussian noise; the rest stay as rendered, so the clean case
-keeps its share of the training signal. Deterministic in (seed, epoch, step), so a resumed
-training jitters the same way.
+A remedy for deployment cameras that differ from the renders (exposure, gain, response curve, blur,
+noise): a fraction ``p`` of a batch's images get a random gain, gamma and offset, a Gaussian blur
+(half of them) and Gaussian noise; the rest stay as rendered, so the clean case keeps its share of
+the training signal. The camera model and its formula are :mod:`tubeaug.vision.camera.photometric`'s
+(:func:`~tubeaug.vision.camera.photometric.through_camera`, the same as the deployment cameras');
+this module draws its parameters per image and supplies torch's blur and noise. Deterministic in
+(seed, epoch, step), so a resumed training jitters the same way.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import torch
 from torch.nn import functional as F
 
 from tubeaug.errors import require
+from tubeaug.vision.camera.photometric import through_camera
 
 
 @dataclass(frozen=True)
@@ -47,27 +50,73 @@ class PhotometricJitter:
         require(self.blur_px >= 0 and self.noise >= 0, "jitter.blur_px",
                 "blur and noise must be >= 0")
 
-    def apply(self, images: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
-        """``images`` (B, 1, H, W) uint8 through random cameras (a new uint8 tensor)."""
-        b = images.shape[0]
+    def sample(self, b: int, generator: torch.Generator) -> CameraDraws:
+        """The cameras of a batch of ``b`` images, drawn from ``generator`` in a fixed order."""
 
         def uniform(lo: float, hi: float) -> torch.Tensor:
             return lo + (hi - lo) * torch.rand(b, 1, 1, 1, generator=generator)
 
         on = (torch.rand(b, 1, 1, 1, generator=generator) < self.p).to(torch.float32)
-        x = images.to(torch.float32) / 255.0
-        x = x ** (1 + on * (uniform(*self.gamma) - 1))
-        x = x * (1 + on * (uniform(*self.gain) - 1)) * 255.0 + on * uniform(*self.offset)
-        if self.blur_px > 0:
-            r = int(torch.ceil(torch.tensor(3 * self.blur_px)))
-            k = torch.exp(-0.5 * (torch.arange(-r, r + 1, dtype=torch.float32)
-                                  / self.blur_px) ** 2)
-            k = (k / k.sum())
-            kernel = (k[:, None] * k[None, :])[None, None]
-            blurred = F.conv2d(F.pad(x, (r, r, r, r), mode="replicate"), kernel)
-            which = on * (torch.rand(b, 1, 1, 1, generator=generator) < 0.5).to(torch.float32)
-            x = which * blurred + (1 - which) * x
-        if self.noise > 0:
-            sigma = on * uniform(0.0, self.noise)
-            x = x + sigma * torch.randn(x.shape, generator=generator)
+        gamma = 1 + on * (uniform(*self.gamma) - 1)
+        gain = 1 + on * (uniform(*self.gain) - 1)
+        offset = on * uniform(*self.offset)
+        blurred = (on * (torch.rand(b, 1, 1, 1, generator=generator) < 0.5).to(torch.float32)
+                   if self.blur_px > 0 else None)
+        noise = on * uniform(0.0, self.noise) if self.noise > 0 else None
+        return CameraDraws(gain, gamma, offset, blurred, noise)
+
+    def apply(self, images: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+        """``images`` (B, 1, H, W) uint8 through random cameras (a new uint8 tensor)."""
+        draws = self.sample(images.shape[0], generator)
+        return through_camera(images, draws.gain, draws.gamma, draws.offset,
+                              _TorchOps(self.blur_px, draws, generator))
+
+
+@dataclass(frozen=True)
+class CameraDraws:
+    """The random cameras of one batch, one per image; each tensor (B, 1, 1, 1) float32.
+
+    Attributes:
+        gain: factor on the normalised intensity (1 where the image is not jittered).
+        gamma: exponent of the normalised intensity (1 where not jittered).
+        offset: added grey levels (0 where not jittered).
+        blurred: 1 where the image is blurred, else 0; None when the jitter has no blur.
+        noise: standard deviation of the additive noise [grey levels]; None without noise.
+    """
+
+    gain: torch.Tensor
+    gamma: torch.Tensor
+    offset: torch.Tensor
+    blurred: torch.Tensor | None
+    noise: torch.Tensor | None
+
+
+@dataclass(frozen=True)
+class _TorchOps:
+    """torch's part of the camera model for one batch of drawn cameras."""
+
+    blur_px: float
+    draws: CameraDraws
+    generator: torch.Generator
+
+    def to_float(self, images: torch.Tensor) -> torch.Tensor:
+        return images.to(torch.float32)
+
+    def blur(self, x: torch.Tensor) -> torch.Tensor:
+        if self.draws.blurred is None:
+            return x
+        r = int(torch.ceil(torch.tensor(3 * self.blur_px)))
+        k = torch.exp(-0.5 * (torch.arange(-r, r + 1, dtype=torch.float32) / self.blur_px) ** 2)
+        k = k / k.sum()
+        kernel = (k[:, None] * k[None, :])[None, None]
+        blurred = F.conv2d(F.pad(x, (r, r, r, r), mode="replicate"), kernel)
+        which = self.draws.blurred
+        return which * blurred + (1 - which) * x
+
+    def add_noise(self, x: torch.Tensor) -> torch.Tensor:
+        if self.draws.noise is None:
+            return x
+        return x + self.draws.noise * torch.randn(x.shape, generator=self.generator)
+
+    def quantise(self, x: torch.Tensor) -> torch.Tensor:
         return x.round().clamp(0, 255).to(torch.uint8)

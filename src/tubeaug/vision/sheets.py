@@ -1,8 +1,10 @@
-"""Pictures for people: single views and contact sheets of views along the reference.
+"""Pictures for people: single views and contact sheets of views from plain states.
 
-These back the ``tubeaug render`` command: ``render_single`` writes what the camera sees from one
-state, ``render_along_reference`` + ``contact_sheet`` what it sees along the figure-eight (like
-the right half of the paper's Fig. 2).
+These back the ``tubeaug render`` command: :func:`render_single` writes what the camera sees from
+one state, :func:`render_views` + :func:`contact_sheet` what it sees from many (the views along a
+reference, like the right half of the paper's Fig. 2, are chosen in
+:mod:`tubeaug.experiments.sheets`). PNG files are written atomically
+(:func:`tubeaug.io.atomic_path`).
 """
 
 from __future__ import annotations
@@ -14,33 +16,40 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from tubeaug.errors import require
-from tubeaug.trajectories.base import Trajectory
-from tubeaug.trajectories.lemniscate import Lemniscate
-from tubeaug.vision.camera import CameraConfig
-from tubeaug.vision.renderer import Renderer
-from tubeaug.vision.world import World, WorldConfig
+from tubeaug.io import atomic_path
+from tubeaug.vision.camera.pinhole import CameraConfig
+from tubeaug.vision.render.renderer import Renderer
+from tubeaug.vision.worlds.world import World, WorldConfig
 
 if TYPE_CHECKING:
     from PIL.Image import Image as PILImage
 
 
-def _open(world: World | WorldConfig | Renderer | None, camera: CameraConfig | None
-          ) -> tuple[Renderer, bool]:
-    """A renderer for ``world`` (reused when one is given) and whether to close it after."""
-    if isinstance(world, Renderer):
-        return world, False
-    return Renderer(world, camera, max_batch=256), True
-
-
 def save_png(image: np.ndarray | PILImage, path: str | Path) -> Path:
-    """Write a (H, W) uint8 image (or a PIL image) as PNG, creating parent folders."""
+    """Write a (H, W) uint8 image (or a PIL image) as PNG, atomically, creating parent folders."""
     from PIL import Image
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     img = image if isinstance(image, Image.Image) else Image.fromarray(np.asarray(image))
-    img.save(path, format="PNG")
+    with atomic_path(path) as tmp:
+        img.save(tmp, format="PNG")
     return path
+
+
+def render_views(world: World | WorldConfig | Renderer | None, states: np.ndarray,
+                 camera: CameraConfig | None = None) -> np.ndarray:
+    """The camera images (B, H, W) uint8 seen from linear states (B, 8) [p, v, roll, pitch].
+
+    Args:
+        world: the world (or a WorldConfig, or an open Renderer to reuse; None: the default
+            room).
+        states: x (B, 8) in the world frame: position [m], velocity [m/s], roll, pitch [rad].
+        camera: the camera of a renderer opened here (default CameraConfig()).
+    """
+    if isinstance(world, Renderer):
+        return world.render_states(states)
+    with Renderer(world, camera, max_batch=256) as renderer:
+        return renderer.render_states(states)
 
 
 def render_single(world: World | WorldConfig | Renderer | None, state: Sequence[float],
@@ -58,56 +67,10 @@ def render_single(world: World | WorldConfig | Renderer | None, state: Sequence[
     require(x.shape == (8,), "state", f"must have 8 values [x, y, z, vx, vy, vz, roll, pitch], "
                                       f"got shape {x.shape}")
     require(bool(np.all(np.isfinite(x))), "state", "must be finite")
-    renderer, owned = _open(world, camera)
-    try:
-        image = renderer.render_states(x[None])[0]
-    finally:
-        if owned:
-            renderer.close()
+    image = render_views(world, x[None], camera)[0]
     if out is not None:
         save_png(image, out)
     return image
-
-
-def reference_states(traj: Trajectory | None = None, n: int = 24, t0: float | None = None,
-                     t1: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """n reference states (n, 8) and their times (n,) [s], evenly spaced along one lap.
-
-    Defaults: the paper's figure-eight, from the end of its start ramp over one lap.
-    """
-    require(n > 0, "n", f"must be a positive number of views, got {n}")
-    traj = traj if traj is not None else Lemniscate()
-    if t0 is None:
-        t0 = float(getattr(traj, "ramp", 0.0))
-    if t1 is None:
-        omega = getattr(traj, "omega", None)
-        t1 = t0 + (2 * np.pi / omega if omega else float(traj.duration) - t0)
-    times = np.linspace(t0, t1, n, endpoint=False)
-    return traj.states(times), times
-
-
-def render_along_reference(world: World | WorldConfig | Renderer | None = None,
-                           traj: Trajectory | None = None, n: int = 24,
-                           camera: CameraConfig | None = None
-                           ) -> tuple[np.ndarray, list[str]]:
-    """Views (n, H, W) uint8 along a reference and a label per view (time and position).
-
-    Args:
-        world: the world (or a WorldConfig, or an open Renderer to reuse).
-        traj: a Trajectory (default: the paper's figure-eight, one lap after the ramp).
-        n: number of views.
-        camera: the camera (default CameraConfig()).
-    """
-    states, times = reference_states(traj, n)
-    renderer, owned = _open(world, camera)
-    try:
-        images = renderer.render_states(states)
-    finally:
-        if owned:
-            renderer.close()
-    labels = [f"t {t:4.1f} s  ({s[0]:+.1f}, {s[1]:+.1f}) m"
-              for t, s in zip(times, states, strict=True)]
-    return images, labels
 
 
 def contact_sheet(images: np.ndarray, labels: Sequence[str] | None = None, cols: int = 6,
@@ -143,12 +106,3 @@ def contact_sheet(images: np.ndarray, labels: Sequence[str] | None = None, cols:
         if labels is not None:
             draw.text((x, y + h * scale), labels[i], fill=0, font=font)
     return sheet
-
-
-def along_reference_sheet(out: str | Path, world: World | WorldConfig | None = None,
-                          n: int = 24, camera: CameraConfig | None = None, cols: int = 6,
-                          traj: Trajectory | None = None) -> Path:
-    """Render views along a reference (default: the figure-eight) and write their contact sheet
-    to ``out`` (PNG)."""
-    images, labels = render_along_reference(world, traj=traj, n=n, camera=camera)
-    return save_png(contact_sheet(images, labels, cols=cols), out)

@@ -9,21 +9,22 @@ two layouts, then read back with one call:
 
 * ``"layers"`` (default where ``GL_ARB_shader_viewport_layer_array`` exists, as on Mesa and
   NVIDIA): a layered framebuffer of B images; one instanced draw call, each instance with its
-  own clip matrix (P_cv T_CI, see :mod:`tubeaug.vision.camera`) writing ``gl_Layer``. Every view
-  is rasterised at the same window position, so the bytes of a view do not depend on the batch
-  it was drawn in (bit-identical across batch sizes).
+  own clip matrix (P_cv T_CI, see :mod:`tubeaug.vision.camera.pinhole`) writing ``gl_Layer``.
+  Every view is rasterised at the same window position, so the bytes of a view do not depend on
+  the batch it was drawn in (bit-identical across batch sizes).
 * ``"tiles"``: one large framebuffer cut into a grid of W x H tiles; per view the viewport moves
-  to the view's tile and the world is drawn. Equal speed on llvmpipe, but the window offset
-  changes floating-point rounding, so a view may differ by a grey level (and, at a few pixels on
-  the edge between two surfaces, by more) between batch sizes.
+  to the view's tile and the world is drawn. The window offset changes floating-point rounding,
+  so a view may differ by a grey level (and, at a few pixels on the edge between two surfaces, by
+  more) between batch sizes. The two layouts' speeds are measured in ``docs/vision.md``.
 
 On Mesa llvmpipe the rasteriser runs on worker threads while vertex processing and the driver's
-set-up run on the calling thread, so several processes (:class:`tubeaug.vision.pool.RendererPool`)
-scale better than one; on a GPU (NVIDIA EGL) the same code runs unchanged (``device_index``).
+set-up run on the calling thread, so several processes
+(:class:`tubeaug.vision.render.pool.RendererPool`) scale better than one; on a GPU (NVIDIA EGL) the
+same code runs unchanged (``device_index``).
 
 Large meshes: above ``cull_min_triangles`` triangles, faces are sorted into cubic cells and each
 view draws only the cells whose bounding boxes meet its view frustum
-(:mod:`tubeaug.vision.culling`); a downward camera sees a few square metres of a room.
+(:mod:`tubeaug.vision.render.culling`); a downward camera sees a few square metres of a room.
 """
 
 from __future__ import annotations
@@ -33,18 +34,18 @@ from typing import TYPE_CHECKING, TypedDict
 import numpy as np
 
 from tubeaug.errors import ConfigError, require
-from tubeaug.vision.base import StateRendering, check_poses
-from tubeaug.vision.camera import CameraConfig, clip_from_world
-from tubeaug.vision.culling import Cells
-from tubeaug.vision.glraw import layered_target
-from tubeaug.vision.loader import build_world
-from tubeaug.vision.world import World, WorldConfig
+from tubeaug.vision.camera.pinhole import CameraConfig, clip_from_world
+from tubeaug.vision.render.base import StateRendering, check_poses
+from tubeaug.vision.render.culling import Cells
+from tubeaug.vision.render.glraw import layered_target
+from tubeaug.vision.worlds.loader import build_world
+from tubeaug.vision.worlds.world import World, WorldConfig
 
 if TYPE_CHECKING:
     import moderngl
     from moderngl import VertexArray
 
-    from tubeaug.vision.glraw import LayeredTarget
+    from tubeaug.vision.render.glraw import LayeredTarget
 
 DEBIAN_PACKAGES = ("libegl1", "libegl-mesa0", "libgl1-mesa-dri")
 #: Most pixels of one pass (2048 x 2048): larger batches are drawn in several passes.
@@ -172,7 +173,7 @@ class Renderer(StateRendering):
         max_batch: most views drawn per pass (also capped at ``MAX_PASS_PIXELS`` pixels).
         device_index: EGL device to open (0: the first; llvmpipe on a CPU-only machine).
         layout: ``"layers"``, ``"tiles"`` or ``"auto"`` (layers where supported).
-        anisotropy: anisotropic texture filtering level (1 = off; 4 costs ~3x on llvmpipe).
+        anisotropy: anisotropic texture filtering level (1 = off; its cost: docs/vision.md).
         cull_cell_m: cell size of the CPU frustum culling of large meshes [m]; 0 disables it.
         cull_min_triangles: worlds with more triangles than this are culled.
 
@@ -352,7 +353,7 @@ class Renderer(StateRendering):
         uniform = _uniform(self._prog, "mvp")
         for i in range(n):
             # Clipping to the clip volume keeps every fragment inside the viewport (GL spec), so
-            # no scissor is needed (it costs ~25 % on llvmpipe); tests check tiles never bleed.
+            # no scissor is needed (its cost: docs/vision.md); tests check tiles never bleed.
             fbo.viewport = ((i % gx) * w, (i // gx) * h, w, h)
             uniform.write(mats[i].tobytes())
             if self._cells is None:

@@ -1,4 +1,4 @@
-"""The World a :class:`~tubeaug.vision.world.WorldConfig` describes: the procedural room or a
+"""The World a :class:`~tubeaug.vision.worlds.world.WorldConfig` describes: the procedural room or a
 mesh file."""
 
 from __future__ import annotations
@@ -6,10 +6,10 @@ from __future__ import annotations
 import dataclasses
 import functools
 
-from tubeaug.vision.degrade import apply_degradation
-from tubeaug.vision.meshfile import load_mesh_world
-from tubeaug.vision.room import default_room
-from tubeaug.vision.world import World, WorldConfig
+from tubeaug.vision.worlds.degrade import apply_degradation
+from tubeaug.vision.worlds.meshfile import load_mesh_world
+from tubeaug.vision.worlds.room import default_room
+from tubeaug.vision.worlds.world import World, WorldConfig
 
 
 @functools.lru_cache(maxsize=4)

@@ -3,7 +3,7 @@
 Every function maps a World to a new World (the input is not changed), is deterministic (the
 same arguments and seed give byte-identical arrays) and takes its severity in physical units:
 
-* :func:`subdivide` (re-exported from :mod:`~tubeaug.vision.meshops`): no edge longer than
+* :func:`subdivide` (re-exported from :mod:`~tubeaug.vision.worlds.meshops`): no edge longer than
   ``max_edge_m``, the surface and its rendering unchanged; needed before local degradations of a
   coarse mesh (the default room has 12 triangles).
 * :func:`punch_holes`: remove a fraction of the surface AREA in round patches of a given radius
@@ -13,6 +13,8 @@ same arguments and seed give byte-identical arrays) and takes its severity in ph
   :func:`downsample_textures`: fewer texels by a factor.
 * :func:`misalign` / :func:`random_misalign`: a rigid-plus-scale error of the whole mesh
   (registration or scale error of the reconstruction), translation [m], rotation [deg], scale.
+* :func:`apply_degradation`: a :class:`~tubeaug.vision.worlds.world.Degradation` (the
+  configuration, ``WorldConfig.degrade``) applied in its order; the world loader calls it.
 """
 
 from __future__ import annotations
@@ -23,9 +25,8 @@ import numpy as np
 
 from tubeaug.dynamics.state import rotmat_from_euler
 from tubeaug.errors import require
-from tubeaug.vision.degradation import Degradation
-from tubeaug.vision.meshops import keep_faces, longest_edge, subdivide, weld_ids
-from tubeaug.vision.world import World
+from tubeaug.vision.worlds.meshops import keep_faces, longest_edge, subdivide, weld_ids
+from tubeaug.vision.worlds.world import Degradation, World
 
 __all__ = ["apply_degradation", "subdivide", "punch_holes", "vertex_noise", "blur_textures",
            "downsample_textures", "texel_density", "misalign", "random_misalign", "surface_area"]

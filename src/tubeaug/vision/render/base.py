@@ -7,16 +7,16 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from tubeaug.errors import require
-from tubeaug.vision.camera import CameraConfig, camera_poses
+from tubeaug.vision.camera.pinhole import CameraConfig, camera_poses
 
 
 @runtime_checkable
 class ViewRenderer(Protocol):
     """Renders the views of a pinhole camera from many poses at once.
 
-    Implementations: :class:`tubeaug.vision.renderer.Renderer` (one EGL context in this process)
-    and :class:`tubeaug.vision.pool.RendererPool` (one per worker process). Both are context
-    managers; ``close`` releases the GL context or the workers.
+    Implementations: :class:`tubeaug.vision.render.renderer.Renderer` (one EGL context in this
+    process) and :class:`tubeaug.vision.render.pool.RendererPool` (one per worker process). Both
+    are context managers; ``close`` releases the GL context or the workers.
     """
 
     camera: CameraConfig

@@ -7,8 +7,10 @@ top) and UVs as in OBJ/glTF-via-trimesh (v = 0 at the bottom row of the image); 
 the image on upload, because GL's texture row 0 is the first row uploaded. Luminance is Rec. 601
 (Y = 0.299 R + 0.587 G + 0.114 B), the camera being grayscale.
 
-:func:`tubeaug.vision.loader.build_world` turns a :class:`WorldConfig` into a World: the
-procedural room (:mod:`tubeaug.vision.room`) or a mesh file (:mod:`tubeaug.vision.meshfile`).
+:func:`tubeaug.vision.worlds.loader.build_world` turns a :class:`WorldConfig` into a World: the
+procedural room (:mod:`tubeaug.vision.worlds.room`) or a mesh file
+(:mod:`tubeaug.vision.worlds.meshfile`), with the imperfections of
+:class:`Degradation` applied (:mod:`tubeaug.vision.worlds.degrade`).
 """
 
 from __future__ import annotations
@@ -19,8 +21,8 @@ from typing import Literal
 import numpy as np
 
 from tubeaug.errors import require
-from tubeaug.vision.degradation import Degradation
-from tubeaug.vision.placement import (
+from tubeaug.vision.textures.mosaic import MosaicConfig
+from tubeaug.vision.worlds.placement import (
     UP_AXES,
     Matrix4,
     as_matrix4,
@@ -28,9 +30,59 @@ from tubeaug.vision.placement import (
     similarity_matrix,
     similarity_parts,
 )
-from tubeaug.vision.texture import MosaicConfig
 
 Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Degradation:
+    """Mesh imperfections as configuration: applied in this order, each off at its default.
+
+    :attr:`WorldConfig.degrade` holds one, so a degraded room is declared in a preset like any
+    world; the loader applies it after placing the mesh
+    (:func:`tubeaug.vision.worlds.degrade.apply_degradation`).
+
+    Attributes:
+        max_edge_m: subdivide to edges of at most this before holes and vertex noise [m]; a
+            coarse room (12 triangles) must be subdivided for local degradations, and the
+            renderer's cost grows with the triangle count.
+        holes: fraction of the surface area removed, in round patches.
+        hole_radius_m: radius of the patches [m].
+        vertex_noise_m: Gaussian vertex displacement, standard deviation [m].
+        blur_m: Gaussian texture blur, sigma on the surface [m].
+        texture_factor: textures with this many times fewer texels per side (1: unchanged).
+        translation_m: misalignment of the whole mesh [m].
+        rotation_deg: misalignment rotation, ZYX Euler [deg] about the world origin.
+        scale_error: relative scale error of the whole mesh (0.05: 5 % too large).
+        seed: seed of the random degradations.
+    """
+
+    max_edge_m: float = 0.25
+    holes: float = 0.0
+    hole_radius_m: float = 0.5
+    vertex_noise_m: float = 0.0
+    blur_m: float = 0.0
+    texture_factor: float = 1.0
+    translation_m: Vec3 = (0.0, 0.0, 0.0)
+    rotation_deg: Vec3 = (0.0, 0.0, 0.0)
+    scale_error: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        require(self.max_edge_m > 0, "degrade.max_edge_m", "must be positive")
+        require(0 <= self.holes < 1, "degrade.holes", f"must lie in [0, 1), got {self.holes}")
+        require(self.hole_radius_m > 0, "degrade.hole_radius_m", "must be positive")
+        require(self.vertex_noise_m >= 0, "degrade.vertex_noise_m", "must be >= 0")
+        require(self.blur_m >= 0, "degrade.blur_m", "must be >= 0")
+        require(self.texture_factor >= 1, "degrade.texture_factor", "must be >= 1")
+        require(len(self.translation_m) == 3 and len(self.rotation_deg) == 3,
+                "degrade.translation_m", "translation and rotation need three values each")
+        require(self.scale_error > -1, "degrade.scale_error", "must be > -1")
+
+    @property
+    def local(self) -> bool:
+        """Whether a degradation needs a subdivided mesh (holes, vertex noise)."""
+        return self.holes > 0 or self.vertex_noise_m > 0
 
 
 @dataclass(frozen=True)
@@ -62,7 +114,7 @@ class WorldConfig:
             grows with the triangle count; the renderer culls large meshes per view).
         mosaic: texture statistics of the default room.
         degrade: imperfections applied to the placed world (holes, vertex noise, texture blur
-            or lower resolution, misalignment; :mod:`tubeaug.vision.degradation`).
+            or lower resolution, misalignment; :mod:`tubeaug.vision.worlds.world`).
     """
 
     source: str = "default"

@@ -1,11 +1,11 @@
 """A pool of renderer processes, each with its own EGL context, for throughput on several cores.
 
-The parent builds the World once and hands it to each worker at start (spawn start method, so no
-GL state is ever forked). A call to :meth:`RendererPool.render` cuts the poses into contiguous
-chunks, sends each chunk's poses through the worker's pipe, and the worker draws them into its
-own shared-memory image buffer; the parent copies each chunk back in order, so results are in
-the order of the poses and identical to a single :class:`~tubeaug.vision.renderer.Renderer`'s.
-As with any spawn-started pool, a script that creates one must guard its entry point with
+The parent builds the World once and hands it to each worker at start (spawn start method, so no GL
+state is ever forked). A call to :meth:`RendererPool.render` cuts the poses into contiguous chunks,
+sends each chunk's poses through the worker's pipe, and the worker draws them into its own
+shared-memory image buffer; the parent copies each chunk back in order, so results are in the order
+of the poses and identical to a single :class:`~tubeaug.vision.render.renderer.Renderer`'s. As with
+any spawn-started pool, a script that creates one must guard its entry point with
 ``if __name__ == "__main__":``.
 """
 
@@ -22,11 +22,11 @@ from typing import Literal, Unpack
 import numpy as np
 
 from tubeaug.errors import ConfigError, require
-from tubeaug.vision.base import StateRendering, check_poses
-from tubeaug.vision.camera import CameraConfig
-from tubeaug.vision.loader import build_world
-from tubeaug.vision.renderer import EGLUnavailableError, Renderer, RendererOptions
-from tubeaug.vision.world import World, WorldConfig
+from tubeaug.vision.camera.pinhole import CameraConfig
+from tubeaug.vision.render.base import StateRendering, check_poses
+from tubeaug.vision.render.renderer import EGLUnavailableError, Renderer, RendererOptions
+from tubeaug.vision.worlds.loader import build_world
+from tubeaug.vision.worlds.world import World, WorldConfig
 
 #: A worker's error as plain strings: (exception type name, field, reason).
 _Packed = tuple[str, str, str]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tubeaug.vision.world import World
+from tubeaug.vision.worlds.world import World
 
 
 class Cells:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from tubeaug.errors import ConfigError, require
-from tubeaug.vision.world import World
+from tubeaug.vision.worlds.world import World
 
 #: Most triangles a subdivision may produce.
 MAX_TRIANGLES = 3_000_000

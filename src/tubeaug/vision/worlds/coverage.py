@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tubeaug.errors import ConfigError, require
-from tubeaug.vision.world import World
+from tubeaug.vision.worlds.world import World
 
 #: Most (triangle, grid point) candidate pairs tested at once (memory bound).
 _CHUNK = 2_000_000

@@ -1,12 +1,13 @@
 """The procedural default room: floor, four walls and a ceiling, textured with locally unique
-photo mosaics (:mod:`tubeaug.vision.texture`), so that position is observable from one view."""
+photo mosaics (:mod:`tubeaug.vision.textures.mosaic`), so that position is observable from one
+view."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from tubeaug.vision.texture import mosaic
-from tubeaug.vision.world import World, WorldConfig, concatenate, textured_quad
+from tubeaug.vision.textures.mosaic import mosaic
+from tubeaug.vision.worlds.world import World, WorldConfig, concatenate, textured_quad
 
 
 def default_room(cfg: WorldConfig | None = None) -> World:
@@ -14,9 +15,9 @@ def default_room(cfg: WorldConfig | None = None) -> World:
 
     Floor z = 0 over [-L/2, L/2] x [-W/2, W/2], ceiling at z = H, with (L, W, H) =
     ``cfg.room_size``. The floor texture has ``cfg.texels_per_m`` texels per metre and is locally
-    unique (see :mod:`tubeaug.vision.texture`); walls and ceiling use half that resolution. Each
-    surface's texture is seeded from ``cfg.seed`` and the surface index, so changing one surface's
-    size leaves the others unchanged.
+    unique (see :mod:`tubeaug.vision.textures.mosaic`); walls and ceiling use half that resolution.
+    Each surface's texture is seeded from ``cfg.seed`` and the surface index, so changing one
+    surface's size leaves the others unchanged.
     """
     cfg = cfg if cfg is not None else WorldConfig()
     length, width, height = (float(s) for s in cfg.room_size)

@@ -26,6 +26,7 @@ a projection ``P_cv F``. The y flip reverses triangle winding, so the renderer d
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +40,11 @@ Matrix4 = tuple[
     tuple[float, float, float, float],
     tuple[float, float, float, float],
 ]
+
+ImageSource = Callable[[np.ndarray], np.ndarray]
+"""What the camera sees from linear states: true states (B, 8) [p, v, roll, pitch] to images
+(B, H, W) uint8 (a renderer's ``render_states``, possibly seen through
+:func:`tubeaug.vision.camera.photometric.photometric_source`)."""
 
 #: Downward-facing mounting: x_C = -y_B, y_C = -x_B, z_C = -z_B, no offset.
 T_BC_DOWNWARD: Matrix4 = (

@@ -9,14 +9,14 @@ meshing; its fused point cloud is not a mesh), OpenMVS (PLY with per-face ``texc
 ``comment TextureFile`` lines, several textures selected by a per-face ``texnumber``; or OBJ),
 Kimera-Semantics (PLY with vertex colours), photogrammetry apps and Blender (GLB, OBJ).
 
-Appearance of a part, in order: a texture image with UVs (used unmodulated); else a uniform
-diffuse colour (OBJ ``Kd``, glTF ``baseColorFactor``, which glTF defines as linear and is
-therefore sRGB-encoded first); else vertex or face colours. Parts with none are drawn in grey
-with a warning; a file with no appearance anywhere is refused. Texture images are read by
-:mod:`tubeaug.vision.teximage` (8/16-bit images and OpenEXR). UVs may lie outside [0, 1]: the
-renderer repeats textures; a textured part whose faces all lie in one unit tile (a UDIM tile,
-u in [k, k+1], v in [l, l+1]) has its UVs shifted into [0, 1], which renders the same and keeps
-exports portable.
+Appearance of a part, in order: a texture image with UVs (used unmodulated); else a uniform diffuse
+colour (OBJ ``Kd``, glTF ``baseColorFactor``, which glTF defines as linear and is therefore
+sRGB-encoded first); else vertex or face colours. Parts with none are drawn in grey with a warning;
+a file with no appearance anywhere is refused. Texture images are read by
+:mod:`tubeaug.vision.textures.image_files` (8/16-bit images and OpenEXR). UVs may lie outside
+[0, 1]: the renderer repeats textures; a textured part whose faces all lie in one unit tile (a UDIM
+tile, u in [k, k+1], v in [l, l+1]) has its UVs shifted into [0, 1], which renders the same and
+keeps exports portable.
 """
 
 from __future__ import annotations
@@ -27,22 +27,23 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tubeaug.vision.placement import apply
-from tubeaug.vision.references import (
-    MtlMaterial,
-    check_gltf_references,
-    fail,
-    obj_materials,
-    ply_texture_files,
-)
-from tubeaug.vision.teximage import (
+from tubeaug.io import atomic_path, atomic_write_text
+from tubeaug.vision.textures.image_files import (
     TextureReadError,
     linear_to_srgb,
     luminance_image,
     luminance_rgb,
     read_texture,
 )
-from tubeaug.vision.world import World, WorldConfig, concatenate
+from tubeaug.vision.worlds.placement import apply
+from tubeaug.vision.worlds.references import (
+    MtlMaterial,
+    check_gltf_references,
+    fail,
+    obj_materials,
+    ply_texture_files,
+)
+from tubeaug.vision.worlds.world import World, WorldConfig, concatenate
 
 if TYPE_CHECKING:
     import trimesh
@@ -101,8 +102,9 @@ def _obj_resolver(path: Path, materials: dict[str, MtlMaterial]
 
     trimesh reads only the first ``mtllib``, drops a whole library over one ``Kd r`` (a single
     value, which the MTL format allows) and decodes every texture with Pillow (no EXR); this
-    loader parses the MTLs itself (:mod:`~tubeaug.vision.references`) and reads the textures
-    (:mod:`~tubeaug.vision.teximage`), and uses trimesh for the faces and their materials.
+    loader parses the MTLs itself (:mod:`~tubeaug.vision.worlds.references`) and reads the
+    textures (:mod:`~tubeaug.vision.textures.image_files`), and uses trimesh for the faces and
+    their materials.
     """
     import trimesh
 
@@ -350,9 +352,9 @@ def load_mesh_world(cfg: WorldConfig) -> World:
     textures_fit = tuple(_fit_texture(t, cfg.max_texture_size) for t in world.textures)
     if world.n_triangles > cfg.warn_triangles:
         warnings.warn(f"{path}: {world.n_triangles} triangles; the CPU rasteriser slows down with "
-                      f"the triangle count (about 5,600 images/s a core at 1 k triangles, 650 at "
-                      "42 k); the renderer draws only the cells inside each view, but decimating "
-                      "the mesh (e.g. in MeshLab or Blender) is faster", stacklevel=2)
+                      "the triangle count (measured rates: docs/vision.md); the renderer draws "
+                      "only the cells inside each view, but decimating the mesh (e.g. in MeshLab "
+                      "or Blender) is faster", stacklevel=2)
     return World(verts.astype(np.float32), world.faces, world.uv, world.layer, world.shade,
                  textures_fit, world.name)
 
@@ -361,7 +363,9 @@ def export_obj(world: World, directory: Path, stem: str = "world") -> Path:
     """Write ``world`` as OBJ + MTL + one PNG per texture into ``directory``; returns the OBJ.
 
     Untextured parts are written with a flat grey texture of their mean shade (OBJ has no
-    standard vertex colours). Used to hand the same scene to other renderers (pybullet).
+    standard vertex colours). Used to hand the same scene to other renderers (pybullet). Each
+    file is written atomically (:func:`tubeaug.io.atomic_path`): a reader sees the old file or
+    the complete new one.
     """
     from PIL import Image
 
@@ -376,7 +380,8 @@ def export_obj(world: World, directory: Path, stem: str = "world") -> Path:
         else:
             mask = world.layer == -1
             image = np.full((4, 4), int(round(255 * float(world.shade[mask].mean()))), np.uint8)
-        Image.fromarray(image).save(directory / f"{name}.png")
+        with atomic_path(directory / f"{name}.png") as tmp:
+            Image.fromarray(image).save(tmp, format="PNG")
         mtl += [f"newmtl {name}", "Ka 1 1 1", "Kd 1 1 1", f"map_Kd {name}.png", ""]
     obj += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in world.vertices]
     obj += [f"vt {u:.6f} {v:.6f}" for u, v in world.uv]
@@ -384,7 +389,5 @@ def export_obj(world: World, directory: Path, stem: str = "world") -> Path:
         obj.append(f"usemtl {stem}_{g + 1}")
         sel = world.faces[world.layer[world.faces[:, 0]] == g] + 1
         obj += [f"f {a}/{a} {b}/{b} {c}/{c}" for a, b, c in sel]
-    (directory / f"{stem}.mtl").write_text("\n".join(mtl))
-    out = directory / f"{stem}.obj"
-    out.write_text("\n".join(obj) + "\n")
-    return out
+    atomic_write_text(directory / f"{stem}.mtl", "\n".join(mtl))
+    return atomic_write_text(directory / f"{stem}.obj", "\n".join(obj) + "\n")

@@ -1,0 +1,3 @@
+"""The camera: :mod:`~tubeaug.vision.camera.pinhole` (intrinsics, mounting, poses, projection,
+the OpenGL matrices, ``ImageSource``) and :mod:`~tubeaug.vision.camera.photometric` (the
+photometric camera model shared by deployment cameras and training jitter)."""
