@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from tubeaug.agent import Observation
 from tubeaug.control.config import ExpertConfig
 from tubeaug.control.expert import RTMPCExpert
 from tubeaug.control.plant import Plant, plant_of
 from tubeaug.envs.task import Task, TaskConfig, build_task
 from tubeaug.sim.flight import FlightConfig
-from tubeaug.sim.loop import Observation
 from tubeaug.trajectories.config import LemniscateParams, TrajectoryConfig
 
 PLANT: Plant = plant_of(FlightConfig())

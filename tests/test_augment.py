@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from helpers import short_task
 
+from tubeaug.agent import Observation
 from tubeaug.errors import ConfigError
 from tubeaug.learning.augment import AugmentConfig, TubeLaw, iter_tube_samples, tube_augment
 from tubeaug.learning.collect import collect
-from tubeaug.sim.loop import Observation
-from tubeaug.vision.renderer import Renderer
+from tubeaug.vision.render.renderer import Renderer
 
 
 @pytest.fixture(scope="module")

@@ -9,8 +9,8 @@ from helpers import short_task
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from tubeaug.eval.evaluate import ExpertBaseline
+from tubeaug.experiments.rounds import RunConfig, run_method
 from tubeaug.learning.methods import MethodSpec
-from tubeaug.learning.pipeline import RunConfig, run_method
 from tubeaug.learning.policy import PolicyConfig, StatePolicy
 from tubeaug.learning.store import write_dataset
 from tubeaug.learning.synthetic import regression_samples

@@ -9,12 +9,11 @@ from pathlib import Path
 from helpers import short
 
 from tubeaug.experiments.learn import LearnConfig, LearnResult, run_learn
+from tubeaug.experiments.rounds import ROUND_FILE, RunConfig, round_dir
 from tubeaug.io import read_json, to_jsonable
-from tubeaug.learning.pipeline import ROUND_FILE, RunConfig, round_dir
 from tubeaug.learning.trainer import TrainConfig
 from tubeaug.sim.disturbances import Domain
-from tubeaug.vision.degradation import Degradation
-from tubeaug.vision.world import WorldConfig
+from tubeaug.vision.worlds.world import Degradation, WorldConfig
 
 
 def test_the_main_job_with_an_augmentation_world_and_the_true_room_beside_it(

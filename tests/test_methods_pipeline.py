@@ -12,9 +12,9 @@ from helpers import short_task
 
 from tubeaug.errors import ConfigError
 from tubeaug.eval.evaluate import ExpertBaseline
+from tubeaug.experiments.rounds import RunConfig, run_method
 from tubeaug.io import dumps
 from tubeaug.learning.methods import MethodSpec
-from tubeaug.learning.pipeline import RunConfig, run_method
 from tubeaug.learning.trainer import TrainConfig
 from tubeaug.sim.disturbances import Domain
 

@@ -11,14 +11,17 @@ import numpy as np
 import pytest
 
 from tubeaug.errors import ConfigError
+from tubeaug.io import to_jsonable
 from tubeaug.reconstruction.config import ReconstructionConfig, TextureConfig
 from tubeaug.reconstruction.pipeline import reconstruct
 from tubeaug.reconstruction.records import EvaluationInputs, FlightImages
-from tubeaug.vision.camera import CameraConfig, camera_poses
-from tubeaug.vision.loader import build_world
-from tubeaug.vision.meshfile import load_mesh_world
-from tubeaug.vision.renderer import Renderer
-from tubeaug.vision.world import WorldConfig
+from tubeaug.reconstruction.report import ReconstructionReport
+from tubeaug.reconstruction.summaries import StagesResumed
+from tubeaug.vision.camera.pinhole import CameraConfig, camera_poses
+from tubeaug.vision.render.renderer import Renderer
+from tubeaug.vision.worlds.loader import build_world
+from tubeaug.vision.worlds.meshfile import load_mesh_world
+from tubeaug.vision.worlds.world import WorldConfig
 
 N_IMAGES = 30
 NOISE_M = 0.03
@@ -76,13 +79,36 @@ def test_small_flight_registers_aligns_and_covers(done: tuple[Path, object]) -> 
     assert rep.completeness > 0.7
     assert 12 <= rep.triangles <= SMALL.fusion.target_triangles
     # along the reference the reconstruction looks like the room
-    assert rep.reference_views["mae_grey_nonwhite"] < 12
-    assert rep.reference_views["white_fraction"] < 0.1
-    assert set(rep.stage_seconds) >= {"sfm", "stereo", "surface", "texture", "evaluation"}
+    assert rep.reference_views is not None and rep.tube_views is not None
+    assert rep.reference_views.mae_grey_nonwhite < 12
+    assert rep.reference_views.white_fraction < 0.1
+    assert rep.tube_views.views == 60 and rep.reference_views.views == 60
+    assert rep.sfm.sim3_scale is not None and rep.sfm.registered == rep.registered
+    assert rep.surface.triangles == rep.triangles
+    assert all(s > 0 for s in dataclasses.asdict(rep.stage_seconds).values())
     saved = json.loads((out / "report.json").read_text())
     assert saved["coverage"] == pytest.approx(rep.coverage)
+    assert saved["tube_views"]["white_fraction"] == rep.tube_views.white_fraction
     assert (out / "report.md").read_text().startswith("# Reconstruction report")
     assert (out / "contact_sheet.png").is_file()
+    assert rep.files.contact_sheet == "contact_sheet.png"
+
+
+def test_written_report_reads_back_as_the_same_typed_record(done: tuple[Path, object]) -> None:
+    out, rep = done
+    assert ReconstructionReport.read(out) == rep
+    assert ReconstructionReport.read(out / "report.json") == rep
+    saved = json.loads((out / "stages" / "sfm.json").read_text())
+    assert saved["info"] == to_jsonable(rep.sfm) and saved["name"] == "sfm"
+
+
+def test_report_of_another_schema_is_refused_naming_the_field(done: tuple[Path, object],
+                                                               tmp_path: Path) -> None:
+    data = json.loads((done[0] / "report.json").read_text())
+    data["sfm"]["sim3_scael"] = 1.0
+    (tmp_path / "report.json").write_text(json.dumps(data))
+    with pytest.raises(ConfigError, match=r"sfm\.sim3_scael"):
+        ReconstructionReport.read(tmp_path)
 
 
 def test_written_mesh_loads_as_a_textured_world(done: tuple[Path, object]) -> None:
@@ -101,14 +127,28 @@ def test_rerun_resumes_finished_stages(flight: FlightImages, done: tuple[Path, o
     shutil.copytree(done[0], out)
     records = {p.name: p.stat().st_mtime_ns for p in (out / "stages").glob("*.json")}
     again = reconstruct(flight, SMALL, out, small_evaluation())
-    assert all(again.resumed.values()), again.resumed
+    assert again.resumed == StagesResumed(sfm=True, stereo=True, surface=True, texture=True)
     for name in ("sfm", "stereo", "surface", "texture"):
         assert (out / "stages" / f"{name}.json").stat().st_mtime_ns == records[f"{name}.json"]
+    # resumed stages give the same summaries, timings and mesh as the run that made them
+    first = done[1]
+    assert isinstance(first, ReconstructionReport)
+    assert (again.sfm, again.stereo, again.surface) == (first.sfm, first.stereo, first.surface)
+    assert again.stage_seconds.sfm == first.stage_seconds.sfm
+    assert again.triangles == first.triangles and again.coverage == first.coverage
     # a changed texture setting redoes the texture only
     cfg = dataclasses.replace(SMALL, texture=TextureConfig(size=256))
     third = reconstruct(flight, cfg, out, small_evaluation())
-    assert third.resumed == {"sfm": True, "stereo": True, "surface": True, "texture": False}
+    assert third.resumed == StagesResumed(sfm=True, stereo=True, surface=True, texture=False)
     assert third.texture_size == 256
+    # a stage record whose summary does not fit this version's type is redone, not trusted
+    record = out / "stages" / "surface.json"
+    data = json.loads(record.read_text())
+    data["info"]["unknown_count"] = 1
+    record.write_text(json.dumps(data))
+    fourth = reconstruct(flight, cfg, out, small_evaluation())
+    assert fourth.resumed == StagesResumed(sfm=True, stereo=True, surface=False, texture=True)
+    assert fourth.surface == first.surface
 
 
 def test_mesh_covering_nothing_of_the_flight_area_is_an_error(
@@ -164,9 +204,10 @@ def test_triangulation_mode_keeps_the_estimated_poses(flight: FlightImages,
     model = run_sfm(flight, SfmConfig(mode="triangulation"), tmp_path)
     assert model.registered.all()
     np.testing.assert_allclose(model.poses, flight.poses_estimated, atol=1e-6)
-    assert model.info["points"] > 50
+    assert model.info.points > 50
+    assert model.info.sim3_scale is None  # no alignment: the poses are the estimates
     # the estimates' 3 cm noise shows up as reprojection error (pixels of ~2.5 cm at 1.5 m)
-    assert 0.2 < model.info["reprojection_error_px"] < 4.0
+    assert 0.2 < model.info.reprojection_error_px < 4.0
 
 
 def test_without_evaluation_inputs_coverage_uses_the_demonstration_footprint(
@@ -175,8 +216,9 @@ def test_without_evaluation_inputs_coverage_uses_the_demonstration_footprint(
     copy = tmp_path / "out"
     shutil.copytree(out, copy)
     rep = reconstruct(flight, SMALL, copy)
-    assert all(rep.resumed.values())
+    assert rep.resumed == StagesResumed(sfm=True, stereo=True, surface=True, texture=True)
     assert rep.footprint_source == "demonstration"
     assert rep.coverage >= 0.7  # the demonstration camera's own (wider) footprint
     assert rep.accuracy_median_m is None and rep.tube_views is None
+    assert rep.reference_views is None and rep.files.contact_sheet is None
     assert rep.camera_centre_error_median_m < 0.03  # true poses alone give the centre error

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from helpers import act, expert_of, short
 
+from tubeaug.agent import Agent
 from tubeaug.control.expert import RTMPCExpert
 from tubeaug.control.reference_qp import ReferenceRTMPC
 from tubeaug.envs.task import TaskConfig, build_task
 from tubeaug.errors import ConfigError
-from tubeaug.sim.loop import Agent
 from tubeaug.trajectories.base import reference_windows
 from tubeaug.trajectories.config import LemniscateParams, TrajectoryConfig
 from tubeaug.trajectories.lemniscate import Lemniscate

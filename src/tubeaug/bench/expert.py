@@ -24,10 +24,10 @@ import time
 
 import numpy as np
 
+from tubeaug.agent import Observation
 from tubeaug.control.reference_qp import ReferenceRTMPC
 from tubeaug.envs.task import build_task
 from tubeaug.sim.flight import FlightEnv
-from tubeaug.sim.loop import Observation
 
 
 def _ms(x: list[float] | np.ndarray) -> tuple[float, float]:

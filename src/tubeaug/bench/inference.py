@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from tubeaug.agent import Observation
 from tubeaug.control.expert import RTMPCExpert
 from tubeaug.learning.agents import PolicyAgent
 from tubeaug.learning.inference import (
@@ -42,7 +43,6 @@ from tubeaug.learning.inference import (
     onnx_session_options,
 )
 from tubeaug.learning.policy import PolicyNet
-from tubeaug.sim.loop import Observation
 
 DEFAULT = "ort_folded_iobinding"
 """The deployment default: :func:`export_onnx`'s folded graph in :class:`OnnxPolicy`."""

@@ -2,8 +2,8 @@
 
 ``run`` flies the default demonstration, reconstructs it (stage times from the report) and then
 renders the written mesh at the policy camera's 64 x 64 through
-:class:`tubeaug.vision.renderer.Renderer` (one process, all views in one batched call) and a
-:class:`tubeaug.vision.pool.RendererPool` of ``workers`` processes, on states drawn like
+:class:`tubeaug.vision.render.renderer.Renderer` (one process, all views in one batched call) and a
+:class:`tubeaug.vision.render.pool.RendererPool` of ``workers`` processes, on states drawn like
 tube-augmented samples (:func:`tubeaug.bench.render.sample_states`); the procedural true room
 (12 triangles) is measured alongside as the reference rate. Rates are medians over ``repeats``;
 the machine's load average is recorded since other work on a shared machine slows every number.
@@ -13,6 +13,7 @@ As with any spawn-started pool, a script calling ``run`` must guard its entry po
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import tempfile
 import time
@@ -21,15 +22,15 @@ from pathlib import Path
 import numpy as np
 
 from tubeaug.bench.render import sample_states
+from tubeaug.experiments.demo_flight import DemoConfig, demonstration_images
 from tubeaug.reconstruction.config import ReconstructionConfig
-from tubeaug.reconstruction.demo import DemoConfig, demonstration_images
 from tubeaug.reconstruction.pipeline import reconstruct
-from tubeaug.vision.camera import CameraConfig, camera_poses
-from tubeaug.vision.loader import build_world
-from tubeaug.vision.meshfile import load_mesh_world
-from tubeaug.vision.pool import RendererPool
-from tubeaug.vision.renderer import Renderer
-from tubeaug.vision.world import World, WorldConfig
+from tubeaug.vision.camera.pinhole import CameraConfig, camera_poses
+from tubeaug.vision.render.pool import RendererPool
+from tubeaug.vision.render.renderer import Renderer
+from tubeaug.vision.worlds.loader import build_world
+from tubeaug.vision.worlds.meshfile import load_mesh_world
+from tubeaug.vision.worlds.world import World, WorldConfig
 
 
 def render_rates(world: World | WorldConfig, n_views: int = 4096, workers: int = 2,
@@ -75,14 +76,16 @@ def run(out_dir: str | Path | None = None, demo: DemoConfig | None = None,
         demo_s = time.perf_counter() - t0
         rep = reconstruct(flight, cfg, Path(out_dir), evaluation)
         result: dict = {"demo_flight_and_images_s": demo_s, "load_avg_1min_start": load0}
-        result.update({f"stage_{k}_s": v for k, v in rep.stage_seconds.items()})
-        result["reconstruction_s"] = sum(v for k, v in rep.stage_seconds.items())
+        stage_seconds = dataclasses.asdict(rep.stage_seconds)
+        result.update({f"stage_{k}_s": v for k, v in stage_seconds.items()})
+        result["reconstruction_s"] = sum(stage_seconds.values())
         result["triangles"] = rep.triangles
         for name in ("registered_fraction", "camera_centre_error_median_m", "coverage",
                      "accuracy_median_m", "completeness"):
             result[name] = getattr(rep, name)
         for group in ("reference_views", "tube_views"):
-            for k, v in (getattr(rep, group) or {}).items():
+            views = getattr(rep, group)
+            for k, v in (dataclasses.asdict(views) if views is not None else {}).items():
                 result[f"{group}_{k}"] = v
         mesh = load_mesh_world(WorldConfig(source=rep.mesh))
         result.update(render_rates(mesh, n_views, workers, repeats))

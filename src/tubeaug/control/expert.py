@@ -21,6 +21,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from tubeaug.agent import Observation
 from tubeaug.control.config import ExpertConfig
 from tubeaug.control.design import ExpertDesign, design_expert
 from tubeaug.control.plant import Plant
@@ -28,7 +29,6 @@ from tubeaug.control.rtmpc import CondensedRTMPC
 from tubeaug.control.tube import Tube
 from tubeaug.dynamics.state import NU, NX
 from tubeaug.errors import ConfigError, require
-from tubeaug.sim.loop import Observation
 
 __all__ = ["ExpertRecord", "RTMPCExpert"]
 
@@ -94,7 +94,7 @@ class RTMPCExpert:
         self.horizon = horizon
         d = design
         self.qp = CondensedRTMPC(d.model.A, d.model.B, d.Q, d.R, d.P, horizon, d.X_bar,
-                                 d.U_bar, d.X_N, d.tube.z, qp_primal_tol)
+                                 d.U_bar, d.X_N, d.initial_box, qp_primal_tol)
         self.observer = d.observer()
         self._b_pinv = np.linalg.pinv(d.model.B)
         self._u_lo, self._u_hi = d.U.lower.copy(), d.U.upper.copy()

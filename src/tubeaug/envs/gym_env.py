@@ -11,8 +11,8 @@ policy never sees its position. Action: Box of the commands [roll_cmd, pitch_cmd
 inside U. Reward: minus the task's stage cost of the step, ||x - x_des||_Q^2 + ||u||_R^2.
 ``terminated`` on a constraint violation, ``truncated`` at the end of the reference (success).
 ``info``: true linear and full state, the noisy measurement, the outcome name, the domain, the
-step. Internally every step is the project's :class:`~tubeaug.sim.loop.Observation`; any
-:class:`~tubeaug.sim.loop.Agent` (the expert included) flies the environment through
+step. Internally every step is the project's :class:`~tubeaug.agent.Observation`; any
+:class:`~tubeaug.agent.Agent` (the expert included) flies the environment through
 :func:`agent_observation`. The domain ("noise", "noise+wind" or "dr") is set at construction or
 per episode with ``reset(options={"domain": ...})``; ``options={"episode_seed": s}`` flies the
 episode of seed ``s`` of :func:`tubeaug.sim.loop.rollout` (same initial state, noise and wind).
@@ -26,15 +26,15 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from tubeaug.agent import Observation
 from tubeaug.envs.task import Task, TaskConfig, build_task
 from tubeaug.errors import ConfigError
 from tubeaug.sim.disturbances import Domain, check_domain
 from tubeaug.sim.flight import FlightEnv, FlightState
-from tubeaug.sim.loop import Observation
 from tubeaug.sim.outcome import Outcome
-from tubeaug.vision.camera import CameraConfig
-from tubeaug.vision.renderer import Renderer
-from tubeaug.vision.world import WorldConfig
+from tubeaug.vision.camera.pinhole import CameraConfig
+from tubeaug.vision.render.renderer import Renderer
+from tubeaug.vision.worlds.world import WorldConfig
 
 ENV_ID = "tubeaug/QuadrotorFigureEight-v0"
 

@@ -21,9 +21,9 @@ from tubeaug.errors import require
 from tubeaug.sim.disturbances import check_domain
 from tubeaug.sim.flight import FlightEnv, FlightState
 from tubeaug.sim.outcome import Outcome
-from tubeaug.vision.camera import CameraConfig
-from tubeaug.vision.renderer import Renderer
-from tubeaug.vision.world import WorldConfig
+from tubeaug.vision.camera.pinhole import CameraConfig
+from tubeaug.vision.render.renderer import Renderer
+from tubeaug.vision.worlds.world import WorldConfig
 
 
 class QuadrotorFigureEightVectorEnv(gym.vector.VectorEnv):

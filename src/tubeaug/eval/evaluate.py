@@ -7,11 +7,13 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
+from tubeaug.agent import Agent
 from tubeaug.envs.task import Task
 from tubeaug.eval.expert import ExpertEpisode, fly_expert
 from tubeaug.eval.records import DomainMetrics, PolicyEvaluation
 from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS, Domain
-from tubeaug.sim.loop import Agent, EpisodeResult, ImageSource
+from tubeaug.sim.loop import EpisodeResult
+from tubeaug.vision.camera.pinhole import ImageSource
 
 EVAL_SEED_BASE = 1_000_000  # evaluation seeds, disjoint from collection seeds
 

@@ -1,5 +1,5 @@
 """Learned policies and the labelling expert behind the agent contract (``reset(obs)``,
-``act(obs) -> u``, :class:`~tubeaug.sim.loop.Agent`).
+``act(obs) -> u``, :class:`~tubeaug.agent.Agent`).
 
 - :class:`PolicyAgent`: a policy runner (torch or ONNX Runtime). A visuomotor policy sees the
   camera image, the noisy velocity and tilt and the reference window, never its position. The
@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from tubeaug.agent import Agent, Observation
 from tubeaug.control.expert import RTMPCExpert
 from tubeaug.control.observer import Observer
 from tubeaug.errors import ConfigError, require
 from tubeaug.learning.inference import PolicyRunner
-from tubeaug.sim.loop import Agent, Observation
 
 
 class PolicyAgent:

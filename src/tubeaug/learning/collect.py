@@ -7,11 +7,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from tubeaug.agent import Agent
 from tubeaug.control.expert import ExpertRecord
 from tubeaug.envs.task import Task
 from tubeaug.learning.agents import LabellingAgent
 from tubeaug.learning.records import Demonstration
-from tubeaug.sim.loop import Agent, EpisodeResult, ImageSource
+from tubeaug.sim.loop import EpisodeResult
+from tubeaug.vision.camera.pinhole import ImageSource
 
 
 def to_demonstration(ep: EpisodeResult, record: ExpertRecord, windows: np.ndarray

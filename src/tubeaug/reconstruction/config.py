@@ -22,8 +22,9 @@ class SfmConfig:
         mode: ``"mapping"``: incremental mapping recovers all poses, then a similarity transform
             (Sim3) aligns them to the estimated camera centres; ``"triangulation"``: the
             estimated poses are held fixed and only points are triangulated (no Sim3).
-        first_octave: SIFT's first octave; -1 upsamples the image twice (4x the features,
-            a somewhat better alignment, 3-4x the stage's time), 0 works on the image as it is.
+        first_octave: SIFT's first octave; -1 upsamples the image twice (more features, a
+            somewhat better alignment, a slower stage; ``docs/reconstruction.md``), 0 works on
+            the image as it is.
         max_features: most SIFT features per image.
         peak_threshold: SIFT's contrast threshold (lower: more features).
         overlap: sequential matching: each image is matched with this many following images.
@@ -32,8 +33,9 @@ class SfmConfig:
             little textured to register.
         min_registered_fraction: fewer registered images than this fraction is an error;
             between it and 1 the reconstruction continues and the report states the fraction.
-        ransac_max_error_m: inlier threshold of the robust Sim3 on camera centres [m]; about
-            3-4 times the estimated positions' noise (the observer's is ~0.07 m per axis).
+        ransac_max_error_m: inlier threshold of the robust Sim3 on camera centres [m]; a few
+            times the estimated positions' noise (the observer's, measured in
+            ``docs/reconstruction.md``).
         min_inlier_fraction: the Sim3 must explain at least this fraction of the registered
             images' centres within ``ransac_max_error_m``.
         seed: RANSAC and mapper seed.
@@ -122,13 +124,8 @@ class FusionConfig:
         min_weight: voxels observed by fewer depth maps than this are not meshed.
         min_component_m2: connected components with less area than this are dropped [m^2].
         target_triangles: triangles after quadric decimation (the renderer's cost grows with
-            them; the detail is kept in the texture). Measured on the default demonstration:
-            1,000 / 1,500 / 3,000 triangles render 1,200 / 980 / 670 images/s at 64 x 64 in one
-            process on the loaded 2-core machine (the 12-triangle true room: 3,100) with
-            tube-view white fractions of 4.7 / 4.6 / 4.5 % and equal grey-level errors; 300
-            triangles (the default) render at 0.67 of the true room's rate pooled over 2
-            processes (1,500: 0.29), at 1.2 cm median / 3.0 cm p90 surface error (1,500:
-            1.1 / 2.6 cm) and 5.1 % white tube-view pixels (1,500: 4.6 %).
+            them; the detail is kept in the texture). The render rate and view errors of
+            several counts are measured in ``docs/reconstruction.md``.
         min_coverage: a mesh covering less than this fraction of the flight footprint is an
             error, raised before any mesh is written.
     """
@@ -153,19 +150,15 @@ class FusionConfig:
 
 @dataclass(frozen=True)
 class TextureConfig:
-    """Texture atlas (Open3D UVAtlas) and projective baking of the images into it.
+    """Texture atlas (xatlas) and projective baking of the images into it.
 
     Attributes:
-        size: side of the square texture [texels]; 1024 gives ~1.2 cm texels on the default
-            demonstration's ~110 m^2 of mesh, about the images' own ground resolution
-            (1.5-2.6 cm per pixel) and 4x finer than a 64 x 64 policy pixel; 2048 measured no
-            better and bakes 3x slower.
-        gutter: UVAtlas gutter between charts [texels]; texels next to a chart are filled with
+        size: side of the square texture [texels]; chosen so that a texel is about the
+            images' own ground resolution (measured in ``docs/reconstruction.md``).
+        gutter: padding between the atlas charts [texels]; texels next to a chart are filled with
             its border's values for mipmapping.
         weight_power: each image's contribution to a texel is weighted by
-            (cos(angle) / distance)^weight_power, favouring close, head-on views (measured
-            on the default demonstration: 1 / 4 / 8 / 16 give tube-view grey errors of
-            4.02 / 4.04 / 4.07 / 4.16, so the choice hardly matters there).
+            (cos(angle) / distance)^weight_power, favouring close, head-on views.
         depth_tolerance: a texel is visible in an image when its depth is within this fraction
             (plus one voxel) of the mesh's depth at its pixel.
         hole_value: grey level of texels no image saw (255: white, like empty space).
@@ -229,8 +222,9 @@ class Imaging:
     Attributes:
         every: one image every this many control steps.
         width, height: reconstruction image size [px].
-        fov_deg: horizontal field of view [deg] (see the module docstring); None: the one whose
-            vertical field of view equals the policy camera's horizontal one.
+        fov_deg: horizontal field of view [deg] (wider than the policy's, see
+            :mod:`tubeaug.experiments.demo_flight`); None: the one whose vertical field of view
+            equals the policy camera's horizontal one.
         tube_samples: tube-sample views in the report.
         tube_half_widths: (8,) tube half-widths for the tube-sample views; None: the expert's
             tube (its design's box Z).

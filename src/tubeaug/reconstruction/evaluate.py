@@ -28,8 +28,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from tubeaug.reconstruction.fusion import SurfaceMesh
+from tubeaug.reconstruction.summaries import CentreErrors, GeometricErrors, ViewErrors
 from tubeaug.reconstruction.texture import pixel_rays
-from tubeaug.vision.camera import invert_rigid
+from tubeaug.vision.camera.pinhole import invert_rigid
 
 if TYPE_CHECKING:
     import open3d as o3d
@@ -53,11 +54,11 @@ def raycasting_scene(vertices: np.ndarray, faces: np.ndarray
 
 
 def centre_errors(poses: np.ndarray, registered: np.ndarray, true_poses: np.ndarray
-                  ) -> dict:
-    """Median and max distance [m] of registered camera centres to the true ones."""
+                  ) -> CentreErrors:
+    """Median and max distance [m] of registered camera centres (poses (N, 4, 4), registered
+    (N,) bool) to the true ones."""
     err = np.linalg.norm(poses[registered, :3, 3] - true_poses[registered, :3, 3], axis=1)
-    return {"camera_centre_error_median_m": float(np.median(err)),
-            "camera_centre_error_max_m": float(err.max())}
+    return CentreErrors(float(np.median(err)), float(err.max()))
 
 
 def sample_surface(mesh: SurfaceMesh, n: int, seed: int = 0) -> np.ndarray:
@@ -120,7 +121,7 @@ def seen_by_images(points: np.ndarray, true_scene: o3d.t.geometry.RaycastingScen
 
 def geometric_errors(mesh: SurfaceMesh, true_vertices: np.ndarray, true_faces: np.ndarray,
                      true_poses: np.ndarray, k: np.ndarray, size: tuple[int, int],
-                     tolerance_m: float = 0.05, n_samples: int = 200_000) -> dict:
+                     tolerance_m: float = 0.05, n_samples: int = 200_000) -> GeometricErrors:
     """Accuracy (median, p90 [m]) and completeness (fraction within ``tolerance_m``)."""
     import open3d.core as o3c
 
@@ -131,10 +132,8 @@ def geometric_errors(mesh: SurfaceMesh, true_vertices: np.ndarray, true_faces: n
     seen = seen_true_surface(true_scene, true_poses, k, size).astype(np.float32)
     rec_scene = raycasting_scene(mesh.vertices, mesh.faces)
     back = rec_scene.compute_distance(o3c.Tensor(seen, o3c.float32, cpu)).numpy()
-    return {"accuracy_median_m": float(np.median(dist)),
-            "accuracy_p90_m": float(np.percentile(dist, 90)),
-            "completeness": float(np.mean(back <= tolerance_m)),
-            "completeness_tolerance_m": tolerance_m}
+    return GeometricErrors(float(np.median(dist)), float(np.percentile(dist, 90)),
+                           float(np.mean(back <= tolerance_m)), tolerance_m)
 
 
 def footprint(poses: np.ndarray, k: np.ndarray, size: tuple[int, int], floor_z: float,
@@ -194,7 +193,7 @@ def tube_states(reference: np.ndarray, half_widths: np.ndarray, n: int, seed: in
 
 
 def photometric_errors(recon_view: np.ndarray, true_view: np.ndarray,
-                       white_seen: np.ndarray | None = None) -> dict:
+                       white_seen: np.ndarray | None = None) -> ViewErrors:
     """Grey-level errors of two stacks of views (B, H, W) uint8 of the same states.
 
     ``white_seen`` (B, H, W) bool, when given, marks the white reconstruction pixels whose true
@@ -203,11 +202,10 @@ def photometric_errors(recon_view: np.ndarray, true_view: np.ndarray,
     """
     a, b = recon_view.astype(float), true_view.astype(float)
     full = recon_view < 255
-    extra = {}
-    if white_seen is not None:
-        extra["white_fraction_seen_by_demo"] = float(np.mean(white_seen & ~full))
-    return {**extra,"mae_grey": float(np.mean(np.abs(a - b))),
-            "mae_grey_nonwhite": float(np.mean(np.abs(a - b)[full])) if full.any() else None,
-            "white_fraction": float(np.mean(recon_view == 255)),
-            "white_fraction_true": float(np.mean(true_view == 255)),
-            "views": int(len(recon_view))}
+    return ViewErrors(
+        mae_grey=float(np.mean(np.abs(a - b))),
+        mae_grey_nonwhite=float(np.mean(np.abs(a - b)[full])) if full.any() else None,
+        white_fraction=float(np.mean(recon_view == 255)),
+        white_fraction_true=float(np.mean(true_view == 255)), views=int(len(recon_view)),
+        white_fraction_seen_by_demo=(None if white_seen is None
+                                     else float(np.mean(white_seen & ~full))))

@@ -4,8 +4,8 @@ The depth maps are fused in a sparse truncated signed distance volume (Open3D's 
 ``VoxelBlockGrid`` on the CPU; voxels seen by fewer than ``min_weight`` depth maps are left out,
 which removes most stereo outliers), and its zero level set is extracted by marching cubes. Small
 connected components (floating blobs of wrong matches) are dropped, then quadric decimation
-brings the mesh to a few thousand triangles: the room's surfaces are smooth, the CPU rasteriser's
-cost grows with triangles, and the appearance is kept in the texture instead.
+brings the mesh to ``target_triangles``: the room's surfaces are smooth, the rasteriser's cost
+grows with triangles, and the appearance is kept in the texture instead.
 """
 
 from __future__ import annotations
@@ -19,7 +19,8 @@ from tubeaug.errors import ConfigError
 from tubeaug.reconstruction.config import FusionConfig
 from tubeaug.reconstruction.stages import Progress
 from tubeaug.reconstruction.stereo import DepthMaps
-from tubeaug.vision.camera import invert_rigid
+from tubeaug.reconstruction.summaries import SurfaceSummary
+from tubeaug.vision.camera.pinhole import invert_rigid
 
 if TYPE_CHECKING:
     import open3d as o3d
@@ -100,7 +101,8 @@ def fuse(depth: DepthMaps, cfg: FusionConfig, progress: Progress | None = None) 
     return from_legacy(mesh)
 
 
-def clean_and_simplify(mesh: SurfaceMesh, cfg: FusionConfig) -> tuple[SurfaceMesh, dict]:
+def clean_and_simplify(mesh: SurfaceMesh, cfg: FusionConfig
+                       ) -> tuple[SurfaceMesh, SurfaceSummary]:
     """Drop small components and degenerate parts, decimate to ``cfg.target_triangles``.
 
     Returns:
@@ -128,6 +130,5 @@ def clean_and_simplify(mesh: SurfaceMesh, cfg: FusionConfig) -> tuple[SurfaceMes
     m.remove_non_manifold_edges()
     m.remove_unreferenced_vertices()
     out = from_legacy(m)
-    return out, {"triangles_marching_cubes": before, "components_dropped": int(small.sum()),
-                 "components_kept": int((~small).sum()), "triangles": len(out.faces),
-                 "vertices": len(out.vertices), "area_m2": out.area_m2}
+    return out, SurfaceSummary(before, int(small.sum()), int((~small).sum()), len(out.faces),
+                               len(out.vertices), out.area_m2)

@@ -1,8 +1,8 @@
 """Inputs of a reconstruction: the demonstration's images and poses, and the evaluation's inputs.
 
-Frames and conventions are those of :mod:`tubeaug.vision.camera`: world I (z up, metres), camera
-C in the OpenCV convention (x right, y down the image, z along the optical axis), poses T_IC
-camera-to-world, pixel centres at integer coordinates.
+Frames and conventions are those of :mod:`tubeaug.vision.camera.pinhole`: world I (z up,
+metres), camera C in the OpenCV convention (x right, y down the image, z along the optical axis),
+poses T_IC camera-to-world, pixel centres at integer coordinates.
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from tubeaug.errors import ConfigError, require
-from tubeaug.vision.camera import CameraConfig
-from tubeaug.vision.world import World, WorldConfig
+from tubeaug.vision.camera.pinhole import CameraConfig
+from tubeaug.vision.worlds.world import World, WorldConfig
 
 
 def _readonly(a: np.ndarray, dtype: type[np.generic]) -> np.ndarray:
@@ -122,8 +122,9 @@ class EvaluationInputs:
             tube-sample views are drawn uniformly [m, m/s, rad]; None skips those views.
         policy_camera: the policy's camera (intrinsics, resolution, mounting) for the footprint
             and the photometric views.
-        true_world: the true world (a :class:`tubeaug.vision.world.World` or the WorldConfig it
-            is built from), or None; needed for the geometric and photometric errors.
+        true_world: the true world (a :class:`tubeaug.vision.worlds.world.World` or the
+            WorldConfig it is built from), or None; needed for the geometric and photometric
+            errors.
         floor_z: height of the floor [m, world frame] for the coverage test.
         tube_samples: tube-sample views drawn in total (spread over the reference states).
         seed: seed of the tube samples.

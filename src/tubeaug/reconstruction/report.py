@@ -3,11 +3,19 @@
 from __future__ import annotations
 
 import dataclasses
-import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
-from tubeaug.reconstruction.stages import atomic_path, save_json
+from tubeaug.io import atomic_write_text, read_json, write_json
+from tubeaug.reconstruction.summaries import (
+    ReportFiles,
+    SfmSummary,
+    StageSeconds,
+    StagesResumed,
+    StereoSummary,
+    SurfaceSummary,
+    ViewErrors,
+)
 
 
 @dataclass(frozen=True)
@@ -17,7 +25,7 @@ class ReconstructionReport:
     Attributes:
         out_dir: the output folder.
         mesh: the OBJ (with its MTL and PNG beside it), loadable by
-            ``tubeaug.vision.meshfile.load_mesh_world(WorldConfig(source=mesh))``.
+            ``tubeaug.vision.worlds.meshfile.load_mesh_world(WorldConfig(source=mesh))``.
         images: input images.
         registered: images with a recovered pose.
         registered_fraction: registered / images.
@@ -29,21 +37,19 @@ class ReconstructionReport:
         coverage: covered fraction of the flight footprint on the floor.
         footprint_source: "reference" (the evaluation's reference states and policy camera) or
             "demonstration" (the estimated poses and the demonstration's camera).
-        accuracy_median_m, accuracy_p90_m: distance of the mesh to the true surface [m] (None
-            without a true world); completeness: fraction of the seen true surface within
-            ``completeness_tolerance_m`` of the mesh.
-        reference_views, tube_views: photometric errors of policy-camera views (mae_grey,
-            mae_grey_nonwhite, white_fraction, white_fraction_true, views, and with true poses
-            white_fraction_seen_by_demo: white pixels whose true surface some demonstration image
-            saw); None when not evaluated.
         stage_seconds: wall time per stage [s] (of the run that produced it).
-        resumed: per stage, whether it was reused from an earlier run.
+        resumed: per resumable stage, whether it was reused from an earlier run.
         total_seconds: wall time of this call [s].
         sfm: the structure-from-motion summary (features, points, reprojection error, Sim3).
         stereo: stereo pairs and the fraction of valid depth pixels.
         surface: triangles after marching cubes and after decimation, components, area [m^2].
         files: other written files (contact sheet, report) relative to ``out_dir``.
         load_average: the machine's 1-minute load average at the start and end.
+        accuracy_median_m, accuracy_p90_m: distance of the mesh to the true surface [m] (None
+            without a true world); completeness: fraction of the seen true surface within
+            ``completeness_tolerance_m`` of the mesh.
+        reference_views, tube_views: photometric errors of policy-camera views along the
+            reference and at tube samples; None when not evaluated.
     """
 
     out_dir: str
@@ -58,45 +64,57 @@ class ReconstructionReport:
     texture_seen_fraction: float
     coverage: float
     footprint_source: str
+    stage_seconds: StageSeconds
+    resumed: StagesResumed
+    total_seconds: float
+    sfm: SfmSummary
+    stereo: StereoSummary
+    surface: SurfaceSummary
+    files: ReportFiles
+    load_average: tuple[float, float]
     accuracy_median_m: float | None = None
     accuracy_p90_m: float | None = None
     completeness: float | None = None
     completeness_tolerance_m: float | None = None
-    reference_views: dict | None = None
-    tube_views: dict | None = None
-    stage_seconds: dict = field(default_factory=dict)
-    resumed: dict = field(default_factory=dict)
-    total_seconds: float = 0.0
-    sfm: dict = field(default_factory=dict)
-    stereo: dict = field(default_factory=dict)
-    surface: dict = field(default_factory=dict)
-    files: dict = field(default_factory=dict)
-    load_average: tuple[float, float] = (0.0, 0.0)
-
-    def to_dict(self) -> dict:
-        """The report as plain JSON-serialisable data."""
-        return dataclasses.asdict(self)
-
-    def to_json(self) -> str:
-        """The report as indented JSON."""
-        return json.dumps(self.to_dict(), indent=2, sort_keys=True)
+    reference_views: ViewErrors | None = None
+    tube_views: ViewErrors | None = None
 
     def write(self, out_dir: Path) -> tuple[Path, Path]:
         """Write ``report.json`` and ``report.md`` into ``out_dir`` (atomically)."""
         out_dir = Path(out_dir)
-        js = save_json(out_dir / "report.json", self.to_dict())
-        md = out_dir / "report.md"
-        with atomic_path(md) as tmp:
-            tmp.write_text(markdown(self))
+        js = write_json(out_dir / self.files.report_json, self)
+        md = atomic_write_text(out_dir / self.files.report_md, markdown(self))
         return js, md
+
+    @classmethod
+    def read(cls, path: str | Path) -> ReconstructionReport:
+        """The report stored at ``path`` (a ``report.json``, or the folder holding one).
+
+        Raises:
+            ConfigError: no such file, invalid JSON, or a record of another schema.
+        """
+        path = Path(path)
+        return read_json(path / "report.json" if path.is_dir() else path, cls)
 
 
 def _f(value: float | None, fmt: str = "{:.3f}") -> str:
     return "n/a" if value is None else fmt.format(value)
 
 
+def _views_lines(name: str, views: ViewErrors) -> list[str]:
+    lines = [f"| {name} views ({views.views}): grey MAE all / non-white, "
+             f"white fraction (true) | {views.mae_grey:.1f} / "
+             f"{_f(views.mae_grey_nonwhite, '{:.1f}')}, "
+             f"{views.white_fraction:.3f} ({views.white_fraction_true:.3f}) |"]
+    if views.white_fraction_seen_by_demo is not None:
+        lines.append(f"| {name} views: white although a demonstration image saw it | "
+                     f"{views.white_fraction_seen_by_demo:.3f} |")
+    return lines
+
+
 def markdown(r: ReconstructionReport) -> str:
     """A human-readable summary of the report."""
+    sim3_inliers = "n/a" if r.sfm.sim3_inliers is None else r.sfm.sim3_inliers
     lines = [
         "# Reconstruction report", "",
         f"Mesh: `{Path(r.mesh).name}` ({r.triangles} triangles, texture {r.texture_size}^2, "
@@ -105,14 +123,13 @@ def markdown(r: ReconstructionReport) -> str:
         f"| registered images | {r.registered} / {r.images} ({r.registered_fraction:.1%}) |",
         f"| camera-centre error median / max [m] | {_f(r.camera_centre_error_median_m, '{:.4f}')}"
         f" / {_f(r.camera_centre_error_max_m, '{:.4f}')} |",
-        f"| SfM points, reprojection error [px] | {r.sfm.get('points', 'n/a')}, "
-        f"{_f(r.sfm.get('reprojection_error_px'))} |",
-        f"| Sim3 scale, inliers | {_f(r.sfm.get('sim3_scale'), '{:.4f}')}, "
-        f"{r.sfm.get('sim3_inliers', 'n/a')} |",
-        f"| stereo pairs, valid depth pixels | {r.stereo.get('pairs', 'n/a')}, "
-        f"{_f(r.stereo.get('valid_depth_fraction'), '{:.1%}')} |",
+        f"| SfM points, reprojection error [px] | {r.sfm.points}, "
+        f"{_f(r.sfm.reprojection_error_px)} |",
+        f"| Sim3 scale, inliers | {_f(r.sfm.sim3_scale, '{:.4f}')}, {sim3_inliers} |",
+        f"| stereo pairs, valid depth pixels | {r.stereo.pairs}, "
+        f"{_f(r.stereo.valid_depth_fraction, '{:.1%}')} |",
         f"| triangles after marching cubes, written | "
-        f"{r.surface.get('triangles_marching_cubes', 'n/a')}, {r.triangles} |",
+        f"{r.surface.triangles_marching_cubes}, {r.triangles} |",
         f"| accuracy median / p90 [m] | {_f(r.accuracy_median_m, '{:.4f}')} / "
         f"{_f(r.accuracy_p90_m, '{:.4f}')} |",
         f"| completeness (within {_f(r.completeness_tolerance_m, '{:.2f}')} m) | "
@@ -120,18 +137,14 @@ def markdown(r: ReconstructionReport) -> str:
         f"| coverage of the {r.footprint_source} footprint | {r.coverage:.3f} |",
     ]
     for name, views in (("reference", r.reference_views), ("tube-sample", r.tube_views)):
-        if views:
-            lines.append(f"| {name} views ({views['views']}): grey MAE all / non-white, "
-                         f"white fraction (true) | {views['mae_grey']:.1f} / "
-                         f"{_f(views['mae_grey_nonwhite'], '{:.1f}')}, "
-                         f"{views['white_fraction']:.3f} ({views['white_fraction_true']:.3f}) |")
-            if "white_fraction_seen_by_demo" in views:
-                lines.append(f"| {name} views: white although a demonstration image saw it | "
-                             f"{views['white_fraction_seen_by_demo']:.3f} |")
+        if views is not None:
+            lines += _views_lines(name, views)
+    resumed = dataclasses.asdict(r.resumed)
     lines += ["", "| stage | seconds | resumed |", "| --- | --- | --- |"]
-    lines += [f"| {k} | {v:.1f} | {r.resumed.get(k, False)} |" for k, v in r.stage_seconds.items()]
+    lines += [f"| {k} | {v:.1f} | {resumed.get(k, False)} |"
+              for k, v in dataclasses.asdict(r.stage_seconds).items()]
     lines += ["", f"Total wall time of this run: {r.total_seconds:.1f} s; load average "
                   f"{r.load_average[0]:.1f} at the start, {r.load_average[1]:.1f} at the end.", ""]
-    if "contact_sheet" in r.files:
-        lines += [f"![true (left) and reconstructed (right) views]({r.files['contact_sheet']})", ""]
+    if r.files.contact_sheet is not None:
+        lines += [f"![true (left) and reconstructed (right) views]({r.files.contact_sheet})", ""]
     return "\n".join(lines)

@@ -13,6 +13,7 @@ pycolmap's pixel convention puts the centre of the top-left pixel at (0.5, 0.5),
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, TypedDict
@@ -22,7 +23,8 @@ import numpy as np
 from tubeaug.errors import ConfigError
 from tubeaug.reconstruction.config import SfmConfig
 from tubeaug.reconstruction.records import FlightImages
-from tubeaug.vision.camera import invert_rigid
+from tubeaug.reconstruction.summaries import SfmSummary, Sim3Fit
+from tubeaug.vision.camera.pinhole import invert_rigid
 
 if TYPE_CHECKING:
     import pycolmap
@@ -51,13 +53,13 @@ class SparseModel:
             the image was not registered.
         registered: (N,) bool, the image has a pose.
         points: (P, 3) triangulated points [m, world frame].
-        info: counts, reprojection error [px], Sim3 scale and inliers (JSON-serialisable).
+        info: counts, reprojection error [px], Sim3 scale and inliers.
     """
 
     poses: np.ndarray
     registered: np.ndarray
     points: np.ndarray
-    info: dict
+    info: SfmSummary
 
 
 def image_names(n: int) -> list[str]:
@@ -199,7 +201,7 @@ def _centres(rec: pycolmap.Reconstruction, n: int) -> tuple[np.ndarray, np.ndarr
 
 
 def align_to_estimates(rec: pycolmap.Reconstruction, flight: FlightImages, cfg: SfmConfig
-                       ) -> dict:
+                       ) -> Sim3Fit:
     """Fit and apply the Sim3 from the model's camera centres to the estimated ones.
 
     Raises:
@@ -234,12 +236,10 @@ def align_to_estimates(rec: pycolmap.Reconstruction, flight: FlightImages, cfg: 
     rec.transform(sim)
     _, aligned = _centres(rec, len(flight))
     resid = np.linalg.norm(aligned - tgt, axis=1)
-    return {"sim3_scale": float(sim.scale), "sim3_inliers": inliers,
-            "sim3_residual_median_m": float(np.median(resid)),
-            "sim3_residual_max_m": float(resid.max())}
+    return Sim3Fit(float(sim.scale), inliers, float(np.median(resid)), float(resid.max()))
 
 
-def sparse_model(rec: pycolmap.Reconstruction, n: int, info: dict) -> SparseModel:
+def sparse_model(rec: pycolmap.Reconstruction, n: int, info: SfmSummary) -> SparseModel:
     """Poses (NaN where unregistered) and points of an aligned reconstruction."""
     poses = np.full((n, 4, 4), np.nan)
     for im in rec.images.values():
@@ -273,10 +273,12 @@ def run_sfm(flight: FlightImages, cfg: SfmConfig, work: Path, threads: int = 1) 
                                     f"({frac:.0%} < sfm.min_registered_fraction = "
                                     f"{cfg.min_registered_fraction:.0%}): too little texture or "
                                     "overlap between neighbouring images")
-    info = {"mode": cfg.mode, "features_median": median_features, "registered": n_reg,
-            "registered_fraction": frac, "points": int(rec.num_points3D()),
-            "reprojection_error_px": float(rec.compute_mean_reprojection_error())}
+    info = SfmSummary(cfg.mode, median_features, n_reg, frac, int(rec.num_points3D()),
+                      float(rec.compute_mean_reprojection_error()))
     if cfg.mode == "mapping":
-        info.update(align_to_estimates(rec, flight, cfg))
+        fit = align_to_estimates(rec, flight, cfg)
+        info = dataclasses.replace(info, sim3_scale=fit.scale, sim3_inliers=fit.inliers,
+                                   sim3_residual_median_m=fit.residual_median_m,
+                                   sim3_residual_max_m=fit.residual_max_m)
     rec.write(work / "sparse" / "0")
     return sparse_model(rec, len(flight), info)

@@ -1,9 +1,9 @@
 """A texture atlas for the mesh, baked from the demonstration's images.
 
-The atlas comes from Open3D's UVAtlas (``compute_uvatlas``: charts cut and packed into the unit
-square). The images are baked into it by hand, because Open3D's ``project_images_to_albedo``
-took 341 s for 150 images into a 1024 x 1024 atlas on one core here (the whole reconstruction
-must take minutes) and blends all views equally. The baking here:
+The atlas comes from xatlas (charts cut and packed into the unit square, deterministically).
+The images are baked into it by hand, because Open3D's ``project_images_to_albedo`` is far too
+slow for a reconstruction that must take minutes (``docs/reconstruction.md``) and blends all
+views equally. The baking here:
 
 1. rasterises every triangle into the atlas (``cv2.fillConvexPoly`` of triangle ids) and gives
    each texel its 3D point (barycentric interpolation) and the triangle's normal; texels up to
@@ -16,7 +16,8 @@ must take minutes) and blends all views equally. The baking here:
    (cos(viewing angle) / distance)^p, so that close, head-on views dominate.
 
 Texels that no image saw keep ``hole_value`` (white, as where there is no surface at all).
-UV convention: OBJ's, v = 0 at the bottom row of the image (as :class:`tubeaug.vision.world.World`).
+UV convention: OBJ's, v = 0 at the bottom row of the image (as
+:class:`tubeaug.vision.worlds.world.World`).
 """
 
 from __future__ import annotations
@@ -26,11 +27,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tubeaug.errors import ConfigError
+from tubeaug.errors import ConfigError, require
 from tubeaug.reconstruction.config import TextureConfig
-from tubeaug.reconstruction.fusion import SurfaceMesh, to_legacy
+from tubeaug.reconstruction.fusion import SurfaceMesh
 from tubeaug.reconstruction.stages import Progress
-from tubeaug.vision.camera import invert_rigid
+from tubeaug.vision.camera.pinhole import invert_rigid
 
 if TYPE_CHECKING:
     import open3d as o3d
@@ -63,17 +64,35 @@ class TexturedMesh:
 
 
 def uv_atlas(mesh: SurfaceMesh, cfg: TextureConfig, threads: int = 1) -> np.ndarray:
-    """Per-corner texture coordinates (F, 3, 2) of an Open3D UVAtlas of ``mesh``."""
-    import open3d as o3d
+    """Per-corner texture coordinates (F, 3, 2) in [0, 1] of an xatlas atlas of ``mesh``.
 
-    tmesh = o3d.t.geometry.TriangleMesh.from_legacy(to_legacy(mesh))
+    xatlas (charts by angle and area distortion, packed into one square atlas of ``cfg.size``
+    texels with ``cfg.gutter`` texels of padding) is deterministic: the same mesh gives the
+    same atlas, hence the same texture and the same augmentation images, run after run. Open3D's
+    UVAtlas, used before, packs its charts differently on every call, even on one thread.
+    ``threads`` is kept for the call's signature; xatlas decides its own.
+    """
+    import xatlas
+
+    del threads
+    atlas = xatlas.Atlas()
+    atlas.add_mesh(np.ascontiguousarray(mesh.vertices, np.float32),
+                   np.ascontiguousarray(mesh.faces, np.uint32))
+    pack = xatlas.PackOptions()
+    pack.resolution = int(cfg.size)
+    pack.padding = int(round(cfg.gutter))
+    pack.bilinear = True
     try:
-        tmesh.compute_uvatlas(size=cfg.size, gutter=cfg.gutter, nthreads=threads)
+        atlas.generate(xatlas.ChartOptions(), pack)
     except RuntimeError as e:
-        raise ConfigError("texture", f"UV atlas failed on the mesh ({e}); the mesh must be "
-                                     "manifold") from None
-    uv = tmesh.triangle["texture_uvs"].numpy().astype(float)
-    return uv.reshape(len(mesh.faces), 3, 2)
+        raise ConfigError("texture", f"UV atlas failed on the mesh ({e})") from None
+    require(atlas.atlas_count == 1, "texture.size",
+            f"the mesh's charts need {atlas.atlas_count} atlases of {cfg.size} texels; "
+            "raise texture.size")
+    _, indices, uvs = atlas[0]
+    require(len(indices) == len(mesh.faces), "texture",
+            f"the atlas has {len(indices)} triangles, the mesh {len(mesh.faces)}")
+    return np.asarray(uvs, float)[np.asarray(indices)].reshape(len(mesh.faces), 3, 2)
 
 
 def _rasterise(corner_uv: np.ndarray, size: int, grow: int) -> tuple[np.ndarray, np.ndarray]:

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tubeaug.io import atomic_path
 from tubeaug.reconstruction.evaluate import (
     photometric_errors,
     raycasting_scene,
@@ -13,12 +14,12 @@ from tubeaug.reconstruction.evaluate import (
     tube_states,
 )
 from tubeaug.reconstruction.records import EvaluationInputs
-from tubeaug.reconstruction.stages import atomic_path
+from tubeaug.reconstruction.summaries import ViewComparison
 from tubeaug.reconstruction.texture import pixel_rays
-from tubeaug.vision.camera import CameraConfig, camera_poses
-from tubeaug.vision.renderer import Renderer
+from tubeaug.vision.camera.pinhole import CameraConfig, camera_poses
+from tubeaug.vision.render.renderer import Renderer
 from tubeaug.vision.sheets import contact_sheet
-from tubeaug.vision.world import World
+from tubeaug.vision.worlds.world import World
 
 SHEET_VIEWS = 6
 
@@ -53,7 +54,7 @@ def white_seen(recon_views: np.ndarray, states: np.ndarray, camera: CameraConfig
 
 def compare_views(recon: World, true: World, evaluation: EvaluationInputs, sheet: Path,
                   demo: tuple[np.ndarray, np.ndarray, tuple[int, int]] | None = None
-                  ) -> tuple[dict, Path]:
+                  ) -> tuple[ViewComparison, Path]:
     """Photometric errors along the reference and at tube samples; a contact sheet PNG.
 
     The sheet shows pairs (true, reconstructed) of ``SHEET_VIEWS`` reference views and as many
@@ -61,7 +62,7 @@ def compare_views(recon: World, true: World, evaluation: EvaluationInputs, sheet
     the demonstration's images splits the white pixels into photographed and never photographed.
 
     Returns:
-        ({"reference_views": {...}, "tube_views": {...} or None}, path of the sheet).
+        (the errors of the reference and tube-sample views, path of the sheet).
     """
     cam = evaluation.policy_camera
     ref = evaluation.reference
@@ -80,8 +81,7 @@ def compare_views(recon: World, true: World, evaluation: EvaluationInputs, sheet
         states = ref if tube is None else np.concatenate([ref, tube])
         seen = white_seen(both, states, cam, true, demo)
         seen_ref, seen_tube = seen[:len(ref)], seen[len(ref):]
-    out = {"reference_views": photometric_errors(ref_rec, ref_true, seen_ref),
-           "tube_views": None}
+    out = ViewComparison(photometric_errors(ref_rec, ref_true, seen_ref), None)
     pick = np.linspace(0, len(ref) - 1, SHEET_VIEWS).round().astype(int)
     tiles, labels = [], []
     for i in pick:
@@ -89,7 +89,7 @@ def compare_views(recon: World, true: World, evaluation: EvaluationInputs, sheet
         labels += [f"true ref {i}", f"recon ref {i}"]
     if tube is not None:
         assert tube_rec is not None and tube_true is not None  # rendered with the tube states
-        out["tube_views"] = photometric_errors(tube_rec, tube_true, seen_tube)
+        out = ViewComparison(out.reference, photometric_errors(tube_rec, tube_true, seen_tube))
         for i in range(min(SHEET_VIEWS, len(tube))):
             tiles += [tube_true[i], tube_rec[i]]
             labels += [f"true tube {i}", f"recon tube {i}"]

@@ -1,11 +1,7 @@
-"""The agent contract and closed-loop rollouts on the batched flight environment.
+"""Closed-loop rollouts of agents on the batched flight environment.
 
-Every controller of the project — the RTMPC expert, the learned policies, DAgger's labelling
-agent — is an :class:`Agent` that receives one :class:`Observation` per control step::
-
-    agent.reset(obs0)
-    u = agent.act(obs)          # (3,) [roll_cmd, pitch_cmd, thrust_cmd]
-
+Every controller of the project is an :class:`~tubeaug.agent.Agent` (the contract, in
+:mod:`tubeaug.agent`) that receives one :class:`~tubeaug.agent.Observation` per control step.
 :func:`rollout` flies one agent per episode with the environment batched over episodes. Each
 episode's randomness comes from its own seed (see :mod:`tubeaug.sim.flight`), so the same seeds
 give every method and the expert the same initial states, noise and wind.
@@ -16,59 +12,16 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from tubeaug.dynamics.state import NU, NX, OTHER_INDEX
+from tubeaug.agent import Agent, Observation
+from tubeaug.dynamics.state import NU, NX
 from tubeaug.errors import require
 from tubeaug.sim.disturbances import Domain
 from tubeaug.sim.flight import FlightConfig, FlightEnv
 from tubeaug.sim.outcome import Outcome
-
-ImageSource = Callable[[np.ndarray], np.ndarray]
-"""Maps true linear states (B, 8) to camera images (B, H, W) uint8 (a renderer's
-``render_states``)."""
-
-
-@dataclass(frozen=True)
-class Observation:
-    """What an agent receives at control step ``t_index`` (world frame, SI units, rad).
-
-    Attributes:
-        t_index: control step since reset.
-        o: the noisy measurement (8,) [p, v, roll, pitch] o = x + n. The expert uses all of it; a
-            visuomotor policy must use only :attr:`other` and :attr:`image` (it never sees its
-            position).
-        reference: the reference window X_des_t (N+1, 8), x_des(t Ts + i Ts), i = 0..N.
-        image: the camera image (1, H, W) uint8 rendered at the TRUE pose, or None when the
-            loop renders no images.
-        state: the true linear state (8,); for labels and logs only, never an agent's input.
-    """
-
-    t_index: int
-    o: np.ndarray
-    reference: np.ndarray
-    image: np.ndarray | None = None
-    state: np.ndarray | None = None
-
-    @property
-    def other(self) -> np.ndarray:
-        """o_other = S C x + n: noisy velocity and tilt (5,) [m/s, rad]."""
-        return self.o[OTHER_INDEX]
-
-
-@runtime_checkable
-class Agent(Protocol):
-    """A controller at the control period: ``reset(obs0)``, then ``act(obs) -> u`` per step."""
-
-    def reset(self, obs: Observation) -> None:
-        """Start an episode from its first observation."""
-        ...
-
-    def act(self, obs: Observation) -> np.ndarray:
-        """The command u (3,) [roll_cmd (rad), pitch_cmd (rad), thrust_cmd (m/s^2)]."""
-        ...
+from tubeaug.vision.camera.pinhole import ImageSource
 
 
 @dataclass(frozen=True)

@@ -1,20 +1,18 @@
-"""Glue to the rest of the project: the expert's demonstration as reconstruction input.
+"""The reconstruction's input from a flight: the expert's demonstration, imaged.
 
-This is the one module of the package that flies the expert (``tubeaug.eval``) or reads a
-dataset (``tubeaug.learning.store``); the rest takes plain arrays. It flies the expert's
-demonstration of the task (``domain``, episode ``seed``) — or takes one stored in a dataset —
-renders the images from the TRUE world at the TRUE states (what the camera saw), and gives the
-reconstruction the ESTIMATED camera poses: observer position x_hat[t, 0:3] and measured roll and
+A workflow step above the library: it flies the expert's demonstration of the task (``domain``,
+episode ``seed``; :mod:`tubeaug.eval`) — or takes one stored in a dataset
+(:mod:`tubeaug.learning.store`) — renders the images from the TRUE world at the TRUE states
+(what the camera saw), and gives :func:`tubeaug.reconstruction.pipeline.reconstruct`, which takes
+plain arrays, the ESTIMATED camera poses: observer position x_hat[t, 0:3] and measured roll and
 pitch o[t, 6:8] (never the true state).
 
-Reconstruction camera: ``width`` x ``height`` (default 320 x 240, 4:3, like the paper's 640 x 480
-camera at half size), same mounting as the policy's camera, and by default a 130 deg horizontal
-field of view (116 deg vertical). It is wider than the policy's 100 deg on purpose: tube samples
-tilt the policy camera by up to ~0.4 rad and shift it by up to ~0.9 m, so their views reach wall
-parts that a narrower demonstration camera never photographs, and those parts would be white (no
-surface) in the mesh. Measured on the default demonstration (``docs/reconstruction.md``): with the
-vertical field of view equal to the policy's 100 deg (115.6 deg horizontal) 8.9 % of the
-tube-sample views' pixels are white, with 130 deg 4.6 %; SfM and alignment are as good.
+Reconstruction camera (:class:`tubeaug.reconstruction.config.Imaging`): ``width`` x ``height``
+(default 320 x 240, 4:3, like the paper's 640 x 480 camera at half size), same mounting as the
+policy's camera, and by default a 130 deg horizontal field of view (116 deg vertical). It is wider
+than the policy's 100 deg on purpose: tube samples tilt and shift the policy camera, so their
+views reach wall parts that a narrower demonstration camera never photographs, and those parts
+would be white (no surface) in the mesh; ``docs/reconstruction.md`` has the measured comparison.
 """
 
 from __future__ import annotations
@@ -34,10 +32,11 @@ from tubeaug.reconstruction.config import Imaging, ReconstructionSetup
 from tubeaug.reconstruction.pipeline import reconstruct
 from tubeaug.reconstruction.records import EvaluationInputs, FlightImages
 from tubeaug.reconstruction.report import ReconstructionReport
-from tubeaug.vision.camera import CameraConfig, camera_poses
-from tubeaug.vision.loader import build_world
-from tubeaug.vision.renderer import Renderer
-from tubeaug.vision.world import WorldConfig
+from tubeaug.vision.camera.pinhole import CameraConfig, camera_poses
+from tubeaug.vision.render.renderer import Renderer
+from tubeaug.vision.worlds.coverage import require_flight_area_coverage
+from tubeaug.vision.worlds.loader import build_world
+from tubeaug.vision.worlds.world import WorldConfig
 
 
 @dataclass(frozen=True)
@@ -79,14 +78,19 @@ class DemoConfig:
 
 
 @dataclass(frozen=True, eq=False)
-class Demonstration:
-    """The flown demonstration's arrays (see :func:`fly_demonstration`).
+class DemoStates:
+    """A demonstration's states at the steps its camera imaged (see :func:`fly_demonstration`;
+    not :class:`tubeaug.learning.records.Demonstration`, the stored training record).
 
     Attributes:
-        x: (T, 8) true states at the imaged steps; x_est: (T, 8) estimated states
-            [x_hat position and velocity, measured roll and pitch]; reference: (S, 8) the
-            episode's reference at every control step used; times: (T,) [s];
-            tube_half_widths: (8,).
+        x: (T, 8) true states at the imaged steps (world frame [p m, v m/s, roll, pitch rad]),
+            from which the images are rendered.
+        x_est: (T, 8) estimated states at the same steps [x_hat position and velocity,
+            measured roll and pitch], from which the reconstruction's poses are made.
+        reference: (S, 8) the episode's reference at every control step used.
+        times: (T,) capture times [s].
+        tube_half_widths: (8,) half-widths of the tube box of the report's tube views
+            [m, m/s, rad].
     """
 
     x: np.ndarray
@@ -104,7 +108,7 @@ def _tube(cfg: DemoConfig) -> np.ndarray:
     return build_task(cfg.task).design.tube.z.upper.copy()
 
 
-def fly_demonstration(cfg: DemoConfig) -> Demonstration:
+def fly_demonstration(cfg: DemoConfig) -> DemoStates:
     """Fly the expert once on ``cfg.task`` and pick the imaged steps."""
     task = build_task(cfg.task)
     flown = fly_expert(task, cfg.domain, [cfg.seed])[0]
@@ -115,11 +119,11 @@ def fly_demonstration(cfg: DemoConfig) -> Demonstration:
     steps = np.arange(0, steps_used, cfg.imaging.every)
     x_est = np.concatenate([x_hat[steps, 0:6], ep.o[steps, 6:8]], axis=1)
     half = _tube(cfg)
-    return Demonstration(x=ep.x[steps], x_est=x_est, reference=ep.x_des[:steps_used],
+    return DemoStates(x=ep.x[steps], x_est=x_est, reference=ep.x_des[:steps_used],
                          times=steps * task.flight.dt, tube_half_widths=half)
 
 
-def stored_demonstration(path: str, index: int, cfg: DemoConfig) -> Demonstration:
+def stored_demonstration(path: str, index: int, cfg: DemoConfig) -> DemoStates:
     """Demonstration ``index`` of the dataset file ``path``: its true states (to render what the
     camera saw at the reconstruction resolution), its estimated states (the observer's x_hat
     and the measured tilt of ``other``) and its reference."""
@@ -131,11 +135,11 @@ def stored_demonstration(path: str, index: int, cfg: DemoConfig) -> Demonstratio
     steps = np.arange(0, n, cfg.imaging.every)
     x_est = np.concatenate([d.x_hat[steps, 0:6], d.other[steps, 3:5]], axis=1)
     half = _tube(cfg)
-    return Demonstration(x=d.x[steps], x_est=x_est, reference=d.reference[:n, 0],
+    return DemoStates(x=d.x[steps], x_est=x_est, reference=d.reference[:n, 0],
                          times=steps * build_task(cfg.task).flight.dt, tube_half_widths=half)
 
 
-def demonstration_images(cfg: DemoConfig | None = None, demo: Demonstration | None = None
+def demonstration_images(cfg: DemoConfig | None = None, demo: DemoStates | None = None
                          ) -> tuple[FlightImages, EvaluationInputs]:
     """The reconstruction input (images at true states, estimated poses) and the report's
     evaluation inputs (the episode's reference, the expert's tube, the true world) of ``demo``
@@ -170,6 +174,8 @@ def reconstruct_demonstration(setup: ReconstructionSetup, demo: DemoConfig, out_
         index: which demonstration of ``dataset``.
     """
     cfg = dataclasses.replace(demo, imaging=setup.imaging)
+    if not cfg.world.is_default:  # a misplaced mesh: refused before the flight and the SfM
+        require_flight_area_coverage(build_world(cfg.world))
     stored = stored_demonstration(str(dataset), index, cfg) if dataset is not None else None
     flight, evaluation = demonstration_images(cfg, stored)
     return reconstruct(flight, setup.settings, out_dir, evaluation)

@@ -1,6 +1,8 @@
 """Rounds of (collect K demonstrations, augment, train, evaluate) for one method and seed.
 
-This is the unit of work of the main job (``tubeaug learn``) and of the evaluation sweeps. Each
+Workflow above the library: it strings :mod:`tubeaug.learning` (collection, augmentation, the
+store, training, ONNX export) and :mod:`tubeaug.eval` (the shared-seed evaluation) into a job.
+This is the unit of work of the main job (``tubeaug learn``), the sweeps and the study. Each
 round's stages leave files behind (dataset, training checkpoints, a ``round.json`` written
 atomically last), so a run that is killed resumes from the last finished stage: a finished
 round is read back, a half-written dataset is redone, an interrupted training resumes from its
@@ -22,6 +24,7 @@ from pathlib import Path
 
 import torch
 
+from tubeaug.agent import Agent
 from tubeaug.envs.task import Task
 from tubeaug.errors import require
 from tubeaug.eval.evaluate import ExpertBaseline, evaluate_policy
@@ -45,7 +48,7 @@ from tubeaug.learning.records import Demonstration
 from tubeaug.learning.store import DatasetWriter
 from tubeaug.learning.trainer import TrainConfig, TrainResult, train
 from tubeaug.sim.disturbances import Domain
-from tubeaug.sim.loop import Agent, ImageSource
+from tubeaug.vision.camera.pinhole import ImageSource
 
 ROUND_FILE = "round.json"
 DATA_FILE = "data.h5"
