@@ -28,9 +28,9 @@ from test_sweep import jobs_of, report_tables, tiny
 
 import tubeaug
 from tubeaug.experiments.records import JOB_FILE, read_job
+from tubeaug.experiments.rounds import ROUND_FILE, round_dir
 from tubeaug.experiments.sweep import run_sweep
 from tubeaug.experiments.sweep_config import RoundSchedule
-from tubeaug.learning.pipeline import ROUND_FILE, round_dir
 
 pytest.importorskip("ray")
 pytestmark = [pytest.mark.slow,

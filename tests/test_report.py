@@ -20,9 +20,9 @@ from tubeaug.eval.records import DomainMetrics, EpisodeStats, PolicyEvaluation
 from tubeaug.experiments.jobs import JobOutput, write_job
 from tubeaug.experiments.records import JOB_FILE, TRAJECTORY_FILE, JobError, JobRecord
 from tubeaug.experiments.report import make_report
+from tubeaug.experiments.rounds import RoundRecord
 from tubeaug.experiments.sweep import claim_results_folder
 from tubeaug.experiments.sweep_config import RoundSchedule, SweepConfig
-from tubeaug.learning.pipeline import RoundRecord
 from tubeaug.machine import MachineInfo
 from tubeaug.sim.disturbances import Domain
 

@@ -1,5 +1,6 @@
 """The reconstruction study's machinery on a tiny study: trained and evaluation-only conditions,
-degraded augmentation worlds, resumable records, the table from the records."""
+degraded augmentation worlds, a failing job recorded while the others finish, resumable
+records, the table from the records."""
 
 from __future__ import annotations
 
@@ -10,15 +11,17 @@ from helpers import short
 
 from tubeaug.cli import main
 from tubeaug.errors import ConfigError
+from tubeaug.experiments.grid import FAILURE_FILE, JobFailure
+from tubeaug.experiments.rounds import ROUND_FILE, RunConfig, round_dir
 from tubeaug.experiments.study import Condition, StudyConfig, read_records, run_study
 from tubeaug.experiments.study_report import archive_study, make_study_report
+from tubeaug.io import read_json
 from tubeaug.learning.jitter import PhotometricJitter
-from tubeaug.learning.pipeline import RunConfig
 from tubeaug.learning.policy import load_policy
 from tubeaug.learning.trainer import TrainConfig
 from tubeaug.sim.disturbances import Domain
-from tubeaug.vision.degradation import Degradation
-from tubeaug.vision.photometric import Photometric
+from tubeaug.vision.camera.photometric import Photometric
+from tubeaug.vision.worlds.world import Degradation
 
 
 def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) -> None:
@@ -33,7 +36,26 @@ def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) ->
             Condition("dark camera", "camera gain", 0.5, deploy_camera=Photometric(gain=0.5),
                       trained_as="true room"),
         ))
+    # a corrupt round file of one condition (e.g. a disk error): resuming that job raises
+    holes = tmp_path / "study" / "holes-30" / "seed_0"
+    bad = round_dir(holes, 0) / ROUND_FILE
+    bad.parent.mkdir(parents=True)
+    bad.write_text("{not json")
+    first = {r.condition.name: r for r in run_study(cfg, say=lambda _m: None)}
+    assert set(first) == {"true room", "dark camera"}  # the others finished
+    failure = read_json(holes / FAILURE_FILE, JobFailure)
+    assert failure.job == "holes-30/seed_0" and failure.error.type == "ConfigError"
+    assert "is not readable JSON" in failure.error.message
+    assert "run_method" in failure.error.traceback
+    assert "**FAILED** `holes-30/seed_0`: ConfigError" in make_study_report(
+        tmp_path / "study").read_text()
+    # fixed and rerun: the failed job is retried, the finished ones are read, not redone
+    bad.unlink()
+    stamp = (tmp_path / "study" / "true-room" / "seed_0" / "record.json").stat().st_mtime_ns
     records = {r.condition.name: r for r in run_study(cfg, say=lambda _m: None)}
+    assert (tmp_path / "study" / "true-room" / "seed_0" / "record.json").stat(
+        ).st_mtime_ns == stamp
+    assert not (holes / FAILURE_FILE).exists()
     assert set(records) == {"true room", "holes 30%", "dark camera"}
     assert records["holes 30%"].augment_world == "true room, holes 30%"
     assert records["dark camera"].training is None  # it evaluated the true room's policy
@@ -47,10 +69,6 @@ def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) ->
     assert plain.config.input_blur_px == 0.0
     for r in records.values():
         assert r.evaluation[Domain.NOISE].policy.episodes == 2
-    stamp = (tmp_path / "study" / "holes-30" / "seed_0" / "record.json").stat().st_mtime_ns
-    again = run_study(cfg, say=lambda _m: None)  # finished records are read, not redone
-    assert len(again) == 3
-    assert (tmp_path / "study" / "holes-30" / "seed_0" / "record.json").stat().st_mtime_ns == stamp
     report = make_study_report(tmp_path / "study")
     table = (tmp_path / "study" / "table.csv").read_text().splitlines()
     assert len(table) == 4 and table[1].startswith("true room,reference")

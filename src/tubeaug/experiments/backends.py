@@ -1,4 +1,5 @@
-"""Execution backends of the sweeps: the same job function on a process pool or on Ray.
+"""Execution backends of the job grid (:mod:`tubeaug.experiments.grid`): the same job function
+on a process pool or on Ray.
 
 Contract (:class:`Backend`): a context manager whose ``imap_unordered(fn, tasks)`` yields
 ``(task, fn(task))`` as tasks finish, or ``(task, exception)`` when the worker running it died

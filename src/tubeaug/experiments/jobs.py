@@ -1,10 +1,11 @@
-"""The job function of the sweeps: one (method, seed), run in a worker process or a Ray task.
+"""The job function of the sweeps: one (method, seed), run in a worker process or a Ray task
+(by :func:`tubeaug.experiments.grid.run_grid`).
 
 Each worker process builds, once, what all its jobs share (:class:`_Shared`): the task, the
 expert's episodes on the evaluation seeds and, for visuomotor methods, its own renderer (an EGL
 context belongs to the process that made it, so it is created here and never passed between
 processes). The Fig. 6 data of a job is its final round's first noise+wind evaluation episode,
-written by the round itself (:data:`tubeaug.learning.pipeline.PAIR_FILE`), copied beside the job
+written by the round itself (:data:`tubeaug.experiments.rounds.PAIR_FILE`), copied beside the job
 record.
 """
 
@@ -15,7 +16,6 @@ import dataclasses
 import os
 import socket
 import time
-import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,11 +23,9 @@ import torch
 
 from tubeaug.envs.task import Task, build_task
 from tubeaug.eval.evaluate import ExpertBaseline
-from tubeaug.experiments.records import JOB_FILE, TRAJECTORY_FILE, JobError, JobRecord
-from tubeaug.experiments.sweep_config import JobTask, SweepConfig
-from tubeaug.io import atomic_write_bytes, read_json, write_json
-from tubeaug.learning.methods import MethodSpec
-from tubeaug.learning.pipeline import (
+from tubeaug.experiments.grid import JobError
+from tubeaug.experiments.records import JOB_FILE, TRAJECTORY_FILE, JobRecord
+from tubeaug.experiments.rounds import (
     PAIR_FILE,
     ROUND_FILE,
     RoundRecord,
@@ -35,10 +33,13 @@ from tubeaug.learning.pipeline import (
     round_dir,
     run_method,
 )
+from tubeaug.experiments.sweep_config import JobTask, SweepConfig
+from tubeaug.io import atomic_write_bytes, read_json, write_json
+from tubeaug.learning.methods import MethodSpec
 from tubeaug.machine import MachineInfo
-from tubeaug.vision.camera import CameraConfig
-from tubeaug.vision.renderer import Renderer
-from tubeaug.vision.world import WorldConfig
+from tubeaug.vision.camera.pinhole import CameraConfig
+from tubeaug.vision.render.renderer import Renderer
+from tubeaug.vision.worlds.world import WorldConfig
 
 
 @dataclass
@@ -102,17 +103,12 @@ def finished_rounds(job_dir: Path) -> tuple[RoundRecord, ...]:
 
 
 def job_record(task: JobTask, rounds: tuple[RoundRecord, ...], wall_time_s: float,
-               error: BaseException | None = None, note: str = "") -> JobRecord:
-    """The ``job.json`` of a finished job (``error`` None) or of one that raised."""
-    failed = None
-    if error is not None:
-        failed = JobError(type(error).__name__,
-                          f"{error} ({note})" if note else str(error),
-                          "".join(traceback.format_exception(error)))
+               error: JobError | None = None) -> JobRecord:
+    """The ``job.json`` of a finished job (``error`` None) or of one that failed."""
     return JobRecord(method=task.method, seed=task.seed,
                      schedule=task.config.schedule(task.method),
                      status="failed" if error is not None else "finished", rounds=rounds,
-                     error=failed, trajectory=None if error is not None else TRAJECTORY_FILE,
+                     error=error, trajectory=None if error is not None else TRAJECTORY_FILE,
                      wall_time_s=wall_time_s, host=socket.gethostname(), pid=os.getpid(),
                      machine=MachineInfo.here())
 
@@ -143,7 +139,7 @@ def run_job(task: JobTask) -> JobOutput:
                            trajectory)
     except Exception as err:  # noqa: BLE001 - recorded, the sweep goes on
         output = JobOutput(job_record(task, finished_rounds(job_dir),
-                                      time.perf_counter() - t0, err), None)
+                                      time.perf_counter() - t0, JobError.of(err)), None)
     write_job(job_dir, output)
     return output
 

@@ -1,5 +1,6 @@
 """The records a sweep leaves behind, typed: ``sweep.json`` (the configuration that decides the
-results) and one ``job.json`` per (method, seed) with its round records. JSON in and out through
+results) and one ``job.json`` per (method, seed) with its round records (or its error, a
+:class:`~tubeaug.experiments.grid.JobError`). JSON in and out through
 :mod:`tubeaug.io`, which refuses unknown keys."""
 
 from __future__ import annotations
@@ -10,9 +11,10 @@ from pathlib import Path
 from typing import Any, Literal
 
 from tubeaug.errors import ConfigError
+from tubeaug.experiments.grid import JobError
+from tubeaug.experiments.rounds import RoundRecord
 from tubeaug.experiments.sweep_config import RoundSchedule, SweepConfig
 from tubeaug.io import read_json, to_jsonable
-from tubeaug.learning.pipeline import RoundRecord
 from tubeaug.machine import MachineInfo
 
 SWEEP_FILE = "sweep.json"
@@ -34,15 +36,6 @@ class SweepRecord:
     schedules: dict[str, RoundSchedule]
     format: str = SWEEP_FORMAT
     version: int = VERSION
-
-
-@dataclass(frozen=True)
-class JobError:
-    """Why a job failed: exception type, message and traceback."""
-
-    type: str
-    message: str
-    traceback: str
 
 
 @dataclass(frozen=True)

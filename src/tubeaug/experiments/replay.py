@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from tubeaug.agent import Agent
 from tubeaug.envs.task import Task
 from tubeaug.errors import require
 from tubeaug.eval.video import write_episode_video
@@ -19,8 +20,8 @@ from tubeaug.learning.agents import LabellingAgent, PolicyAgent
 from tubeaug.learning.inference import OnnxPolicy, PolicyRunner, TorchPolicy
 from tubeaug.learning.policy import load_policy
 from tubeaug.sim.disturbances import Domain
-from tubeaug.sim.loop import Agent, EpisodeResult
-from tubeaug.vision.base import ViewRenderer
+from tubeaug.sim.loop import EpisodeResult
+from tubeaug.vision.render.base import ViewRenderer
 
 
 def policy_runner(path: Path) -> PolicyRunner:

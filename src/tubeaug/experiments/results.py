@@ -13,8 +13,8 @@ import numpy as np
 from tubeaug.eval.metrics import confidence_interval
 from tubeaug.eval.records import DomainMetrics
 from tubeaug.experiments.records import JOB_FILE, JobRecord, SweepRecord, read_job, read_sweep
+from tubeaug.experiments.rounds import RoundRecord
 from tubeaug.learning.methods import MethodSpec
-from tubeaug.learning.pipeline import RoundRecord
 from tubeaug.sim.disturbances import Domain
 
 #: (column key, domain) of the two deployment domains in tables and CSV headers.

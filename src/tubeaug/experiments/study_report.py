@@ -14,6 +14,7 @@ import numpy as np
 from tubeaug.eval.metrics import confidence_interval, wilson_interval
 from tubeaug.eval.plots import save_figure
 from tubeaug.eval.records import EpisodeStats
+from tubeaug.experiments.grid import FAILURE_FILE, JobFailure
 from tubeaug.experiments.study import (
     MESH_DIR,
     RECORD_FILE,
@@ -171,6 +172,17 @@ def level_figure(table_rows: list[StudyRow], path: Path) -> list[Path]:
     return save_figure(fig, path, FORMATS)
 
 
+def read_failures(cfg: StudyConfig) -> list[JobFailure]:
+    """The failures recorded for the (condition, seed) jobs of the study without a record."""
+    out = []
+    for c in cfg.conditions:
+        for seed in cfg.seeds:
+            folder = Path(cfg.out) / c.slug / f"seed_{seed}"
+            if (folder / FAILURE_FILE).is_file() and not (folder / RECORD_FILE).is_file():
+                out.append(read_json(folder / FAILURE_FILE, JobFailure))
+    return out
+
+
 def make_study_report(out: Path) -> Path:
     """Write ``table.md``/``table.csv``, ``figure.png``/``.svg`` and ``report.md`` of the study in
     ``out`` from ``out/study.json`` and the records."""
@@ -185,6 +197,8 @@ def make_study_report(out: Path) -> Path:
     figure(table_rows, out / "figure")
     levels = level_figure(table_rows, out / "figure_levels")
     machines = sorted({f"{r.machine.cpu} ({', '.join(r.machine.isa)})" for r in records})
+    failed = [f"- **FAILED** `{f.job}`: {f.error.type}: {f.error.message}"
+              for f in read_failures(cfg)]
     report = "\n".join([
         "# The reconstruction study", "",
         f"Method `{cfg.method}` from one demonstration per seed; seeds "
@@ -195,7 +209,9 @@ def make_study_report(out: Path) -> Path:
         "it); expert gap in % (mean over seeds).",
         "", md, "", "![success per condition](figure.png)", "",
         *(["![success against degradation level](figure_levels.png)", ""] if levels else []),
-        f"{len(records)} records; measured on {'; '.join(machines)}.", ""])
+        f"{len(records)} records; measured on {'; '.join(machines)}.", "",
+        *([f"{len(failed)} failed (see their {FAILURE_FILE}; rerun the study to retry):", "",
+           *failed, ""] if failed else [])])
     atomic_write_text(out / "report.md", report)
     return out / "report.md"
 
@@ -204,7 +220,7 @@ RECONSTRUCTION_FILES = ("report.json", "report.md", "contact_sheet.png")
 
 
 def archive_study(out: Path, dest: Path) -> Path:
-    """Copy a study's records (``study.json``, every condition's record, each seed's
+    """Copy a study's records (``study.json``, every condition's record or failure, each seed's
     reconstruction report and contact sheet; no datasets, checkpoints or meshes) into ``dest``
     and write its report there: a small folder from which :func:`make_study_report` (``tubeaug
     report DEST``) regenerates the table and figures.
@@ -215,8 +231,8 @@ def archive_study(out: Path, dest: Path) -> Path:
     out, dest = Path(out), Path(dest)
     cfg = read_json(out / STUDY_FILE, StudyConfig)
     names = [Path(STUDY_FILE)]
-    names += [Path(c.slug) / f"seed_{seed}" / RECORD_FILE for c in cfg.conditions
-              for seed in cfg.seeds]
+    names += [Path(c.slug) / f"seed_{seed}" / name for c in cfg.conditions
+              for seed in cfg.seeds for name in (RECORD_FILE, FAILURE_FILE)]
     names += [Path(MESH_DIR) / f"seed_{seed}" / name for seed in cfg.seeds
               for name in RECONSTRUCTION_FILES]
     copy_records(out, dest, names)

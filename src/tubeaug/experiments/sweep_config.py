@@ -2,18 +2,18 @@
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from tubeaug.envs.task import TaskConfig
 from tubeaug.errors import require
+from tubeaug.experiments.rounds import RunConfig
 from tubeaug.io import to_jsonable
 from tubeaug.learning.methods import MethodSpec
-from tubeaug.learning.pipeline import RunConfig
-from tubeaug.vision.camera import CameraConfig
-from tubeaug.vision.world import WorldConfig
+from tubeaug.machine import available_cores
+from tubeaug.vision.camera.pinhole import CameraConfig
+from tubeaug.vision.worlds.world import WorldConfig
 
 BACKENDS = ("local", "ray")
 # Fields that change how a sweep runs, not what it computes: they may differ on a rerun.
@@ -132,14 +132,6 @@ class JobTask:
     config: SweepConfig
     method: str
     seed: int
-
-
-def available_cores() -> int:
-    """Cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
 
 
 def fingerprint(cfg: SweepConfig) -> dict[str, Any]:
