@@ -10,6 +10,8 @@ import pytest
 
 from tubeaug.experiments.report import archive_records, make_report
 from tubeaug.experiments.study_report import make_study_report
+from tubeaug.io import dumps
+from tubeaug.reconstruction.report import ReconstructionReport, markdown
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 COMPARED = ("table_1.csv", "table_1.md", "table_2.csv", "table_2.md", "table_3.csv",
@@ -39,6 +41,17 @@ def test_committed_study_table_regenerates_from_the_committed_records(tmp_path: 
     make_study_report(copy)
     for file in ("table.csv", "table.md", "report.md"):
         assert (copy / file).read_text() == (committed / file).read_text(), file
+
+
+@pytest.mark.parametrize("report", sorted(RESULTS.rglob("reconstructions/*/report.json")),
+                         ids=lambda p: str(p.parent.relative_to(RESULTS)))
+def test_committed_reconstruction_reports_read_as_typed_records_byte_for_byte(
+        report: Path) -> None:
+    rec = ReconstructionReport.read(report)
+    assert rec.sfm.points > 0 and rec.stereo.pairs > 0 and rec.surface.triangles == rec.triangles
+    assert rec.tube_views is not None and rec.tube_views.views > 0
+    assert dumps(rec) + "\n" == report.read_text()  # nothing lost, nothing added
+    assert markdown(rec) == (report.parent / "report.md").read_text()
 
 
 def test_archiving_an_archive_copies_exactly_its_records(tmp_path: Path) -> None:

@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 import torch
 
+from tubeaug import machine
 from tubeaug.errors import ConfigError
-from tubeaug.learning import trainer as trainer_mod
+from tubeaug.learning import train_step
 from tubeaug.learning.dataset import PolicyDataset
 from tubeaug.learning.policy import PolicyConfig, StatePolicy, VisuomotorPolicy, policies_equal
 from tubeaug.learning.store import StorageConfig, write_dataset
@@ -22,12 +23,12 @@ from tubeaug.learning.trainer import (
     EpochRecord,
     StepEngine,
     TrainConfig,
-    cpu_native_bf16,
     epoch_batches,
     resolve_precision,
     split_indices,
     train,
 )
+from tubeaug.machine import native_bf16
 
 torch.set_num_threads(1)
 TINY = PolicyConfig(image_size=16, conv_channels=(4, 8, 8), hidden=(64, 32))
@@ -86,9 +87,9 @@ def test_forced_bf16_gives_finite_decreasing_losses(tmp_path: Path) -> None:
 
 def test_auto_precision_follows_the_cpu(monkeypatch: pytest.MonkeyPatch,
                                         tmp_path: Path) -> None:
-    monkeypatch.setattr(trainer_mod, "cpu_native_bf16", lambda: False)
+    monkeypatch.setattr(train_step, "native_bf16", lambda: False)
     assert resolve_precision("auto", "cpu") == "fp32"
-    monkeypatch.setattr(trainer_mod, "cpu_native_bf16", lambda: True)
+    monkeypatch.setattr(train_step, "native_bf16", lambda: True)
     assert resolve_precision("auto", "cpu") == "bf16"
     for explicit in ("fp32", "bf16"):
         assert resolve_precision(explicit, "cpu") == explicit
@@ -106,24 +107,24 @@ def test_auto_precision_follows_the_cpu(monkeypatch: pytest.MonkeyPatch,
 def test_native_bf16_detection(monkeypatch: pytest.MonkeyPatch) -> None:
     caps = {"avx512_f": True, "avx512_bf16": False, "amx_bf16": False}
     monkeypatch.setattr(torch.cpu, "get_capabilities", lambda: caps)
-    assert not cpu_native_bf16()
+    assert not native_bf16()
     caps["amx_bf16"] = True
-    assert cpu_native_bf16()
+    assert native_bf16()
     caps.update(amx_bf16=False, avx512_bf16=True)
-    assert cpu_native_bf16()
+    assert native_bf16()
     # without torch's answer: the flags of /proc/cpuinfo
     monkeypatch.setattr(torch.cpu, "get_capabilities", lambda: {})
-    monkeypatch.setattr(trainer_mod, "cpu_flags", lambda: frozenset({"avx512f", "avx512bw"}))
-    assert not cpu_native_bf16()
-    monkeypatch.setattr(trainer_mod, "cpu_flags", lambda: frozenset({"avx512f", "avx512_bf16"}))
-    assert cpu_native_bf16()
+    monkeypatch.setattr(machine, "cpu_flags", lambda: frozenset({"avx512f", "avx512bw"}))
+    assert not native_bf16()
+    monkeypatch.setattr(machine, "cpu_flags", lambda: frozenset({"avx512f", "avx512_bf16"}))
+    assert native_bf16()
 
 
 def test_native_bf16_detection_agrees_with_cpuinfo() -> None:
-    flags = trainer_mod.cpu_flags()
+    flags = machine.cpu_flags()
     if not flags:
         pytest.skip("no /proc/cpuinfo")
-    assert cpu_native_bf16() == bool({"amx_bf16", "avx512_bf16"} & flags)
+    assert native_bf16() == bool({"amx_bf16", "avx512_bf16"} & flags)
 
 
 class _Interrupt(RuntimeError):

@@ -7,11 +7,10 @@ import pytest
 
 from tubeaug.errors import ConfigError
 from tubeaug.io import from_dict
-from tubeaug.vision.degradation import Degradation
-from tubeaug.vision.degrade import surface_area
-from tubeaug.vision.loader import build_world
-from tubeaug.vision.photometric import Photometric, photometric_source
-from tubeaug.vision.world import WorldConfig
+from tubeaug.vision.camera.photometric import Photometric, photometric_source
+from tubeaug.vision.worlds.degrade import surface_area
+from tubeaug.vision.worlds.loader import build_world
+from tubeaug.vision.worlds.world import Degradation, WorldConfig
 
 RAMP = np.tile(np.arange(0, 256, 4, dtype=np.uint8), (64, 1))[None]  # (1, 64, 64)
 

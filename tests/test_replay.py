@@ -16,7 +16,7 @@ from tubeaug.learning.policy import PolicyConfig, VisuomotorPolicy
 from tubeaug.learning.store import write_dataset
 from tubeaug.learning.synthetic import regression_samples
 from tubeaug.learning.trainer import TrainConfig, train
-from tubeaug.vision.renderer import Renderer
+from tubeaug.vision.render.renderer import Renderer
 
 
 def _decode(path: Path) -> list[np.ndarray]:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+import tomllib
 from pathlib import Path
 
 import av
@@ -18,6 +20,7 @@ from tubeaug.eval.video import (
     write_episode_video,
 )
 from tubeaug.eval.video_draw import VEHICLE, swept_boxes, video_layout
+from tubeaug.media import VideoFormat, write_video
 from tubeaug.sim.outcome import Outcome
 
 T = 30
@@ -250,3 +253,35 @@ def test_bad_call_gives_one_config_error_and_writes_nothing(call: object, field:
         call(_episode(), tmp_path)  # type: ignore[operator]
     assert err.value.field == field
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_one_encoder_writes_grey_frames_losslessly_and_atomically(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    grey = rng.integers(0, 256, (6, 16, 24), dtype=np.uint8)
+    lossless = VideoFormat(fps=10, pix_fmt="yuvj444p", options={"qp": "0"})
+    path = write_video(tmp_path / "g.mp4", grey, 24, 16, lossless)
+    with av.open(str(path)) as container:
+        stream = container.streams.video[0]
+        assert stream.average_rate == 10 and stream.codec_context.pix_fmt == "yuvj444p"
+        back = np.stack([f.to_ndarray(format="gray") for f in container.decode(stream)])
+    assert np.array_equal(back, grey)
+    # a frame of the wrong size fails with one error naming it, and leaves nothing behind
+    frames = [np.zeros((16, 24, 3), np.uint8), np.zeros((8, 8, 3), np.uint8)]
+    with pytest.raises(ConfigError) as err:
+        write_video(tmp_path / "bad.mp4", frames, 24, 16, VideoFormat(fps=10))
+    assert err.value.field == "video.frame"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["g.mp4"]
+    with pytest.raises(ConfigError, match="video.pix_fmt"):
+        VideoFormat(fps=10, pix_fmt="rgb24")
+
+
+def test_install_hints_name_only_extras_that_exist() -> None:
+    root = Path(__file__).resolve().parents[1]
+    project = tomllib.loads((root / "pyproject.toml").read_text())["project"]
+    extras = set(project["optional-dependencies"])
+    assert any(d.startswith("av") for d in project["dependencies"])  # PyAV: no extra needed
+    named = {(p.name, extra) for p in (root / "src" / "tubeaug").rglob("*.py")
+             for group in re.findall(r"tubeaug\[([a-z,]+)\]", p.read_text())
+             for extra in group.split(",")}
+    assert named, "the package names some extras in its install hints"
+    assert {e for _, e in named} <= extras, sorted(n for n in named if n[1] not in extras)

@@ -1,20 +1,25 @@
-"""Files that survive a crash, and frozen dataclasses as JSON: the one place for both.
+"""Files that survive a crash, and frozen dataclasses as strict JSON: the one place for both.
 
 Atomic writes: :func:`atomic_path` yields a temporary path beside the target,
 ``.<name>.tmp-<host>-<pid>`` (two writers never share one, even on two machines writing into a
 shared folder, as a retried sweep job and the attempt it replaces may); when the block exits
 normally the file is flushed to disk and renamed over the target (a rename is atomic on POSIX
 file systems), otherwise it is deleted. Readers therefore see either the previous file or the
-complete new one, never half of one. Every writer of the
-project (JSON records, policies and checkpoints, ONNX files, figures, videos, arrays) goes
-through it.
+complete new one, never half of one. :func:`atomic_dir` does the same for a whole folder (a
+temporary sibling folder, every file fsynced, renamed over the old folder). Every writer of the
+project (JSON records, policies and checkpoints, ONNX files, figures, videos, arrays, exported
+datasets, reconstruction stages) goes through them.
 
 JSON of dataclasses: :func:`to_jsonable` turns (nested) dataclasses, Enums, paths, tuples and
-numpy values into JSON types; :func:`from_dict` builds a dataclass back from such a mapping,
+numpy values into JSON types, non-finite floats (NaN, +-inf) into ``None``; :func:`dumps`
+writes them as strict JSON (``null``, never the ``NaN`` tokens that jq, browsers and most
+non-Python parsers reject). :func:`from_dict` builds a dataclass back from such a mapping,
 following the field types (nested dataclasses, ``X | None``, tuples, lists, dicts with Enum keys,
-Enums, paths) and rejecting unknown keys with a :class:`~tubeaug.errors.ConfigError` that names
+Enums, paths; ``null`` where the type is ``float`` becomes NaN, where it is ``float | None`` it
+stays ``None``) and rejecting unknown keys with a :class:`~tubeaug.errors.ConfigError` that names
 the key, so a typo or a record of another schema never falls back to defaults silently. The
-same function loads YAML presets (:mod:`tubeaug.configs`).
+same function loads YAML presets (:mod:`tubeaug.configs`). :func:`read_json` also reads the files
+written before JSON was strict (their ``NaN`` tokens parse as NaN).
 """
 
 from __future__ import annotations
@@ -23,7 +28,9 @@ import contextlib
 import dataclasses
 import enum
 import json
+import math
 import os
+import shutil
 import socket
 import types
 import typing
@@ -38,6 +45,39 @@ from tubeaug.errors import ConfigError
 T = TypeVar("T")
 
 
+def _tmp_name(target: Path, kind: str) -> Path:
+    """``.<name>.<kind>-<host>-<pid>`` beside ``target``: unique per writer, even across hosts."""
+    return target.with_name(f".{target.name}.{kind}-{socket.gethostname()}-{os.getpid()}")
+
+
+def _fsync_dir(folder: Path) -> None:
+    """fsync a folder, so that renames inside it reach the disk."""
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _fsync_tree(folder: Path) -> None:
+    """fsync every file and folder under ``folder`` (itself included)."""
+    for root, _, files in os.walk(folder):
+        for name in files:
+            file = Path(root) / name
+            if not file.is_symlink():
+                with open(file, "rb") as fh:
+                    os.fsync(fh.fileno())
+        _fsync_dir(Path(root))
+
+
+def _remove(path: Path) -> None:
+    """Delete a file, link or folder tree at ``path`` if there is one."""
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    elif path.exists() or path.is_symlink():
+        path.unlink()
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """A temporary path to write ``path`` through; renamed over it when the block succeeds.
@@ -48,20 +88,52 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.with_name(f".{target.name}.tmp-{socket.gethostname()}-{os.getpid()}")
+    tmp = _tmp_name(target, "tmp")
     try:
         yield tmp
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, target)
-        dir_fd = os.open(target.parent, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)  # the rename itself reaches the disk
-        finally:
-            os.close(dir_fd)
+        _fsync_dir(target.parent)  # the rename itself reaches the disk
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+@contextlib.contextmanager
+def atomic_dir(path: str | Path) -> Iterator[Path]:
+    """An empty temporary folder beside ``path`` to fill; it replaces ``path`` when the block
+    succeeds.
+
+    The folder ``.<name>.tmp-<host>-<pid>`` is created beside ``path`` (parents made; a stale one
+    of the same writer is removed first). On success every file in it is fsynced, an existing
+    folder at ``path`` is renamed aside (``.<name>.old-<host>-<pid>``), the new folder renamed
+    onto ``path``, the parent folder fsynced and the old folder deleted. On an exception the
+    temporary folder is deleted and ``path`` is left as it was. Readers see the old folder or
+    the complete new one; between the two renames there is an instant without either.
+
+    Raises:
+        ConfigError: ``path`` exists and is not a folder (field: the path).
+    """
+    target = Path(path)
+    if target.exists() and not target.is_dir():
+        raise ConfigError(str(target), "exists and is not a folder")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _tmp_name(target, "tmp")
+    _remove(tmp)
+    tmp.mkdir()
+    try:
+        yield tmp
+        _fsync_tree(tmp)
+        old = _tmp_name(target, "old")
+        _remove(old)
+        if target.exists():
+            os.replace(target, old)
+        os.replace(tmp, target)
+        _fsync_dir(target.parent)
+        _remove(old)
+    finally:
+        _remove(tmp)
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
@@ -87,36 +159,55 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def to_jsonable(obj: Any) -> Any:
+def to_jsonable(obj: Any, *, strict: bool = True) -> Any:
     """JSON types for dataclasses (recursively), Enums (their value), paths (str), tuples and
-    sets (lists), numpy scalars and arrays (Python numbers, nested lists)."""
+    sets (lists), numpy scalars and arrays (Python numbers, nested lists).
+
+    Args:
+        obj: the value to convert.
+        strict: non-finite floats (NaN, +-inf) become ``None``, so that the result is strict
+            JSON; False keeps them as floats (plain values to show, not to write).
+    """
+    def conv(value: Any) -> Any:
+        return to_jsonable(value, strict=strict)
+
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: to_jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+        return {f.name: conv(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
     if isinstance(obj, enum.Enum):
-        return to_jsonable(obj.value)
+        return conv(obj.value)
     if isinstance(obj, Mapping):
-        return {str(to_jsonable(k)): to_jsonable(v) for k, v in obj.items()}
+        return {str(conv(k)): conv(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple | set | frozenset):
-        return [to_jsonable(v) for v in obj]
+        return [conv(v) for v in obj]
     if isinstance(obj, Path):
         return str(obj)
     if isinstance(obj, np.ndarray):
-        return obj.tolist()
+        return conv(obj.tolist())
     if isinstance(obj, np.generic):
-        return obj.item()
+        return conv(obj.item())
+    if strict and isinstance(obj, float) and not math.isfinite(obj):
+        return None
     if obj is None or isinstance(obj, bool | int | float | str):
         return obj
     raise TypeError(f"{type(obj).__name__} is not JSON-serialisable")
 
 
-def dumps(obj: Any) -> str:
-    """Indented, key-sorted JSON of ``obj`` (NaN written as ``NaN``, as Python's json does)."""
-    return json.dumps(to_jsonable(obj), indent=2, sort_keys=True)
+def dumps(obj: Any, *, indent: int | None = 2, sort_keys: bool = True) -> str:
+    """Strict JSON of ``obj`` (see :func:`to_jsonable`; NaN and inf as ``null``).
+
+    Args:
+        obj: a dataclass or JSON-able value.
+        indent: spaces per level; None: one line (what every ``--json`` of the CLI prints).
+        sort_keys: keys in sorted order (False: in the mapping's order).
+    """
+    return json.dumps(to_jsonable(obj), indent=indent, sort_keys=sort_keys, allow_nan=False)
 
 
-def write_json(path: str | Path, obj: Any) -> Path:
-    """Write ``obj`` (a dataclass or JSON-able value) as JSON to ``path`` atomically."""
-    return atomic_write_text(path, dumps(obj) + "\n")
+def write_json(path: str | Path, obj: Any, *, indent: int | None = 2,
+               sort_keys: bool = True) -> Path:
+    """Write ``obj`` (a dataclass or JSON-able value) as strict JSON (:func:`dumps`) and a
+    newline to ``path`` atomically; returns the path."""
+    return atomic_write_text(path, dumps(obj, indent=indent, sort_keys=sort_keys) + "\n")
 
 
 def read_json(path: str | Path, cls: type[T]) -> T:
@@ -215,6 +306,8 @@ def _convert(hint: Any, value: Any, where: str) -> Any:
         key_t, val_t = args if args else (Any, Any)
         return {_convert(key_t, k, f"{where}.{k}"): _convert(val_t, v, f"{where}.{k}")
                 for k, v in value.items()}
+    if hint is float and value is None:  # strict JSON's null for NaN (see to_jsonable)
+        return math.nan
     if hint is float and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     return value

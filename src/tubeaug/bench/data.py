@@ -26,7 +26,7 @@ import h5py
 import numpy as np
 
 from tubeaug.trajectories.lemniscate import Lemniscate
-from tubeaug.vision.renderer import Renderer
+from tubeaug.vision.render.renderer import Renderer
 
 #: h5py create_dataset options of each compression filter.
 FILTERS: dict[str, dict[str, str | int]] = {

@@ -16,8 +16,9 @@ the flight box, tilts up to 0.6 rad, so walls come into view), at 64 x 64 and 12
 
 Rates are medians over ``repeats`` runs, interleaved so that a load change on a shared machine
 hits every method alike; ``load_avg_1min_start``/``_end`` record the machine's load and
-``available_cores_start``/``_end`` the CPU time two busy processes actually got per second of
-wall time (2.0 on an idle 2-core machine): a pool cannot beat one process when it is ~1.
+``measured_cpu_share_start``/``_end`` the CPU time as many busy processes as the machine has
+logical CPUs actually got per second of wall time (2.0 on an idle 2-core machine; a measured
+share, not a core count): a pool cannot beat one process when it is ~1.
 """
 
 from __future__ import annotations
@@ -31,12 +32,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tubeaug.vision.camera import CameraConfig, camera_poses, opengl_matrices
-from tubeaug.vision.loader import build_world
-from tubeaug.vision.meshfile import export_obj
-from tubeaug.vision.pool import RendererPool
-from tubeaug.vision.renderer import Renderer
-from tubeaug.vision.world import World, WorldConfig
+from tubeaug.vision.camera.pinhole import CameraConfig, camera_poses, opengl_matrices
+from tubeaug.vision.render.pool import RendererPool
+from tubeaug.vision.render.renderer import Renderer
+from tubeaug.vision.worlds.loader import build_world
+from tubeaug.vision.worlds.meshfile import export_obj
+from tubeaug.vision.worlds.world import World, WorldConfig
 
 if TYPE_CHECKING:
     from multiprocessing.queues import Queue
@@ -62,8 +63,10 @@ def _burn(seconds: float, queue: Queue[float]) -> None:
     queue.put(time.process_time() - c0)
 
 
-def available_cores(n: int | None = None, seconds: float = 0.5) -> float:
-    """CPU seconds that n busy processes get per wall second (n = the core count)."""
+def measured_cpu_share(n: int | None = None, seconds: float = 0.5) -> float:
+    """CPU seconds that n busy processes get per wall second (default n: the logical CPUs), a
+    measure of how much of the machine a job gets now (cores x their free share), not a count
+    of cores (:func:`tubeaug.machine.available_cores`)."""
     import multiprocessing as mp
 
     n = n or os.cpu_count() or 1
@@ -167,7 +170,7 @@ def run(n_views: int = 4096, workers: int = 2, repeats: int = 5, n_single: int =
         seed: seed of the sampled states.
     """
     result: dict[str, float] = {"load_avg_1min_start": os.getloadavg()[0],
-                                "available_cores_start": available_cores(),
+                                "measured_cpu_share_start": measured_cpu_share(),
                                 "cpu_count": float(os.cpu_count() or 0),
                                 "n_views": float(n_views), "workers": float(workers)}
     world = build_world(WorldConfig())
@@ -206,7 +209,7 @@ def run(n_views: int = 4096, workers: int = 2, repeats: int = 5, n_single: int =
             result["speedup_vs_pybullet"] = med["pooled"] / med["pybullet"]
             result["speedup_batched_vs_pybullet"] = med["batched"] / med["pybullet"]
     result["load_avg_1min_end"] = os.getloadavg()[0]
-    result["available_cores_end"] = available_cores()
+    result["measured_cpu_share_end"] = measured_cpu_share()
     return result
 
 

@@ -12,7 +12,7 @@ neighbour's load shifts every configuration alike. Results:
 - ``train_samples_per_s``: the fast path (``TrainConfig`` defaults, ``batch_size``);
 - ``train_samples_per_s_fp32_b32``: the previous path: fp32, batch 32, contiguous layout,
   torch's default Adam, no runtime tuning (what ``train()`` did before the fast path; its batches
-  now come from the same in-memory gather, which was and is ~1-2 % of a step);
+  now come from the same in-memory gather, a small share of a step: ``docs/learning.md``);
 - ``train_speedup``: their ratio (``train_speedup_paired``: the median of the ratios within
   each repetition, less sensitive to load that drifts during the run);
 - optional ``train_samples_per_s_<name>`` for the extra configurations of :data:`EXTRA`
@@ -36,10 +36,9 @@ from __future__ import annotations
 import dataclasses
 import multiprocessing as mp
 import os
-import platform
 import tempfile
 import time
-from collections.abc import Mapping
+from collections.abc import Iterable
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any, TypedDict
@@ -54,14 +53,13 @@ from tubeaug.learning.synthetic import fake_demonstration, regression_samples, s
 from tubeaug.learning.trainer import (
     StepEngine,
     TrainConfig,
-    _as_dataset,
-    _runtime,
-    cpu_native_bf16,
     epoch_batches,
+    prepare_dataset,
     resolve_precision,
+    runtime,
     train,
 )
-from tubeaug.machine import cpu_flags
+from tubeaug.machine import REPORTED_ISA, cpu_isa, cpu_model, native_bf16
 
 DEFAULT_BATCH = 128  # the recommended batch (docs/learning.md)
 
@@ -94,21 +92,6 @@ EXTRA: dict[str, Overrides] = {
     "no_channels_last": {"channels_last": False},
     "no_fused": {"fused_optimizer": False},
 }
-_FLAGS = ("avx2", "avx512f", "avx512bw", "avx512vl", "avx512_vnni", "avx512_bf16", "amx_tile",
-          "amx_bf16", "amx_fp16", "asimd", "sve", "bf16")
-
-
-def _cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def _worker(conn: Connection, path: str, overrides: Overrides, seed: int) -> None:
     """Serve "block" (one timed epoch through train()) and "profile" requests until "stop"."""
     import torch
@@ -141,7 +124,7 @@ def _profile(path: str, cfg: Any, seed: int, steps: int) -> dict[str, Any]:
 
     torch.manual_seed(seed)
     policy = VisuomotorPolicy()
-    dataset = _as_dataset(path, policy, cfg)
+    dataset = prepare_dataset(path, policy, cfg)
     rows = np.arange(len(dataset))
     policy.fit_normalization(dataset.statistics(rows))
     engine = StepEngine(policy, dataset, cfg, resolve_precision(cfg.precision, cfg.device))
@@ -149,7 +132,7 @@ def _profile(path: str, cfg: Any, seed: int, steps: int) -> dict[str, Any]:
     batches = [batches[i % len(batches)] for i in range(steps + 15)]
     times = np.zeros(4)
     policy.train()
-    with _runtime(cfg):
+    with runtime(cfg):
         for i, b in enumerate(batches[:steps + 5]):
             t = [time.perf_counter()]
             batch = engine.gather(b)
@@ -286,85 +269,112 @@ def run(samples: int = 8192, repeats: int = 5, batch_size: int = DEFAULT_BATCH,
         baseline_threads: torch threads of the previous path (default ``threads``): 1 compares
             a fast path that uses all cores with the previous single-threaded default.
     """
-    import torch
-
     require(repeats >= 1, "bench.repeats", "must be >= 1")
     require(profile_steps >= 1, "bench.profile_steps", "must be >= 1")
     require(samples >= batch_size, "bench.samples", "must be at least one batch")
     unknown = set(extra) - set(EXTRA)
     require(not unknown, "bench.extra", f"unknown {sorted(unknown)}; known: {sorted(EXTRA)}")
-    fast: Overrides = {"batch_size": batch_size, "threads": threads}
     base_threads = threads if baseline_threads is None else baseline_threads
-    configs: dict[str, Overrides] = {"fast": fast,
-                                     "fp32_b32": {**BASELINE, "threads": base_threads}}
-    configs.update({name: {**fast, **EXTRA[name]} for name in extra})
-    for overrides in configs.values():  # fail here on bad values, not inside a worker
-        TrainConfig(**overrides)
+    configs = _configs(batch_size, threads, base_threads, extra)
     load_start = os.getloadavg()[0]
-    ctx = mp.get_context("spawn")
-    results: dict[str, list[dict[str, Any]]] = {name: [] for name in configs}
-    out: dict[str, Any] = {}
     with tempfile.TemporaryDirectory(prefix="tubeaug-bench-train-") as tmp:
         path = write_dataset(Path(tmp) / "train.h5",
                              samples=[regression_samples(samples, seed, image_size=64)])
-        workers: dict[str, tuple[Any, Connection]] = {}
+        results, profiled = _measure(configs, path, seed, repeats,
+                                     profile_steps if profile else None)
+    return {**profiled, **_throughputs(results, extra),
+            "precision": results["fast"][0]["precision"], "threads": threads,
+            "baseline_threads": base_threads, "batch_size": batch_size, "samples": samples,
+            "repeats": repeats, **_context(load_start),
+            "config_fast": dataclasses.asdict(TrainConfig(**configs["fast"]))}
+
+
+def _configs(batch_size: int, threads: int, base_threads: int, extra: tuple[str, ...]
+             ) -> dict[str, Overrides]:
+    """The configurations to measure, by name: "fast", "fp32_b32" (the previous path) and
+    ``extra``; each checked here (a bad value fails now, not inside a worker)."""
+    fast: Overrides = {"batch_size": batch_size, "threads": threads}
+    configs: dict[str, Overrides] = {"fast": fast,
+                                     "fp32_b32": {**BASELINE, "threads": base_threads}}
+    configs.update({name: {**fast, **EXTRA[name]} for name in extra})
+    for overrides in configs.values():
+        TrainConfig(**overrides)
+    return configs
+
+
+def _measure(configs: dict[str, Overrides], path: Path, seed: int, repeats: int,
+             profile_steps: int | None) -> tuple[dict[str, list[dict[str, Any]]], dict[str, Any]]:
+    """One worker process per configuration; ``repeats`` timed blocks of each, interleaved,
+    after one untimed warm-up round; then the fast path's profile (unless ``profile_steps`` is
+    None). Returns each configuration's block results and the profile's entries."""
+    ctx = mp.get_context("spawn")
+    results: dict[str, list[dict[str, Any]]] = {name: [] for name in configs}
+    profiled: dict[str, Any] = {}
+    workers: dict[str, tuple[Any, Connection]] = {}
+    try:
+        for name, overrides in configs.items():
+            parent, child = ctx.Pipe()
+            proc = ctx.Process(target=_worker, args=(child, str(path), overrides, seed),
+                               daemon=True)
+            proc.start()
+            workers[name] = (proc, parent)
+        for rep in range(repeats + 1):
+            for name, (proc, conn) in workers.items():
+                got = _ask(proc, conn, "block")
+                if rep > 0:
+                    results[name].append(got)
+        if profile_steps is not None:
+            profiled = _ask(*workers["fast"], ("profile", profile_steps))
+    finally:
+        _stop(workers.values())
+    return results, profiled
+
+
+def _stop(workers: Iterable[tuple[Any, Connection]]) -> None:
+    """Ask every worker to stop; terminate those still alive after 30 s."""
+    for proc, conn in workers:
         try:
-            for name, overrides in configs.items():
-                parent, child = ctx.Pipe()
-                proc = ctx.Process(target=_worker, args=(child, str(path), overrides, seed),
-                                   daemon=True)
-                proc.start()
-                workers[name] = (proc, parent)
-            for rep in range(repeats + 1):
-                for name, (proc, conn) in workers.items():
-                    got = _ask(proc, conn, "block")
-                    if rep > 0:
-                        results[name].append(got)
-            if profile:
-                out.update(_ask(*workers["fast"], ("profile", profile_steps)))
-        finally:
-            for proc, conn in workers.values():
-                try:
-                    conn.send("stop")
-                except (BrokenPipeError, OSError):
-                    pass
-                proc.join(timeout=30)
-                if proc.is_alive():
-                    proc.terminate()
+            conn.send("stop")
+        except (BrokenPipeError, OSError):
+            pass
+        proc.join(timeout=30)
+        if proc.is_alive():
+            proc.terminate()
+
+
+def _throughputs(results: dict[str, list[dict[str, Any]]], extra: tuple[str, ...]
+                 ) -> dict[str, Any]:
+    """Median samples/s of each configuration, the speed-ups, every block's samples/s and the
+    CPU share of each configuration."""
     med = {name: float(np.median([r["samples_per_s"] for r in rs]))
            for name, rs in results.items()}
-    out["train_samples_per_s"] = med["fast"]
-    out["train_samples_per_s_fp32_b32"] = med["fp32_b32"]
-    out["train_speedup"] = med["fast"] / med["fp32_b32"]
-    # the ratio within each repetition (neighbouring blocks see similar load), then the median
-    out["train_speedup_paired"] = float(np.median(
-        [f["samples_per_s"] / b["samples_per_s"]
-         for f, b in zip(results["fast"], results["fp32_b32"], strict=True)]))
+    out: dict[str, Any] = {
+        "train_samples_per_s": med["fast"],
+        "train_samples_per_s_fp32_b32": med["fp32_b32"],
+        "train_speedup": med["fast"] / med["fp32_b32"],
+        # the ratio within each repetition (neighbouring blocks see similar load), the median
+        "train_speedup_paired": float(np.median(
+            [f["samples_per_s"] / b["samples_per_s"]
+             for f, b in zip(results["fast"], results["fp32_b32"], strict=True)])),
+    }
     for name in extra:
         out[f"train_samples_per_s_{name}"] = med[name]
     for name, rs in results.items():
         out[f"{name}_samples_per_s_all"] = [round(r["samples_per_s"], 1) for r in rs]
         out[f"{name}_cpu_share"] = float(np.median([r["cpu_share"] for r in rs]))
-    out["precision"] = results["fast"][0]["precision"]
-    out["threads"] = threads
-    out["baseline_threads"] = base_threads
-    out["batch_size"] = batch_size
-    out["samples"] = samples
-    out["repeats"] = repeats
-    out["cpu_model"] = _cpu_model()
-    caps: Mapping[str, Any] = {}
-    try:
-        caps = torch.cpu.get_capabilities()
-    except Exception:
-        pass
-    flags = set(cpu_flags()) | {k for k, v in caps.items() if v is True}
-    out["cpu_flags"] = " ".join(f for f in _FLAGS if f in flags)
-    out["cpu_native_bf16"] = cpu_native_bf16()
-    out["load_avg_1min_start"] = float(load_start)
-    out["load_avg_1min_end"] = float(os.getloadavg()[0])
-    out["torch_version"] = torch.__version__
-    out["config_fast"] = dataclasses.asdict(TrainConfig(**fast))
     return out
+
+
+def _context(load_start: float) -> dict[str, Any]:
+    """The machine and its load around the run (:mod:`tubeaug.machine`)."""
+    import torch
+
+    return {"cpu_model": cpu_model(),
+            "cpu_flags": " ".join(cpu_isa(REPORTED_ISA, with_torch=True)),
+            "cpu_native_bf16": native_bf16(),
+            "load_avg_1min_start": float(load_start),
+            "load_avg_1min_end": float(os.getloadavg()[0]),
+            "torch_version": torch.__version__}
 
 
 if __name__ == "__main__":  # pragma: no cover - manual use

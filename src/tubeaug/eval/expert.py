@@ -14,8 +14,9 @@ from tubeaug.errors import require
 from tubeaug.eval.plots import plot_trajectory
 from tubeaug.eval.records import EpisodeStats
 from tubeaug.sim.disturbances import Domain
-from tubeaug.sim.loop import EpisodeResult, ImageSource
+from tubeaug.sim.loop import EpisodeResult
 from tubeaug.trajectories.config import TrajectoryConfig
+from tubeaug.vision.camera.pinhole import ImageSource
 
 
 @dataclass(frozen=True, eq=False)

@@ -71,7 +71,9 @@ def confidence_interval(values: np.ndarray, level: float = 0.95) -> tuple[float,
 
 def wilson_interval(successes: int, trials: int, level: float = 0.95
                     ) -> tuple[float, float, float]:
-    """(rate, lower, upper) Wilson score interval of a binomial success rate.
+    """(rate, lower, upper) Wilson score interval of a binomial success rate, at confidence
+    ``level`` (scipy's ``binomtest(successes, trials).proportion_ci(method="wilson")``); NaN for
+    no trials.
 
     Unlike a Student-t interval over seeds it exists for one seed and does not collapse to a
     point at 0 % or 100 % (20 of 20 episodes: 83.9-100 %); pooled over seeds it treats every
@@ -80,9 +82,6 @@ def wilson_interval(successes: int, trials: int, level: float = 0.95
     if trials <= 0:
         nan = float("nan")
         return nan, nan, nan
-    z = float(stats.norm.ppf(0.5 + level / 2))
-    p = successes / trials
-    denom = 1 + z * z / trials
-    centre = (p + z * z / (2 * trials)) / denom
-    half = z * np.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
-    return p, max(0.0, centre - half), min(1.0, centre + half)
+    ci = stats.binomtest(int(successes), int(trials)).proportion_ci(confidence_level=level,
+                                                                    method="wilson")
+    return successes / trials, float(ci.low), float(ci.high)

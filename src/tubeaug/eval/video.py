@@ -12,24 +12,23 @@ arrays as an episode produces them; :func:`write_episode_video` writes it as H.2
 
 with the title and time on top and, on the last frame (held ``hold_s``), the outcome.
 
-Encoding uses PyAV (its wheel ships FFmpeg with libx264); frames are drawn with Pillow, so a
-300-step episode takes seconds.
+Encoding goes through :mod:`tubeaug.media` (PyAV, whose wheel ships FFmpeg with libx264); frames
+are drawn with Pillow.
 """
 
 from __future__ import annotations
 
 import numbers
-import os
-import tempfile
 from collections.abc import Iterator
 from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 
-from tubeaug.errors import ConfigError, require
+from tubeaug.errors import require
 from tubeaug.eval.video_draw import FrameComposer, video_layout
 from tubeaug.eval.video_frames import EpisodeFrames, VideoOptions, episode_frames
+from tubeaug.media import VideoFormat, write_video
 
 __all__ = ["EpisodeFrames", "VideoOptions", "compose_frames", "episode_frames", "frame_steps",
            "write_episode_video"]
@@ -71,8 +70,8 @@ def write_episode_video(frames: EpisodeFrames, path: str | Path, fps: float = 10
     """Write the episode as an H.264 MP4 video (yuv420p) and return its path.
 
     One video frame per state (per ``stride`` states), then the last frame held ``hold_s``;
-    with ``fps = 1 / dt`` the video plays in real time. The file is written next to ``path``
-    under a temporary name and renamed when complete, so ``path`` is never half written.
+    with ``fps = 1 / dt`` the video plays in real time. The file is written atomically
+    (:func:`tubeaug.media.write_video`), so ``path`` is never half written.
 
     Args:
         frames: what to show.
@@ -89,33 +88,9 @@ def write_episode_video(frames: EpisodeFrames, path: str | Path, fps: float = 10
     require(path.suffix.lower() == ".mp4", "path", f"must end in .mp4, got {str(path)!r}")
     rate = _check_fps(fps)
     options = options or VideoOptions()
-    try:
-        import av
-    except ImportError as err:  # pragma: no cover - depends on the installed extras
-        raise ConfigError("video", "writing videos needs PyAV: pip install 'tubeaug[video]'"
-                          ) from err
     layout = video_layout(frames, options)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".mp4.tmp", dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
-        with av.open(str(tmp), mode="w", format="mp4",
-                     options={"movflags": "+faststart"}) as container:
-            if frames.title:
-                container.metadata["title"] = frames.title
-            stream = container.add_stream(
-                "libx264", rate=rate,
-                options={"crf": str(options.crf), "preset": options.preset})
-            stream.width, stream.height = layout.width, layout.height
-            stream.pix_fmt = "yuv420p"
-            stream.codec_context.thread_count = options.threads
-            for rgb in compose_frames(frames, float(rate), options):
-                video_frame = av.VideoFrame.from_ndarray(rgb, format="rgb24")
-                container.mux(stream.encode(video_frame))
-            container.mux(stream.encode(None))
-        tmp.replace(path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
+    fmt = VideoFormat(fps=rate, pix_fmt="yuv420p",
+                      options={"crf": str(options.crf), "preset": options.preset},
+                      threads=options.threads, faststart=True, title=frames.title)
+    return write_video(path, compose_frames(frames, float(rate), options), layout.width,
+                       layout.height, fmt)

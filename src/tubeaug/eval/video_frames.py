@@ -4,7 +4,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,6 +13,7 @@ import numpy.typing as npt
 from tubeaug.dynamics.state import NX
 from tubeaug.errors import ConfigError, require
 from tubeaug.sim.outcome import Outcome, StateConstraints
+from tubeaug.vision.camera.pinhole import ImageSource
 
 
 def _frozen(a: np.ndarray, dtype: npt.DTypeLike = float) -> np.ndarray:
@@ -132,10 +133,6 @@ class EpisodeFrames:
     def image_size(self) -> tuple[int, int]:
         """(H, W) of the camera images [px]."""
         return int(self.images.shape[1]), int(self.images.shape[2])
-
-
-ImageSource = Callable[[np.ndarray], np.ndarray]
-"""Maps linear states (B, 8) to camera images (B, H, W) uint8 (e.g. ``Renderer.render_states``)."""
 
 
 def _as_images(images: object) -> np.ndarray:
