@@ -32,13 +32,22 @@ class ExpertConfig:
             x_hat+ = A x_hat + B u + L (o - C x_hat), where u_t does not yet use o_t).
             Each has its own exact error system.
         w_fraction: process set W = Bw {f : ||f||_inf <= w_fraction m g} [fraction of weight].
-        tube_method: "monte_carlo" (the paper's) or "support" (exact bounding box of the mRPI).
+        tube_method: the tube that tightens X and U: "monte_carlo" (the paper's), "support"
+            (exact bounding box of the mRPI) or "empirical" (per-axis quantiles of the
+            deviations along flights of the nonlinear simulator, calibrated when the task is
+            built; see :mod:`tubeaug.control.empirical`).
+        sampling_tube: the tube the augmentation samples from: None for the one of
+            ``tube_method``, else one of the same three methods.
         mc_trajectories: Monte Carlo error trajectories.
         mc_steps: length of each Monte Carlo trajectory [steps].
         mc_seed: seed of the Monte Carlo sampler.
         mc_vertex_fraction: probability that a sampled uncertainty is a vertex of its box.
         mc_max_hold: 1 draws the uncertainty i.i.d. each step; > 1 holds each draw for a random
             (log-uniform) number of steps up to this, adding persistent realisations.
+        empirical_level: quantile level of the empirical tube, per component and domain.
+        empirical_episodes: calibration flights of the empirical tube per deployment domain.
+        empirical_seed: seed of the first calibration flight (flight i uses seed + i); keep
+            the range apart from every evaluation and held-out seed.
         support_tol: tolerance of the support-function tail [units of the state].
         qp_primal_tol: DAQP primal feasibility tolerance.
     """
@@ -50,11 +59,15 @@ class ExpertConfig:
     observer_form: str = "filter"
     w_fraction: float = 0.25
     tube_method: str = "monte_carlo"
+    sampling_tube: str | None = None
     mc_trajectories: int = 1000
     mc_steps: int = 150
     mc_seed: int = 0
     mc_vertex_fraction: float = 0.5
     mc_max_hold: int = 1
+    empirical_level: float = 0.995
+    empirical_episodes: int = 100
+    empirical_seed: int = 5_000_000
     support_tol: float = 1e-9
     qp_primal_tol: float = 1e-9
 
@@ -79,6 +92,18 @@ class ExpertConfig:
         require(self.w_fraction >= 0, "expert.w_fraction", f"must be >= 0, got {self.w_fraction}")
         require(self.tube_method in TUBE_METHODS, "expert.tube_method",
                 f"must be one of {TUBE_METHODS}, got {self.tube_method!r}")
+        require(self.sampling_tube is None or self.sampling_tube in TUBE_METHODS,
+                "expert.sampling_tube",
+                f"must be None (the tube of tube_method) or one of {TUBE_METHODS}, "
+                f"got {self.sampling_tube!r}")
+        require(0.0 < self.empirical_level < 1.0, "expert.empirical_level",
+                f"is a quantile level strictly between 0 and 1, got {self.empirical_level}")
+        require(isinstance(self.empirical_episodes, int) and self.empirical_episodes >= 1,
+                "expert.empirical_episodes",
+                f"must be a positive number of flights, got {self.empirical_episodes}")
+        require(isinstance(self.empirical_seed, int) and self.empirical_seed >= 0,
+                "expert.empirical_seed",
+                f"must be a non-negative integer, got {self.empirical_seed}")
         require(self.mc_trajectories >= 1, "expert.mc_trajectories", "must be >= 1")
         require(self.mc_steps >= 1, "expert.mc_steps", "must be >= 1")
         require(0.0 <= self.mc_vertex_fraction <= 1.0, "expert.mc_vertex_fraction",

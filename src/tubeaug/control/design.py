@@ -3,11 +3,14 @@
 :func:`design_expert` is deterministic in its two frozen inputs (the tuning and the plant) and
 costly (a Riccati equation and, by default, 1000 Monte Carlo error trajectories), so its result
 is cached per configuration: every expert, labelling agent, state policy and tube augmentation
-of a run shares one :class:`ExpertDesign`.
+of a run shares one :class:`ExpertDesign`. A design with the empirical tube also needs flights
+of the task; :func:`tubeaug.control.empirical.task_design` builds it from this one with
+:func:`with_tubes`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass
 
@@ -19,6 +22,7 @@ from tubeaug.control.observer import Observer, ObserverForm, discrete_poles, obs
 from tubeaug.control.plant import Plant
 from tubeaug.control.sets import Box, UncertaintySets, paper_uncertainty, tighten
 from tubeaug.control.tube import (
+    EMPIRICAL,
     ErrorSystem,
     Tube,
     error_system,
@@ -27,6 +31,7 @@ from tubeaug.control.tube import (
 )
 from tubeaug.dynamics.linear import LinearModel, discrete_hover_model
 from tubeaug.dynamics.state import INPUT_NAMES, NX, STATE_NAMES
+from tubeaug.errors import ConfigError
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,10 +47,16 @@ class ExpertDesign:
         observer_form: the observer's update order.
         sets: uncertainty sets W and V.
         errors: the joint error system (A_xi, G, eps_max).
-        tube: the tube used (Z and [0 K] S boxes), by ``config.tube_method``.
+        tube: the tube that tightens X and U (Z and [0 K] S boxes), by
+            ``config.tube_method``.
         X, U: constraint boxes.
         X_bar, U_bar: tightened boxes X ⊖ Z and U ⊖ [0 K] S.
         X_N: terminal box (= X_bar, see docs/expert.md).
+        initial_box: the box of x_hat - x_bar_0 in the QP's initial constraint: ``tube.z``,
+            except for the empirical tube, which keeps the Monte Carlo box here (see
+            :mod:`tubeaug.control.empirical`).
+        sampling_tube: the tube the augmentation samples from (``config.sampling_tube``;
+            ``tube`` when that is None).
     """
 
     model: LinearModel
@@ -64,7 +75,8 @@ class ExpertDesign:
     X_bar: Box
     U_bar: Box
     X_N: Box
-
+    initial_box: Box
+    sampling_tube: Tube
 
     def observer(self) -> Observer:
         """A new estimator with this design's model and gain."""
@@ -73,8 +85,17 @@ class ExpertDesign:
 
 def compute_tube(cfg: ExpertConfig, errors: ErrorSystem, k: np.ndarray,
                  method: str | None = None) -> Tube:
-    """The tube by ``method`` (default ``cfg.tube_method``)."""
+    """The tube by ``method`` (default ``cfg.tube_method``) of the linear error system.
+
+    Raises:
+        ConfigError: for the empirical tube, which needs flights of a task
+            (:func:`tubeaug.control.empirical.task_design`).
+    """
     method = cfg.tube_method if method is None else method
+    if method == EMPIRICAL:
+        raise ConfigError("expert.tube_method", "the empirical tube is calibrated on flights "
+                          "of the task's reference: build the design with "
+                          "tubeaug.control.empirical.task_design (build_task does)")
     if method == "support":
         return tube_support(errors, k, cfg.support_tol)
     return tube_monte_carlo(errors, k, cfg.mc_trajectories, cfg.mc_steps, cfg.mc_seed,
@@ -99,10 +120,26 @@ def design_expert(cfg: ExpertConfig, plant: Plant) -> ExpertDesign:
     sets = paper_uncertainty(model.Bw, plant.vehicle.weight, cfg.w_fraction, plant.v_bound)
     errors = error_system(model.A, model.B, c, k, gain, sets, form)
     tube = compute_tube(cfg, errors, k)
+    sampling = cfg.sampling_tube
+    sampling_tube = tube if sampling in (None, cfg.tube_method) else \
+        compute_tube(cfg, errors, k, sampling)
     x_box = Box(np.array(plant.state_lower), np.array(plant.state_upper))
     u_box = Box(np.array(plant.input_lower), np.array(plant.input_upper))
     x_bar = tighten(x_box, tube.z, STATE_NAMES, "flight.constraints")
     u_bar = tighten(u_box, tube.ks, INPUT_NAMES, "flight.inputs")
     return ExpertDesign(model=model, Q=q, R=r, P=p, K=k, C=c, L=gain, observer_form=form,
                         sets=sets, errors=errors, tube=tube, X=x_box, U=u_box, X_bar=x_bar,
-                        U_bar=u_bar, X_N=x_bar)
+                        U_bar=u_bar, X_N=x_bar, initial_box=tube.z, sampling_tube=sampling_tube)
+
+
+def with_tubes(base: ExpertDesign, tube: Tube, sampling_tube: Tube) -> ExpertDesign:
+    """``base`` tightened by ``tube`` and sampling ``sampling_tube``; the QP's initial box stays
+    ``base.initial_box``.
+
+    Raises:
+        ConfigError: a tube that empties a constraint (naming the axis and the excess).
+    """
+    x_bar = tighten(base.X, tube.z, STATE_NAMES, "flight.constraints")
+    u_bar = tighten(base.U, tube.ks, INPUT_NAMES, "flight.inputs")
+    return dataclasses.replace(base, tube=tube, X_bar=x_bar, U_bar=u_bar, X_N=x_bar,
+                               sampling_tube=sampling_tube)

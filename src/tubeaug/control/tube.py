@@ -15,6 +15,9 @@ the tube is Z = [I I] S and the input tube is [0 K] S, both represented by axis-
 * ``monte_carlo`` (the paper's): the bounding box of simulated error trajectories from xi = 0
   under sampled uncertainties, symmetrised (S is symmetric because W and V are). Every sampled
   point lies in S, so this box lies inside the support box; it is smaller and not guaranteed.
+
+A third tube, ``empirical``, is not a set of the linear error system: it is calibrated on flights
+of the nonlinear simulator by :mod:`tubeaug.control.empirical`.
 """
 
 from __future__ import annotations
@@ -28,8 +31,9 @@ from tubeaug.control.observer import ObserverForm
 from tubeaug.control.sets import Box, UncertaintySets
 from tubeaug.errors import require
 
-TubeMethod = Literal["monte_carlo", "support"]
-TUBE_METHODS: tuple[str, ...] = ("monte_carlo", "support")
+TubeMethod = Literal["monte_carlo", "support", "empirical"]
+TUBE_METHODS: tuple[str, ...] = ("monte_carlo", "support", "empirical")
+EMPIRICAL = "empirical"
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,7 +84,7 @@ class Tube:
     Attributes:
         z: (n,) box of Z = [I I] S, the deviation x - x_bar of the true state from the plan.
         ks: (m,) box of [0 K] S, the ancillary correction K (x_hat - x_bar).
-        method: "support" or "monte_carlo".
+        method: "support", "monte_carlo" or "empirical".
     """
 
     z: Box

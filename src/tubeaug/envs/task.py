@@ -17,15 +17,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tubeaug.agent import Agent
 from tubeaug.control.config import ExpertConfig
 from tubeaug.control.cost import StageCost
-from tubeaug.control.design import ExpertDesign, design_expert
+from tubeaug.control.design import ExpertDesign
+from tubeaug.control.empirical import task_design
 from tubeaug.control.expert import RTMPCExpert
 from tubeaug.control.plant import Plant, plant_of
 from tubeaug.sim.flight import FlightConfig
-from tubeaug.sim.loop import Agent, EpisodeResult, ImageSource, rollout
+from tubeaug.sim.loop import EpisodeResult, rollout
 from tubeaug.trajectories.base import Trajectory, check_reference_feasible, reference_windows
 from tubeaug.trajectories.config import TrajectoryConfig
+from tubeaug.vision.camera.pinhole import ImageSource
 
 
 @dataclass(frozen=True)
@@ -106,8 +109,8 @@ def build_task(config: TaskConfig | None = None) -> Task:
     steps = cfg.trajectory.episode_steps(cfg.flight.dt)
     flight = dataclasses.replace(cfg.flight, episode_steps=steps)
     plant = plant_of(flight)
-    design = design_expert(cfg.expert, plant)
     windows = reference_windows(traj, flight.dt, cfg.expert.horizon, steps + 1)
+    design = task_design(cfg.expert, plant, flight, windows)
     check_reference_feasible(windows, design.X_bar.lower, design.X_bar.upper,
                              field="trajectory", dt=flight.dt)
     windows.setflags(write=False)
