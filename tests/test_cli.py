@@ -63,3 +63,34 @@ def test_render_single_view_and_contact_sheet(capsys, tmp_path: Path) -> None:
     sheet = tmp_path / "sheet.png"
     code, _, _ = _run(capsys, "render", "--along-reference", "--views", "6", "--out", str(sheet))
     assert code == 0 and Image.open(sheet).size[0] > 3 * 64
+
+
+def test_every_json_output_is_one_line_of_strict_json(capsys, monkeypatch) -> None:
+    import dataclasses
+    import math
+
+    import tubeaug.experiments.learn as learn_job
+    from tubeaug import cli
+
+    @dataclasses.dataclass(frozen=True)
+    class Result:
+        success: dict[str, float]
+        val_loss: float
+
+    def fake_learn(cfg: object, progress: bool = True) -> Result:
+        assert not progress  # --json keeps stdout for the JSON alone
+        return Result(success={"noise": 1.0, "dr": math.nan}, val_loss=math.inf)
+
+    monkeypatch.setattr(learn_job, "run_learn", fake_learn)
+    code, out, _ = _run(capsys, "learn", "--preset", "quick", "--json")
+    cli._emit({"rate": math.nan, "nested": {"n": 3}}, True, "bench")  # every other --json
+    bench, _ = capsys.readouterr()
+
+    def refuse(name: str) -> object:
+        raise ValueError(name)
+    for text in (out, bench):
+        assert text.endswith("\n") and text.count("\n") == 1, text
+        json.loads(text, parse_constant=refuse)
+    assert code == 0 and json.loads(out) == {"success": {"dr": None, "noise": 1.0},
+                                             "val_loss": None}
+    assert json.loads(bench) == {"nested": {"n": 3}, "rate": None}

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 
+from tubeaug.agent import Observation
 from tubeaug.bench.inference import ERROR_BOUND
 from tubeaug.dynamics.state import OTHER_INDEX
 from tubeaug.errors import ConfigError
@@ -25,7 +26,6 @@ from tubeaug.learning.inference import (
 )
 from tubeaug.learning.normalization import NormStats
 from tubeaug.learning.policy import PolicyConfig, PolicyNet, StatePolicy, VisuomotorPolicy
-from tubeaug.sim.loop import Observation
 
 torch.set_num_threads(1)
 SMALL = PolicyConfig(image_size=32, conv_channels=(4, 8, 8), hidden=(32, 16))

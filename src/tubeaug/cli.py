@@ -6,16 +6,19 @@ one line naming the field and the reason, with a non-zero exit status and no tra
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import tyro
 from tyro.extras import SubcommandApp
 
 from tubeaug.errors import ConfigError
+from tubeaug.io import dumps
 from tubeaug.reconstruction.config import Imaging, ReconstructionConfig
+
+if TYPE_CHECKING:
+    from tubeaug.vision.worlds.world import WorldConfig
 
 app = SubcommandApp()
 bench = SubcommandApp()
@@ -40,7 +43,7 @@ def _flat(result: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 def _emit(result: dict[str, Any], as_json: bool, title: str) -> None:
     """Print a (nested) result dict as one JSON object or as an aligned table."""
     if as_json:
-        print(json.dumps(result, sort_keys=True))
+        print(dumps(result, indent=None))  # one line, strict JSON
         return
     print(title)
     flat = _flat(result)
@@ -57,6 +60,7 @@ def expert_cmd(
     seed: int = 0,
     out: Path | None = None,
     trajectory: str = "lemniscate",
+    tube: Literal["monte_carlo", "support", "empirical"] = "monte_carlo",
     json_: Annotated[bool, tyro.conf.arg(name="json")] = False,
 ) -> None:
     """Fly the output-feedback RTMPC expert along the reference and report its metrics.
@@ -68,17 +72,72 @@ def expert_cmd(
         out: folder for the plot of one episode (top view + velocity); none written if omitted.
         trajectory: lemniscate (the paper's figure-eight), circle, or a waypoint CSV file
             (t,x,y,z [s, m]).
+        tube: the tube that tightens the constraints: monte_carlo (the paper's), support
+            (exact) or empirical (calibrated on flights of the nonlinear simulator).
         json_: print one JSON object instead of a table.
     """
+    import dataclasses
+
     from tubeaug.envs.task import TaskConfig, build_task
     from tubeaug.eval.expert import run_expert_episodes
     from tubeaug.io import to_jsonable
     from tubeaug.trajectories.config import TrajectoryConfig
 
-    task = build_task(TaskConfig(trajectory=TrajectoryConfig().choose(trajectory)))
+    expert = dataclasses.replace(TaskConfig().expert, tube_method=tube)
+    task = build_task(TaskConfig(trajectory=TrajectoryConfig().choose(trajectory),
+                                 expert=expert))
     summary = run_expert_episodes(task, domain=domain, episodes=episodes, seed=seed, out=out,
                                   progress=not json_)
-    _emit(to_jsonable(summary), json_, f"expert, domain {domain}, {episodes} episodes")
+    _emit(to_jsonable(summary, strict=False), json_,
+          f"expert, domain {domain}, {episodes} episodes")
+
+
+@app.command(name="tube-coverage")
+def tube_coverage_cmd(
+    episodes: int = 100,
+    domain: Literal["noise", "noise+wind", "both"] = "both",
+    seed: int = 2_000_000,
+    tube: Literal["monte_carlo", "empirical"] = "monte_carlo",
+    trajectory: str = "lemniscate",
+    calibration_episodes: int = 100,
+    out: Path | None = None,
+    json_: Annotated[bool, tyro.conf.arg(name="json")] = False,
+) -> None:
+    """How often the deviations x - x_bar and x_hat - x_bar of held-out nonlinear flights of
+    the expert leave the Monte Carlo, the exact and the empirical tube, per state component,
+    with 95 % Clopper-Pearson intervals and the worst ratio to the tube's half-width.
+
+    Args:
+        episodes: held-out flights per domain (flight i uses seed + i).
+        domain: noise, noise+wind, or both.
+        seed: seed of the first held-out flight (apart from the evaluation seeds and the
+            empirical tube's calibration seeds).
+        tube: the tube that tightens the constraints of the expert that flies.
+        trajectory: lemniscate (the paper's figure-eight), circle, or a waypoint CSV file.
+        calibration_episodes: calibration flights per domain of the empirical tube.
+        out: also write the record as JSON to this file.
+        json_: print the record as one JSON object instead of tables.
+    """
+    import dataclasses
+
+    from tubeaug.envs.task import TaskConfig, build_task
+    from tubeaug.eval.tube_coverage import markdown, measure_tube_coverage, summary_line
+    from tubeaug.io import write_json
+    from tubeaug.trajectories.config import TrajectoryConfig
+
+    expert = dataclasses.replace(TaskConfig().expert, tube_method=tube,
+                                 empirical_episodes=calibration_episodes)
+    task = build_task(TaskConfig(trajectory=TrajectoryConfig().choose(trajectory),
+                                 expert=expert))
+    domains = ["noise", "noise+wind"] if domain == "both" else [domain]
+    report = measure_tube_coverage(task, episodes=episodes, seed=seed, domains=domains)
+    if out is not None:
+        write_json(out, report)
+    if json_:
+        print(dumps(report, indent=None))
+        return
+    print(summary_line(report))
+    print(markdown(report), end="")
 
 
 @bench.command(name="expert")
@@ -110,7 +169,7 @@ def bench_render(json_: Annotated[bool, tyro.conf.arg(name="json")] = False,
         world: a mesh file (e.g. a reconstruction) to measure against the default room.
     """
     from tubeaug.bench import render as brender
-    from tubeaug.vision.world import WorldConfig
+    from tubeaug.vision.worlds.world import WorldConfig
 
     if world is not None:
         _emit(brender.run_world(WorldConfig(source=world), workers=workers), json_,
@@ -132,6 +191,19 @@ def bench_policy(json_: Annotated[bool, tyro.conf.arg(name="json")] = False) -> 
     from tubeaug.bench import policy as bpolicy
 
     _emit(bpolicy.run(), json_, "bench policy")
+
+
+def _placed_world(world: str, up: Literal["z", "y"], scale: float,
+                  rotation_deg: tuple[float, float, float],
+                  translation: tuple[float, float, float],
+                  matrix: tuple[float, ...] | None) -> WorldConfig:
+    """The WorldConfig of a world given on the command line with its placement options."""
+    from tubeaug.vision.worlds.placement import as_matrix4
+    from tubeaug.vision.worlds.world import WorldConfig
+
+    return WorldConfig(source=world, up=up, scale=scale, rotation_deg=rotation_deg,
+                       translation=translation,
+                       matrix=None if matrix is None else as_matrix4(matrix, "world.matrix"))
 
 
 @app.command(name="render")
@@ -171,18 +243,15 @@ def render_cmd(
         trajectory: the reference of --along-reference: lemniscate, circle, or a waypoint CSV
             file (t,x,y,z [s, m]).
     """
+    from tubeaug.experiments.sheets import along_reference_sheet
     from tubeaug.sim.flight import FlightConfig
     from tubeaug.trajectories.config import TrajectoryConfig
-    from tubeaug.vision.camera import CameraConfig
-    from tubeaug.vision.coverage import require_flight_area_coverage
-    from tubeaug.vision.loader import build_world
-    from tubeaug.vision.placement import as_matrix4
-    from tubeaug.vision.sheets import along_reference_sheet, render_single
-    from tubeaug.vision.world import WorldConfig
+    from tubeaug.vision.camera.pinhole import CameraConfig
+    from tubeaug.vision.sheets import render_single
+    from tubeaug.vision.worlds.coverage import require_flight_area_coverage
+    from tubeaug.vision.worlds.loader import build_world
 
-    wcfg = WorldConfig(source=world, up=up, scale=scale, rotation_deg=rotation_deg,
-                       translation=translation,
-                       matrix=None if matrix is None else as_matrix4(matrix, "world.matrix"))
+    wcfg = _placed_world(world, up, scale, rotation_deg, translation, matrix)
     cam = CameraConfig(width=size, height=size)
     scene = build_world(wcfg)
     if not wcfg.is_default:
@@ -260,7 +329,7 @@ def _with_augment_world(cfg: Any, path: str) -> Any:
     """``cfg`` rendering its tube samples from the mesh file ``path``."""
     import dataclasses
 
-    from tubeaug.vision.world import WorldConfig
+    from tubeaug.vision.worlds.world import WorldConfig
 
     return dataclasses.replace(cfg, augment_world=WorldConfig(source=path))
 
@@ -289,13 +358,12 @@ def config_command(name: str, argv: list[str]) -> None:
     ]
     if name == "learn":
         from tubeaug.experiments.learn import LearnConfig, run_learn
-        from tubeaug.io import dumps
 
         cfg, as_json = config_cli(LearnConfig, "learn", argv, "tubeaug learn",
                                   CONFIG_COMMANDS[name], shortcuts)
         result = run_learn(cfg, progress=not as_json)
         if as_json:
-            print(dumps(result))
+            print(dumps(result, indent=None))
         return
     if name == "study":
         from tubeaug.experiments.study import StudyConfig, run_study
@@ -339,8 +407,8 @@ def replay_cmd(
     from tubeaug.envs.task import TaskConfig, build_task
     from tubeaug.experiments.replay import replay
     from tubeaug.trajectories.config import TrajectoryConfig
-    from tubeaug.vision.renderer import Renderer
-    from tubeaug.vision.world import WorldConfig
+    from tubeaug.vision.render.renderer import Renderer
+    from tubeaug.vision.worlds.world import WorldConfig
 
     task = build_task(TaskConfig(trajectory=TrajectoryConfig().choose(trajectory)))
     with Renderer(WorldConfig(source=world)) as renderer:
@@ -356,6 +424,11 @@ def reconstruct_cmd(
     seed: int = 0,
     trajectory: str = "lemniscate",
     world: str = "default",
+    up: Literal["z", "y"] = "z",
+    scale: float = 1.0,
+    rotation_deg: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    translation: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    matrix: tuple[float, ...] | None = None,
     imaging: Imaging = Imaging(),  # noqa: B008 - a frozen config, read only
     settings: ReconstructionConfig = ReconstructionConfig(),  # noqa: B008 - frozen, read only
     json_: Annotated[bool, tyro.conf.arg(name="json")] = False,
@@ -371,24 +444,30 @@ def reconstruct_cmd(
         demonstration: which demonstration of --dataset.
         seed: the episode seed of the flown demonstration (0: the main job's).
         trajectory: lemniscate (the paper's figure-eight), circle, or a waypoint CSV file.
-        world: the deployment world the demonstration's images are rendered from.
+        world: the deployment world the demonstration's images are rendered from: "default"
+            (the procedural room) or a mesh file, placed as in `tubeaug render` (--up, --scale,
+            --rotation-deg, --translation or --matrix).
+        up: the mesh file's up axis ("y" for glTF and most Y-up OBJ exports).
+        scale: scale of a mesh file's coordinates [m per unit], e.g. 0.01 for centimetres.
+        rotation_deg: roll, pitch, yaw [deg] (ZYX Euler) applied after scaling.
+        translation: x, y, z [m] applied last.
+        matrix: instead of the three above: a 4 x 4 similarity, 16 numbers row by row.
         imaging: the reconstruction camera (320x240 by default) and the report's tube views.
         settings: the stages' settings.
         json_: print the report as one JSON object.
     """
     from tubeaug.envs.task import TaskConfig
-    from tubeaug.io import to_jsonable
+    from tubeaug.experiments.demo_flight import DemoConfig, reconstruct_demonstration
     from tubeaug.reconstruction.config import ReconstructionSetup
-    from tubeaug.reconstruction.demo import DemoConfig, reconstruct_demonstration
     from tubeaug.trajectories.config import TrajectoryConfig
-    from tubeaug.vision.world import WorldConfig
 
     task = TaskConfig(trajectory=TrajectoryConfig().choose(trajectory))
-    demo = DemoConfig(task=task, seed=seed, world=WorldConfig(source=world))
+    demo = DemoConfig(task=task, seed=seed,
+                      world=_placed_world(world, up, scale, rotation_deg, translation, matrix))
     report = reconstruct_demonstration(ReconstructionSetup(imaging, settings), demo, out,
                                        dataset=dataset, index=demonstration)
     if json_:
-        print(json.dumps(to_jsonable(report), sort_keys=True))
+        print(dumps(report, indent=None))
     else:
         print(f"wrote {report.mesh}: {report.registered}/{report.images} images registered, "
               f"camera centres {report.camera_centre_error_median_m} m (median) from the true "
@@ -430,6 +509,11 @@ def export_cmd(
     overwrite: bool = False,
     camera: Literal["image", "video"] = "image",
     video_crf: int = 0,
+    actions: Literal["normalized", "raw"] = "normalized",
+    channels: int = 3,
+    reference: Literal["environment_state", "state"] = "environment_state",
+    video_pix_fmt: Literal["yuv420p", "yuvj444p"] = "yuv420p",
+    valid_fraction: float = 0.1,
     json_: Annotated[bool, tyro.conf.arg(name="json")] = False,
 ) -> None:
     """Export a tubeaug dataset (demonstrations and tube-augmented samples) for other tools.
@@ -439,17 +523,30 @@ def export_cmd(
     Args:
         dataset: the tubeaug HDF5 dataset file.
         format: "lerobot" or "robomimic".
-        out: folder to create (must not exist or be empty, unless --overwrite).
+        out: folder to create, with missing parents (must not exist or be empty, unless
+            --overwrite).
         overwrite: replace a non-empty OUT.
         camera: lerobot only: "image" (lossless PNG frames in the parquet files) or "video"
             (H.264 MP4).
         video_crf: lerobot video only: 0 lossless, 1..51 lossy.
+        actions: "normalized" (scaled to [-1, 1] by the input box U, recorded in the
+            metadata) or "raw" (commands in their units).
+        channels: camera channels: 3 (grey replicated, what ResNet policies and robomimic's
+            rgb modality expect) or 1 (smaller; not with --camera video).
+        reference: lerobot only: the flattened reference window as
+            observation.environment_state, or appended to observation.state ("state").
+        video_pix_fmt: lerobot video only: yuv420p (LeRobot's; grey within 1) or yuvj444p
+            (full range, exact with --video-crf 0).
+        valid_fraction: robomimic only: share held out in mask/valid (demonstrations, or the
+            last steps of a single demonstration).
         json_: print one JSON object.
     """
     from tubeaug.export.write import export_dataset
 
     result = export_dataset(dataset, out, format, overwrite=overwrite, camera=camera,
-                            video_crf=video_crf)
+                            video_crf=video_crf, actions=actions, channels=channels,
+                            reference=reference, video_pix_fmt=video_pix_fmt,
+                            valid_fraction=valid_fraction)
     _emit(result, json_, f"export {format}")
 
 

@@ -24,6 +24,12 @@ III), and training throughput at batch 32, measured in one process.
   ratio ``train_speedup``: :func:`tubeaug.bench.training.run` through the real data path (an
   HDF5 file read by :func:`tubeaug.learning.trainer.train`'s loader), interleaved in one run
   (``train_*`` keys: all of its numbers, the phase profile included);
+- ``network_{default,previous}_train_samples_per_s`` and
+  ``network_{default,previous}_onnx_ms_median``: the shipped network against the previous
+  schema's (:data:`PREVIOUS_NETWORK`) in the same run, interleaved (training at batch 32 on
+  ``threads`` threads; batch-1 ONNX latency on the flight's observations), with
+  ``network_train_speedup_vs_previous`` and
+  ``network_latency_speedup_vs_previous``;
 - context: ``threads`` (torch intra-op threads used everywhere here), ``load_avg_1min`` (the
   machine's load when the run started: on a shared machine the numbers depend on it).
 
@@ -41,20 +47,21 @@ from typing import Any
 import numpy as np
 import torch
 
+from tubeaug.agent import Observation
 from tubeaug.bench import inference, training
 from tubeaug.dynamics.state import OTHER_INDEX
 from tubeaug.envs.task import Task, TaskConfig, build_task
 from tubeaug.learning.augment import AugmentConfig, TubeLaw, tube_augment
 from tubeaug.learning.collect import collect
 from tubeaug.learning.inference import OnnxPolicy, export_onnx
-from tubeaug.learning.policy import VisuomotorPolicy
+from tubeaug.learning.normalization import NormStats
+from tubeaug.learning.policy import PolicyConfig, PolicyNet, VisuomotorPolicy
 from tubeaug.learning.records import Demonstration
 from tubeaug.learning.store import write_dataset
 from tubeaug.learning.synthetic import regression_samples
 from tubeaug.learning.trainer import TrainConfig, train
-from tubeaug.sim.loop import Observation
 from tubeaug.trajectories.config import LemniscateParams, TrajectoryConfig
-from tubeaug.vision.renderer import Renderer
+from tubeaug.vision.render.renderer import Renderer
 
 
 def _summary(prefix: str, seconds: np.ndarray) -> dict[str, float]:
@@ -136,9 +143,77 @@ def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples:
             out.update(inference.in_loop(fly, task.new_expert, runners))
     out["agent_speedup_vs_expert_loop"] = (out["loop_expert_ms_median"]
                                            / out["loop_default_ms_median"])
+    out.update(_networks(result.policy, data, observations, threads, seed))
     out["threads"] = float(threads)
     out["load_avg_1min"] = float(load)
     return out
+
+
+#: The visuomotor network of the previous schema (dense encoder over the whole last feature
+#: map, one mean/std of the training images, conv channels 16-32-32), benchmarked beside the
+#: shipped default in every run.
+PREVIOUS_NETWORK = PolicyConfig(conv_channels=(16, 32, 32), encoder="dense",
+                                image_norm="dataset")
+
+
+def _networks(default: PolicyNet, data: Path, observations: list[Observation], threads: int,
+              seed: int, repeats: int = 3, calls: int = 1000) -> dict[str, float]:
+    """The shipped network against :data:`PREVIOUS_NETWORK` in the same process, interleaved:
+    training samples/s (one epoch of the same data, batch 32, ``threads`` threads, ``repeats``
+    times each; median) and the batch-1 ONNX latency on the flight's observations (median of
+    ``repeats`` blocks of ``calls`` calls) [ms]; with their ratios."""
+    inputs = [inference._inputs_of(o) for o in observations]
+    rates: dict[str, list[float]] = {"default": [], "previous": []}
+    latency: dict[str, list[float]] = {"default": [], "previous": []}
+    with tempfile.TemporaryDirectory(prefix="tubeaug-bench-") as tmp:
+        root = Path(tmp)
+        torch.manual_seed(seed)
+        previous = VisuomotorPolicy(PREVIOUS_NETWORK)  # untrained: latency needs no weights
+        previous.fit_normalization(_stats_of(default))
+        runners = {name: OnnxPolicy(export_onnx(p, root / f"{name}.onnx"))
+                   for name, p in (("default", default), ("previous", previous))}
+        old_threads = torch.get_num_threads()
+        torch.set_num_threads(threads)
+        try:
+            for r in range(repeats):
+                for name, config in (("default", default.config), ("previous", PREVIOUS_NETWORK)):
+                    torch.manual_seed(seed)
+                    cfg = TrainConfig(epochs=1, batch_size=32, val_fraction=0.0,
+                                      threads=threads, progress=False, seed=seed,
+                                      tensorboard=False)
+                    res = train(VisuomotorPolicy(config), data, cfg, root / f"{name}{r}")
+                    rates[name].append(res.history[-1].samples_per_s)
+                    runner = runners[name]
+                    for i in range(100):
+                        runner.predict(inputs[i % len(inputs)])
+                    t0 = time.perf_counter()
+                    for i in range(calls):
+                        runner.predict(inputs[i % len(inputs)])
+                    latency[name].append((time.perf_counter() - t0) / calls * 1e3)
+        finally:
+            torch.set_num_threads(old_threads)
+    out = {f"network_{k}_train_samples_per_s": float(np.median(v)) for k, v in rates.items()}
+    out.update({f"network_{k}_onnx_ms_median": float(np.median(v))
+                for k, v in latency.items()})
+    out["network_train_speedup_vs_previous"] = (out["network_default_train_samples_per_s"]
+                                                / out["network_previous_train_samples_per_s"])
+    out["network_latency_speedup_vs_previous"] = (out["network_previous_onnx_ms_median"]
+                                                  / out["network_default_onnx_ms_median"])
+    return out
+
+
+def _stats_of(policy: PolicyNet) -> NormStats:
+    """The normalisation statistics held by ``policy``'s buffers (image: its scalar mean/std)."""
+    n = policy.normalizer
+
+    def arr(t: torch.Tensor) -> np.ndarray:
+        return t.detach().to(torch.float64).numpy().reshape(-1)
+
+    return NormStats(image_mean=float(n.image.mean), image_std=float(n.image.std),
+                     other_mean=arr(n.other.mean), other_std=arr(n.other.std),
+                     reference_mean=arr(n.reference.mean), reference_std=arr(n.reference.std),
+                     u_mean=arr(n.u.mean), u_std=arr(n.u.std), state_mean=arr(n.state.mean),
+                     state_std=arr(n.state.std), count=1)
 
 
 def _expert_and_augmentation(duration_s: float = 30.0, samples_per_step: int = 50

@@ -3,7 +3,7 @@ and evaluate the policy against the expert in both deployment domains; write the
 ONNX file, plots, ``results.json`` and ``report.md`` into the output folder.
 
 Rerunning the same command in the same folder resumes: finished rounds are read back, an
-interrupted training continues from its last epoch (see :mod:`tubeaug.learning.pipeline`).
+interrupted training continues from its last epoch (see :mod:`tubeaug.experiments.rounds`).
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -21,10 +22,9 @@ from tubeaug.errors import ConfigError, require
 from tubeaug.eval.evaluate import ExpertBaseline
 from tubeaug.eval.pair import EpisodePair
 from tubeaug.eval.records import DomainMetrics
+from tubeaug.experiments.demo_flight import DemoConfig, reconstruct_demonstration
 from tubeaug.experiments.replay import replay
-from tubeaug.io import atomic_write_text, dumps, write_json
-from tubeaug.learning.methods import MethodSpec
-from tubeaug.learning.pipeline import (
+from tubeaug.experiments.rounds import (
     PAIR_FILE,
     RoundRecord,
     RunConfig,
@@ -32,15 +32,20 @@ from tubeaug.learning.pipeline import (
     round_dir,
     run_method,
 )
+from tubeaug.io import atomic_write_text, dumps, write_json
+from tubeaug.learning.methods import MethodSpec
 from tubeaug.machine import MachineInfo
 from tubeaug.reconstruction.config import ReconstructionSetup
-from tubeaug.reconstruction.demo import DemoConfig, reconstruct_demonstration
+from tubeaug.reconstruction.frames_folder import load_frame_renderer
 from tubeaug.reconstruction.report import ReconstructionReport
 from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS, Domain
-from tubeaug.vision.camera import CameraConfig
-from tubeaug.vision.pool import RendererPool
-from tubeaug.vision.renderer import Renderer
-from tubeaug.vision.world import WorldConfig
+from tubeaug.vision.camera.pinhole import CameraConfig
+from tubeaug.vision.render.base import ViewRenderer
+from tubeaug.vision.render.pool import RendererPool
+from tubeaug.vision.render.renderer import Renderer
+from tubeaug.vision.worlds.coverage import FlightArea, require_flight_area_coverage
+from tubeaug.vision.worlds.loader import build_world
+from tubeaug.vision.worlds.world import WorldConfig
 
 
 @dataclass(frozen=True)
@@ -65,6 +70,10 @@ class LearnConfig:
             demonstrations and every evaluation still fly in ``world``, the deployment world.
         reconstruct: reconstruct the augmentation world from the job's own demonstration first
             (the paper's chain; the mesh and its report land in ``out/reconstruction``).
+        augment_views: how the tube samples' images are made from the reconstruction:
+            ``"mesh"`` (the GL renderer of its baked texture) or ``"frames"`` (image-based
+            rendering: every pixel from the nearest demonstration frames that see it, through
+            the mesh's depth; :mod:`tubeaug.reconstruction.frames_renderer`).
         compare_true_room: with an augmentation world, also train the first method augmented
             from the deployment world, and put it beside in the table.
     """
@@ -82,10 +91,16 @@ class LearnConfig:
     augment_world: WorldConfig | None = None
     reconstruct: ReconstructionSetup | None = None
     compare_true_room: bool = False
+    augment_views: Literal["mesh", "frames"] = "mesh"
 
     def __post_init__(self) -> None:
         require(self.augment_world is None or self.reconstruct is None, "augment_world",
                 "give an augmentation world or reconstruct one, not both")
+        require(self.augment_views in ("mesh", "frames"), "augment_views",
+                f"must be 'mesh' or 'frames', got {self.augment_views!r}")
+        require(self.augment_views == "mesh" or self.reconstruct is not None, "augment_views",
+                "'frames' renders the tube samples from the demonstration's own frames, which "
+                "only a reconstruction (reconstruct) provides")
         require(len(self.methods) > 0, "methods", "need at least one method")
         for name in self.methods:
             MethodSpec.parse(name)
@@ -183,6 +198,8 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
                                                                      progress=progress))
     baseline = ExpertBaseline(task, cfg.run.eval_episodes)
     report, augment_world = None, cfg.augment_world
+    if augment_world is not None:
+        require_augmentation_coverage(augment_world, task.windows, cfg.camera)
     if cfg.reconstruct is not None:
         demo = DemoConfig(task=cfg.task, domain=Domain.NOISE, world=cfg.world,
                           policy_camera=cfg.camera,
@@ -190,7 +207,11 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
         report = reconstruct_demonstration(cfg.reconstruct, demo, out / "reconstruction")
         augment_world = WorldConfig(source=report.mesh)
     renderer = _renderer(cfg.world, cfg)
-    augment = _renderer(augment_world, cfg) if augment_world is not None else None
+    augment: ViewRenderer | None = None
+    if cfg.augment_views == "frames":
+        augment = load_frame_renderer(out / "reconstruction", cfg.camera)
+    elif augment_world is not None:
+        augment = _renderer(augment_world, cfg)
     rounds: dict[str, RoundRecord] = {}
     try:
         for name in cfg.methods:
@@ -223,8 +244,25 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
     table = results_table(rounds)
     write_json(out / "results.json", result)
     atomic_write_text(out / "report.md", _report(cfg, table, result))
-    log("\n" + table)
+    log("\n".join(["", *_augmentation_lines(result)[1:], "", table]))
     return result
+
+
+def require_augmentation_coverage(world: WorldConfig, windows: np.ndarray,
+                                  camera: CameraConfig) -> None:
+    """Refuse, before any work, an augmentation world that lies under none of the flight.
+
+    The flight area is the reference's horizontal extent (``windows`` (T + 1, N + 1, 8): the
+    task's reference windows) at its mean height, down to the camera's far plane; a world that
+    covers less than 1 % of it (a wrong scale, up axis or translation) cannot give the tube
+    samples any view of the room, and training on it would end at 0 % success minutes later.
+    """
+    xyz = windows[:, 0, :3]
+    pad = 0.25  # m: a reference on a line still has an area under it
+    area = FlightArea(x=(float(xyz[:, 0].min()) - pad, float(xyz[:, 0].max()) + pad),
+                      y=(float(xyz[:, 1].min()) - pad, float(xyz[:, 1].max()) + pad),
+                      height=float(xyz[:, 2].mean()), depth=camera.far)
+    require_flight_area_coverage(build_world(world), area=area, field="augment_world.source")
 
 
 def _renderer(world: WorldConfig, cfg: LearnConfig) -> Renderer | RendererPool:
@@ -253,8 +291,19 @@ def _augmentation_lines(result: LearnResult) -> list[str]:
             f"{rep.registered_fraction:.2f} registered, camera centres within "
             f"{rep.camera_centre_error_median_m or float('nan'):.3f} m (median) of the true "
             f"ones, coverage {rep.coverage:.3f}, {rep.triangles} triangles "
-            f"(`reconstruction/report.md`).")
+            f"(`reconstruction/report.md`); {rep.total_seconds:.0f} s.")
+        if rep.accuracy_median_m is not None:
+            lines.append(f"Against the true room: surface within {rep.accuracy_median_m:.3f} m "
+                         f"(median), completeness {rep.completeness or float('nan'):.3f}"
+                         + _view_error_text(rep) + ".")
     return lines
+
+
+def _view_error_text(rep: ReconstructionReport) -> str:
+    parts = [f"{name} views grey MAE {v.mae_grey:.1f} ({100 * v.white_fraction:.1f} % white)"
+             for name, v in (("reference", rep.reference_views), ("tube", rep.tube_views))
+             if v is not None]
+    return "; " + ", ".join(parts) if parts else ""
 
 
 def _report(cfg: LearnConfig, table: str, result: LearnResult) -> str:

@@ -3,16 +3,22 @@ samples were rendered from and on the camera it is deployed with (the reconstruc
 
 A condition says where the tube samples' images come from — the deployment world itself, the
 mesh reconstructed from the seed's own demonstration, or the true room degraded in one way
-(:class:`~tubeaug.vision.degradation.Degradation`) — which remedies training uses, and which
-camera the policy is deployed with (:class:`~tubeaug.vision.photometric.Photometric`; such a
+(:class:`~tubeaug.vision.worlds.world.Degradation`) — which remedies training uses, and which
+camera the policy is deployed with (:class:`~tubeaug.vision.camera.photometric.Photometric`; such a
 condition evaluates the policies of another condition again, it trains nothing). Every trained
-condition runs the rounds of ``method`` per seed (:func:`tubeaug.learning.pipeline.run_method`):
+condition runs the rounds of ``method`` per seed (:func:`tubeaug.experiments.rounds.run_method`):
 the demonstration and every evaluation fly in the deployment world (the complete room, as for a
 real robot) unless the condition deploys in the reconstruction (the paper's setting, where the
 simulator itself rendered from the reconstructed mesh).
 
-Each (condition, seed) leaves ``out/<condition>/seed_<s>/record.json`` (atomically; a rerun
-skips finished ones); each seed's reconstruction is made once, in ``out/reconstructions/seed_<s>``.
+The study is one job definition on the job grid (:mod:`tubeaug.experiments.grid`): its
+protocol is ``study.json`` (the :class:`StudyConfig`; a rerun in the folder may add seeds and
+conditions and change ``workers``, anything else is refused), a job is one (condition, seed)
+with id ``<condition>/seed_<s>``, run by :func:`run_study_task` (trained conditions in a first
+stage, evaluation-only ones in a second), and leaves ``out/<condition>/seed_<s>/record.json``
+(a :class:`StudyRecord`; a rerun skips finished ones) or, when it fails, ``failure.json`` (a
+:class:`~tubeaug.experiments.grid.JobFailure`; a rerun retries it). Each seed's reconstruction
+is made once, before the jobs, in ``out/reconstructions/seed_<s>``.
 """
 
 from __future__ import annotations
@@ -20,20 +26,19 @@ from __future__ import annotations
 import dataclasses
 import re
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Literal
 
 from tubeaug.envs.task import TaskConfig, build_task
-from tubeaug.errors import require
+from tubeaug.errors import ConfigError, require
 from tubeaug.eval.evaluate import ExpertBaseline, evaluate_policy
 from tubeaug.eval.records import PolicyEvaluation
 from tubeaug.experiments.backends import LocalBackend
-from tubeaug.experiments.sweep_config import available_cores
-from tubeaug.io import read_json, write_json
-from tubeaug.learning.jitter import PhotometricJitter
-from tubeaug.learning.methods import MethodSpec
-from tubeaug.learning.pipeline import (
+from tubeaug.experiments.demo_flight import DemoConfig, reconstruct_demonstration
+from tubeaug.experiments.grid import GridDefinition, Job, run_grid
+from tubeaug.experiments.rounds import (
     RoundRecord,
     RunConfig,
     collection_seeds,
@@ -41,16 +46,19 @@ from tubeaug.learning.pipeline import (
     round_dir,
     run_method,
 )
-from tubeaug.learning.policy import load_policy
-from tubeaug.machine import MachineInfo
+from tubeaug.io import read_json, to_jsonable, write_json
+from tubeaug.learning.jitter import PhotometricJitter
+from tubeaug.learning.methods import MethodSpec
+from tubeaug.learning.policy import PolicyConfig, load_policy
+from tubeaug.machine import MachineInfo, available_cores
 from tubeaug.reconstruction.config import ReconstructionSetup
-from tubeaug.reconstruction.demo import DemoConfig, reconstruct_demonstration
+from tubeaug.reconstruction.frames_folder import load_frame_renderer
 from tubeaug.sim.disturbances import Domain
-from tubeaug.vision.camera import CameraConfig
-from tubeaug.vision.degradation import Degradation
-from tubeaug.vision.photometric import Photometric, photometric_source
-from tubeaug.vision.renderer import Renderer
-from tubeaug.vision.world import WorldConfig
+from tubeaug.vision.camera.photometric import Photometric, photometric_source
+from tubeaug.vision.camera.pinhole import CameraConfig
+from tubeaug.vision.render.base import ViewRenderer
+from tubeaug.vision.render.renderer import Renderer
+from tubeaug.vision.worlds.world import Degradation, WorldConfig
 
 RECORD_FILE = "record.json"
 STUDY_FILE = "study.json"
@@ -79,6 +87,13 @@ class Condition:
         photometric: remedy: random cameras during training (``train.photometric``).
         deploy_camera: evaluate the policies of condition ``trained_as`` with this camera.
         trained_as: for an evaluation-only condition, whose policies it evaluates.
+        policy: the policy's architecture and input processing for this condition (None: the
+            study's ``run.policy``), e.g. a candidate design beside the current one;
+            ``input_blur_px`` above, when not 0, replaces its low-pass.
+        epochs: training epochs of this condition (None: the study's ``run.train.epochs``).
+        augment_views: with ``augment = "reconstruction"``: the tube samples' images from the
+            GL renderer of its baked texture (``"mesh"``) or from the demonstration's own
+            frames warped through its depth (``"frames"``, image-based rendering).
     """
 
     name: str
@@ -93,8 +108,15 @@ class Condition:
     photometric: PhotometricJitter | None = None
     deploy_camera: Photometric | None = None
     trained_as: str | None = None
+    policy: PolicyConfig | None = None
+    epochs: int | None = None
+    augment_views: Literal["mesh", "frames"] = "mesh"
 
     def __post_init__(self) -> None:
+        require(self.augment_views == "mesh" or (self.augment == "reconstruction"
+                                                 and self.trained_as is None),
+                f"condition {self.name}.augment_views",
+                "'frames' needs augment = reconstruction (the seed's demonstration frames)")
         require(self.augment in AUGMENT_SOURCES, f"condition {self.name}.augment",
                 f"must be one of {AUGMENT_SOURCES}, got {self.augment!r}")
         require((self.augment == "degraded") == (self.degrade is not None),
@@ -103,8 +125,11 @@ class Condition:
         require((self.deploy_camera is None) == (self.trained_as is None),
                 f"condition {self.name}.trained_as",
                 "an evaluation-only condition needs both deploy_camera and trained_as")
+        require(self.epochs is None or self.epochs >= 1, f"condition {self.name}.epochs",
+                f"must be >= 1, got {self.epochs}")
         require(self.trained_as is None or (not self.fill_unseen and self.input_blur_px == 0
-                                            and self.photometric is None),
+                                            and self.photometric is None
+                                            and self.policy is None and self.epochs is None),
                 f"condition {self.name}.trained_as",
                 "an evaluation-only condition trains nothing: its remedies are those of the "
                 "condition it evaluates")
@@ -216,8 +241,20 @@ def _worlds(cfg: StudyConfig, c: Condition, mesh: str | None
     return deploy, None
 
 
+def _augment_renderer(cfg: StudyConfig, c: Condition, world: WorldConfig | None,
+                      mesh: str | None) -> ViewRenderer | None:
+    """The tube samples' renderer: the deployment world's (None), the augmentation mesh's, or
+    the demonstration's own frames warped through the reconstruction (``augment_views``)."""
+    if c.augment_views == "frames":
+        require(mesh is not None, f"condition {c.name}.augment_views",
+                "'frames' needs the seed's reconstruction")
+        assert mesh is not None
+        return load_frame_renderer(Path(mesh).parents[1], cfg.camera)
+    return Renderer(world, cfg.camera) if world is not None else None
+
+
 def run_study_task(task: StudyTask) -> StudyRecord:
-    """Train (or re-evaluate) one (condition, seed) and write its record."""
+    """Train (or re-evaluate) one (condition, seed); returns its record (the grid writes it)."""
     t0 = time.perf_counter()
     cfg, c = task.config, task.config.condition(task.condition)
     spec = MethodSpec.parse(cfg.method)
@@ -229,11 +266,14 @@ def run_study_task(task: StudyTask) -> StudyRecord:
     with Renderer(deploy_world, cfg.camera) as deploy:
         training = None
         if c.trains:
+            policy = c.policy if c.policy is not None else cfg.run.policy
             run = dataclasses.replace(
                 cfg.run, fill_unseen=c.fill_unseen,
-                policy=dataclasses.replace(cfg.run.policy, input_blur_px=c.input_blur_px),
-                train=dataclasses.replace(cfg.run.train, photometric=c.photometric))
-            augment = Renderer(augment_world, cfg.camera) if augment_world is not None else None
+                policy=dataclasses.replace(policy, input_blur_px=c.input_blur_px
+                                           or policy.input_blur_px),
+                train=dataclasses.replace(cfg.run.train, photometric=c.photometric,
+                                          epochs=c.epochs or cfg.run.train.epochs))
+            augment = _augment_renderer(cfg, c, augment_world, task.reconstruction)
             try:
                 training = run_method(
                     spec, task.seed, tsk, run, run_dir, baseline, deploy.render_states,
@@ -255,7 +295,6 @@ def run_study_task(task: StudyTask) -> StudyRecord:
                          None if augment_world is None else augment_world.source
                          if augment_world.degrade is None else f"true room, {c.name}",
                          time.perf_counter() - t0, MachineInfo.here())
-    write_json(_record_path(cfg, c, task.seed), record)
     return record
 
 
@@ -270,37 +309,110 @@ def read_records(cfg: StudyConfig) -> list[StudyRecord]:
     return out
 
 
+def _protocol(cfg: StudyConfig) -> dict[str, Any]:
+    """The fields of ``cfg`` that decide results: all but ``out``, ``workers`` and ``seeds``,
+    with the conditions keyed by name (so that conditions can be added)."""
+    data: dict[str, Any] = to_jsonable(cfg)
+    for key in ("out", "workers", "seeds"):
+        data.pop(key)
+    data["conditions"] = {c["name"]: c for c in data["conditions"]}
+    return data
+
+
+class StudyGrid(GridDefinition[StudyTask]):
+    """The study as a job definition (see the module docstring)."""
+
+    kind = "study"
+    growable = ("conditions",)
+
+    def __init__(self, cfg: StudyConfig) -> None:
+        self.cfg = cfg
+        self.out = Path(cfg.out)
+        self.meshes: dict[int, str] = {}
+
+    def protocol(self) -> dict[str, Any]:
+        return _protocol(self.cfg)
+
+    def stored_protocol(self) -> dict[str, Any] | None:
+        path = self.out / STUDY_FILE
+        return _protocol(read_json(path, StudyConfig)) if path.exists() else None
+
+    def refusal_hint(self) -> str:
+        return ("Pass a new folder with --out (or delete this one) to start a new study; only "
+                "more seeds, more conditions and workers may change")
+
+    def write_protocol(self) -> None:
+        """``study.json``: written by the first run; later runs add their new seeds and
+        conditions to it."""
+        path = self.out / STUDY_FILE
+        if not path.exists():
+            write_json(path, self.cfg)
+            return
+        stored = read_json(path, StudyConfig)
+        names = {c.name for c in stored.conditions}
+        merged = dataclasses.replace(
+            stored, seeds=stored.seeds + tuple(s for s in self.cfg.seeds if s not in stored.seeds),
+            conditions=stored.conditions + tuple(c for c in self.cfg.conditions
+                                                 if c.name not in names))
+        if merged != stored:
+            write_json(path, merged)
+
+    def prepare(self, say: Callable[[str], None]) -> None:
+        """Reconstruct each seed's demonstration (resumed when made earlier)."""
+        cfg = self.cfg
+        if not any(c.augment == "reconstruction" or c.deploy_in_reconstruction
+                   for c in cfg.conditions):
+            return
+        for seed in cfg.seeds:
+            demo = DemoConfig(task=cfg.task, domain=Domain.NOISE, world=cfg.world,
+                              policy_camera=cfg.camera,
+                              seed=collection_seeds(seed, 0, cfg.run.demos_per_round)[0])
+            report = reconstruct_demonstration(cfg.reconstruct, demo,
+                                               self.out / MESH_DIR / f"seed_{seed}")
+            self.meshes[seed] = report.mesh
+            say(f"[study] seed {seed}: reconstruction {report.mesh}, coverage "
+                f"{report.coverage:.3f}")
+
+    def stages(self) -> Sequence[Sequence[Job[StudyTask]]]:
+        """Trained conditions, then the evaluation-only ones (which load their policies)."""
+        return [[Job(f"{c.slug}/seed_{s}", StudyTask(self.cfg, c.name, s, self.meshes.get(s)))
+                 for c in self.cfg.conditions if c.trains == trains for s in self.cfg.seeds]
+                for trains in (True, False)]
+
+    def function(self) -> Callable[[StudyTask], StudyRecord]:
+        return run_study_task
+
+    def _path(self, job: Job[StudyTask]) -> Path:
+        return _record_path(self.cfg, self.cfg.condition(job.task.condition), job.task.seed)
+
+    def is_finished(self, job: Job[StudyTask]) -> bool:
+        try:
+            read_json(self._path(job), StudyRecord)
+        except ConfigError:  # missing or unreadable: run it (again)
+            return False
+        return True
+
+    def store(self, job: Job[StudyTask], result: StudyRecord) -> bool:
+        write_json(self._path(job), result)
+        return True
+
+    def describe(self, job: Job[StudyTask], result: StudyRecord) -> str:
+        ev = result.evaluation
+        return (f"{job.task.condition} seed {job.task.seed}: success noise "
+                f"{ev[Domain.NOISE].policy.success_rate:.2f}, wind "
+                f"{ev[Domain.NOISE_WIND].policy.success_rate:.2f}")
+
+    def backend(self, n_tasks: int) -> LocalBackend:
+        workers = self.cfg.workers if self.cfg.workers is not None else available_cores()
+        return LocalBackend(min(workers, max(1, n_tasks)))
+
+
 def run_study(cfg: StudyConfig, say: Callable[[str], None] = print) -> list[StudyRecord]:
     """Reconstruct each seed's demonstration (once), then run every (condition, seed) not
-    finished earlier, trained conditions first; returns every record."""
-    out = Path(cfg.out)
-    write_json(out / STUDY_FILE, cfg)
-    meshes: dict[int, str] = {}
-    needs_mesh = any(c.augment == "reconstruction" or c.deploy_in_reconstruction
-                     for c in cfg.conditions)
-    for seed in cfg.seeds if needs_mesh else ():
-        demo = DemoConfig(task=cfg.task, domain=Domain.NOISE, world=cfg.world,
-                          policy_camera=cfg.camera,
-                          seed=collection_seeds(seed, 0, cfg.run.demos_per_round)[0])
-        report = reconstruct_demonstration(cfg.reconstruct, demo,
-                                           out / MESH_DIR / f"seed_{seed}")
-        meshes[seed] = report.mesh
-        say(f"[study] seed {seed}: reconstruction {report.mesh}, coverage {report.coverage:.3f}")
-    workers = cfg.workers if cfg.workers is not None else available_cores()
-    for phase in (True, False):  # trained conditions, then the evaluation-only ones
-        tasks = [StudyTask(cfg, c.name, s, meshes.get(s)) for c in cfg.conditions
-                 if c.trains == phase for s in cfg.seeds
-                 if not _record_path(cfg, c, s).is_file()]
-        if not tasks:
-            continue
-        say(f"[study] {len(tasks)} (condition, seed) to run on {workers} worker(s)")
-        with LocalBackend(min(workers, len(tasks))) as backend:
-            for task, result in backend.imap_unordered(run_study_task, tasks):
-                if isinstance(result, BaseException):
-                    say(f"[study] FAILED {task.condition} seed {task.seed}: {result}")
-                    continue
-                ev = result.evaluation
-                say(f"[study] {task.condition} seed {task.seed}: success noise "
-                    f"{ev[Domain.NOISE].policy.success_rate:.2f}, wind "
-                    f"{ev[Domain.NOISE_WIND].policy.success_rate:.2f}")
+    finished earlier, trained conditions first; returns every finished record.
+
+    Raises:
+        ConfigError: the folder is in use or holds a study of another protocol.
+    """
+    run_grid(StudyGrid(cfg), say)
     return read_records(cfg)

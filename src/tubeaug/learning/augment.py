@@ -21,7 +21,7 @@ from tubeaug.control.design import ExpertDesign
 from tubeaug.dynamics.state import NX, OTHER_INDEX
 from tubeaug.errors import require
 from tubeaug.learning.records import AugmentedSamples, Demonstration
-from tubeaug.sim.loop import ImageSource
+from tubeaug.vision.camera.pinhole import ImageSource
 
 
 @dataclass(frozen=True)
@@ -69,8 +69,10 @@ class TubeLaw:
 
     @classmethod
     def of_design(cls, d: ExpertDesign) -> TubeLaw:
-        """The tube law of the expert's design."""
-        return cls(z_lower=d.tube.z.lower.copy(), z_upper=d.tube.z.upper.copy(), K=d.K.copy(),
+        """The tube law of the expert's design: its sampling tube (``ExpertConfig.sampling_tube``:
+        by default the tube that tightens its constraints)."""
+        z = d.sampling_tube.z
+        return cls(z_lower=z.lower.copy(), z_upper=z.upper.copy(), K=d.K.copy(),
                    u_lower=d.U.lower.copy(), u_upper=d.U.upper.copy())
 
     def label(self, x: np.ndarray, x_bar: np.ndarray, u_bar: np.ndarray) -> np.ndarray:

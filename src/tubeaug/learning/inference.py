@@ -4,7 +4,7 @@
 uint8, ``other`` (5,), ``reference`` (N+1, 8), ``state`` (8,)) to arrays; ``u`` is a (3,) float64
 array [roll_cmd (rad), pitch_cmd (rad), thrust_cmd (m/s^2)] inside U. The agents that fly a
 policy in the loop (:mod:`tubeaug.learning.agents`) build these inputs from an
-:class:`~tubeaug.sim.loop.Observation`.
+:class:`~tubeaug.agent.Observation`.
 :class:`TorchPolicy` runs the torch module, :class:`OnnxPolicy` an ONNX Runtime session
 configured for batch-1 latency (one intra-op and one inter-op thread, sequential execution, all
 graph optimisations): on a CPU a session call of this small network is dominated by per-call
@@ -184,23 +184,32 @@ class FoldedPolicy(nn.Module):
         self.visual = isinstance(policy, VisuomotorPolicy)
         self.pad = (0, 0, 0, 0)
         self.pad_value = 0.0
+        self.standardize: nn.Module | None = None
         if isinstance(policy, VisuomotorPolicy):
             convs = [m for m in policy.conv if isinstance(m, nn.Conv2d)]
+            tail = [copy.deepcopy(m) for m in policy.conv
+                    if not isinstance(m, nn.Conv2d | nn.ReLU)]
             first = convs[0]
-            mean, std = float(_f64(n.image.mean)), float(_f64(n.image.std))
-            ph, pw = (int(p) for p in first.padding)
-            self.pad = (pw, pw, ph, ph)
-            self.pad_value = mean
-            conv = skip_init(nn.Conv2d, first.in_channels, first.out_channels,
-                             first.kernel_size, first.stride, 0)
-            w, b = _f64(first.weight), _f64(first.bias)
-            with torch.no_grad():
-                conv.weight.copy_(_as_f32(w / std))
-                conv.bias.copy_(_as_f32(b - (mean / std) * w.sum(axis=(1, 2, 3))))
+            if policy.standardize is None:
+                # dataset statistics: folded into the first conv layer
+                mean, std = float(_f64(n.image.mean)), float(_f64(n.image.std))
+                ph, pw = (int(p) for p in first.padding)
+                self.pad = (pw, pw, ph, ph)
+                self.pad_value = mean
+                conv = skip_init(nn.Conv2d, first.in_channels, first.out_channels,
+                                 first.kernel_size, first.stride, 0)
+                w, b = _f64(first.weight), _f64(first.bias)
+                with torch.no_grad():
+                    conv.weight.copy_(_as_f32(w / std))
+                    conv.bias.copy_(_as_f32(b - (mean / std) * w.sum(axis=(1, 2, 3))))
+            else:
+                # each image by its own statistics: the standardisation stays in the graph
+                self.standardize = copy.deepcopy(policy.standardize)
+                conv = copy.deepcopy(first)
             layers: list[nn.Module] = [conv, nn.ReLU()]
             for c in convs[1:]:
                 layers += [copy.deepcopy(c), nn.ReLU()]
-            self.conv = nn.Sequential(*layers, nn.Flatten())
+            self.conv = nn.Sequential(*layers, *tail)
             self.blur = copy.deepcopy(policy.blur)
             n_conv = (first_linear.in_features - _f64(n.other.mean).size
                       - window * _f64(n.reference.mean).size)
@@ -220,7 +229,11 @@ class FoldedPolicy(nn.Module):
         """u (B, 3) before the clip to U and the state estimate (B, 8), from raw inputs."""
         if self.visual:
             image, other, reference = inputs
-            x = F.pad(self.blur(image.to(torch.float32)), self.pad, value=self.pad_value)
+            x = self.blur(image.to(torch.float32))
+            if self.standardize is not None:
+                x = self.standardize(x)
+            else:
+                x = F.pad(x, self.pad, value=self.pad_value)
             z = torch.cat([self.conv(x), other, reference.flatten(1)], dim=1)
         else:
             state, reference = inputs

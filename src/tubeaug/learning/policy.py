@@ -1,9 +1,13 @@
 """The learned policies (paper Fig. 3) and their single-file checkpoints.
 
-:class:`VisuomotorPolicy`: image (1, 64, 64) -> three strided conv layers -> flattened features,
+:class:`VisuomotorPolicy`: image (1, 64, 64) -> each image standardised by its own mean and
+std (invariant to the camera's gain and offset) -> three strided conv layers (8, 16, 32
+channels) -> average-pooled to a 4 x 4 grid and flattened (the paper's dense layer over the
+whole 8 x 8 map, ``encoder="dense"``, is kept as an option and is what schema-1 files hold),
 concatenated with the reference window X_des_t (N+1, 8, world frame, absolute: the policy never
 sees its position, so the window cannot be made relative to it) and o_other (5) -> fully
 connected layers -> two heads: u (3) and an auxiliary state estimate (8) used only in the loss.
+Why this design: ``docs/learning.md`` (the candidates, measured side by side).
 
 :class:`StatePolicy` (SA, the authors' earlier method): state estimate x (8) and the reference
 window -> fully connected layers -> the same two heads.
@@ -18,7 +22,6 @@ U pulls the output into U anyway.
 from __future__ import annotations
 
 import dataclasses
-import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -28,12 +31,12 @@ from typing import Any, ClassVar
 
 import torch
 from torch import nn
-from torch.nn import functional as F
 
 from tubeaug.dynamics.params import VehicleParams
 from tubeaug.dynamics.state import NU, NX
 from tubeaug.errors import ConfigError, require
 from tubeaug.io import atomic_path
+from tubeaug.learning.image_layers import GaussianBlur, ImageStandardize, SpatialSoftmax
 from tubeaug.learning.normalization import Normalizer, NormStats
 from tubeaug.learning.records import N_OTHER
 from tubeaug.sim.outcome import InputConstraints
@@ -42,7 +45,13 @@ from tubeaug.sim.outcome import InputConstraints
 _U_LOWER, _U_UPPER = (tuple(map(float, b)) for b in InputConstraints().as_box(VehicleParams()))
 
 POLICY_FORMAT = "tubeaug.policy"
-POLICY_SCHEMA_VERSION = 1
+# 2: PolicyConfig gained image_norm, local_norm_px, encoder and pool_side. A version-1 file is
+# read as what it was: dataset image normalisation and the dense encoder.
+POLICY_SCHEMA_VERSION = 2
+_LEGACY_CONFIG = {1: {"image_norm": "dataset", "encoder": "dense",
+                     "conv_channels": (16, 32, 32)}}
+IMAGE_NORMS = ("dataset", "per_image", "local")
+ENCODERS = ("dense", "pooled", "keypoints")
 Batch = Mapping[str, torch.Tensor]
 
 
@@ -66,10 +75,25 @@ class PolicyConfig:
             [px] (0: none). It removes the fine texture in which renders of a reconstructed
             mesh (a blend of views, blurrier) differ from the camera's own images, so that a
             policy trained on the former sees the same input from the latter.
+        image_norm: how the image is normalised before the first conv layer:
+            ``"dataset"`` (one mean/std of the training images, the paper's), ``"per_image"``
+            (each image by its own mean and std: exactly invariant to a camera's gain and
+            offset) or ``"local"`` (local contrast normalisation: each pixel by the mean and
+            std of a Gaussian window of sigma ``local_norm_px``, invariant to gain and offset
+            that vary smoothly across the image, e.g. vignetting or uneven light).
+        local_norm_px: sigma of the local window of ``image_norm="local"`` [px].
+        encoder: how the conv features reach the fully connected layers: ``"dense"`` (the
+            whole last feature map flattened, the paper's), ``"pooled"`` (average-pooled to
+            ``pool_side`` x ``pool_side`` cells, then flattened: the position information of a
+            coarse grid at a fraction of the first layer's weights) or ``"keypoints"`` (a
+            spatial softmax per channel, its expected image coordinates: 2 features a channel,
+            as in end-to-end visuomotor learning).
+        pool_side: side of the pooled grid of ``encoder="pooled"`` [cells] (at most the last
+            feature map's side: a smaller image is not pooled).
     """
 
     image_size: int = 64
-    conv_channels: tuple[int, ...] = (16, 32, 32)
+    conv_channels: tuple[int, ...] = (8, 16, 32)
     conv_kernels: tuple[int, ...] = (5, 3, 3)
     conv_strides: tuple[int, ...] = (2, 2, 2)
     hidden: tuple[int, ...] = (192, 128)
@@ -79,6 +103,10 @@ class PolicyConfig:
     min_std: float = 1e-2
     image_min_std: float = 1.0
     input_blur_px: float = 0.0
+    image_norm: str = "per_image"
+    local_norm_px: float = 8.0
+    encoder: str = "pooled"
+    pool_side: int = 4
 
     def __post_init__(self) -> None:
         for name in ("conv_channels", "conv_kernels", "conv_strides", "hidden", "u_lower",
@@ -105,6 +133,29 @@ class PolicyConfig:
         require(self.image_min_std > 0, "policy.image_min_std", "must be positive")
         require(0 <= self.input_blur_px <= 8, "policy.input_blur_px",
                 f"must lie in [0, 8] px, got {self.input_blur_px}")
+        require(self.image_norm in IMAGE_NORMS, "policy.image_norm",
+                f"must be one of {IMAGE_NORMS}, got {self.image_norm!r}")
+        require(0 < self.local_norm_px <= self.image_size, "policy.local_norm_px",
+                f"must lie in (0, image_size] px, got {self.local_norm_px}")
+        require(self.encoder in ENCODERS, "policy.encoder",
+                f"must be one of {ENCODERS}, got {self.encoder!r}")
+        side = self.feature_side()
+        require(side >= 1, "policy.conv_strides",
+                f"the conv layers leave no pixel of a {self.image_size} px image")
+        require(self.pool_side >= 1 and side % self.pooled_side() == 0, "policy.pool_side",
+                f"must divide the last feature map's side {side}, got {self.pool_side}")
+
+    def encoder_width(self) -> int:
+        """Number of image features the encoder hands to the fully connected layers."""
+        c = int(self.conv_channels[-1])
+        if self.encoder == "keypoints":
+            return 2 * c
+        side = self.pooled_side() if self.encoder == "pooled" else self.feature_side()
+        return c * side * side
+
+    def pooled_side(self) -> int:
+        """Side of the pooled grid: ``pool_side``, or the feature map's side if smaller."""
+        return min(self.pool_side, self.feature_side())
 
     def feature_side(self) -> int:
         """Side of the last conv layer's feature map [px]."""
@@ -168,8 +219,21 @@ class PolicyNet(nn.Module, ABC):
         return lu + aux_weight * lx, lu, lx
 
     def fit_normalization(self, stats: NormStats) -> None:
-        """Set the normalisation buffers from training-data statistics."""
+        """Set the normalisation buffers from training-data statistics.
+
+        Raises:
+            ConfigError: the training images of a visuomotor policy are all one grey level
+                (image std 0): there is nothing to normalise or to learn from.
+        """
+        require(not self.uses_images or stats.image_std > 0, "stats.image_std",
+                f"the {stats.count} training images are all of grey level "
+                f"{stats.image_mean:.1f}: a blank camera or a world the views never see")
         self.normalizer.fit(stats, self.config.min_std, self.config.image_min_std)
+
+    @property
+    def uses_images(self) -> bool:
+        """Whether the policy reads the camera image."""
+        return "image" in self.input_keys
 
     def num_parameters(self) -> int:
         """Number of trainable parameters."""
@@ -184,42 +248,19 @@ class PolicyNet(nn.Module, ABC):
                      for k in self.input_keys)
 
 
-class GaussianBlur(nn.Module):
-    """A fixed (not trained) Gaussian low-pass of single-channel images (B, 1, H, W), edges
-    replicated; the identity for sigma 0. Its kernel is rebuilt from the config (a buffer that
-    is not saved) and is part of the exported ONNX graph."""
-
-    kernel: torch.Tensor
-
-    def __init__(self, sigma_px: float) -> None:
-        super().__init__()
-        self.sigma_px = float(sigma_px)
-        radius = int(math.ceil(3 * self.sigma_px)) if self.sigma_px > 0 else 0
-        x = torch.arange(-radius, radius + 1, dtype=torch.float64)
-        g = torch.exp(-0.5 * (x / max(self.sigma_px, 1e-12)) ** 2)
-        g = (g / g.sum()).to(torch.float32)
-        self.radius = radius
-        self.register_buffer("kernel", (g[:, None] * g[None, :])[None, None].clone(),
-                             persistent=False)  # derived from the config, not saved
-
-    def forward(self, image: torch.Tensor) -> torch.Tensor:
-        if self.radius == 0:
-            return image
-        r = self.radius
-        padded = F.pad(image, (r, r, r, r), mode="replicate")
-        return F.conv2d(padded, self.kernel.to(padded.dtype))
-
-
 class VisuomotorPolicy(PolicyNet):
-    """pi(image, o_other, X_des) -> u, the paper's visuomotor policy (Fig. 3)."""
+    """pi(image, o_other, X_des) -> u, the paper's visuomotor policy (Fig. 3).
+
+    Image path: uint8 -> float -> fixed low-pass (``input_blur_px``) -> normalisation
+    (``image_norm``) -> conv layers -> encoder (``encoder``: flattened, pooled or keypoints).
+    """
 
     architecture = "VisuomotorPolicy"
     input_keys = ("image", "other", "reference")
 
     def __init__(self, config: PolicyConfig | None = None) -> None:
         config = config or PolicyConfig()
-        side = config.feature_side()
-        width = int(config.conv_channels[-1]) * side * side + N_OTHER + config.window * NX
+        width = config.encoder_width() + N_OTHER + config.window * NX
         super().__init__(config, width)
         convs: list[nn.Module] = []
         c_in = 1
@@ -227,14 +268,32 @@ class VisuomotorPolicy(PolicyNet):
                            strict=True):
             convs += [nn.Conv2d(c_in, int(c), int(k), int(s), int(k) // 2), nn.ReLU()]
             c_in = int(c)
-        self.conv = nn.Sequential(*convs, nn.Flatten())
+        side = config.feature_side()
+        tail: list[nn.Module]
+        if config.encoder == "keypoints":
+            tail = [SpatialSoftmax(side, side)]
+        elif config.encoder == "pooled":
+            tail = [nn.AvgPool2d(side // config.pooled_side()), nn.Flatten()]
+        else:
+            tail = [nn.Flatten()]
+        self.conv = nn.Sequential(*convs, *tail)
         self.blur = GaussianBlur(config.input_blur_px)
+        self.standardize = (ImageStandardize(config.image_norm, config.local_norm_px,
+                                             config.image_min_std)
+                            if config.image_norm != "dataset" else None)
+
+    def normalized_image(self, image: torch.Tensor) -> torch.Tensor:
+        """The conv layers' input (B, 1, H, W) float from the raw uint8 image."""
+        x = self.blur(image.to(torch.float32))
+        if self.standardize is not None:
+            return self.standardize(x)
+        return self.normalizer.image.normalize(x)
 
     def trunk(self, batch: Batch) -> torch.Tensor:
         n = self.normalizer
-        img = n.image.normalize(self.blur(batch["image"].to(torch.float32)))
         ref = n.reference.normalize(batch["reference"]).flatten(1)
-        return torch.cat([self.conv(img), n.other.normalize(batch["other"]), ref], dim=1)
+        return torch.cat([self.conv(self.normalized_image(batch["image"])),
+                          n.other.normalize(batch["other"]), ref], dim=1)
 
 
 class StatePolicy(PolicyNet):
@@ -283,21 +342,40 @@ def save_policy(policy: PolicyNet, path: str | Path) -> Path:
     return path
 
 
+def stored_config(config: Mapping[str, Any], schema_version: int) -> dict[str, Any]:
+    """A policy config as stored by ``schema_version``, completed to this version's fields:
+    the fields a file of that version lacks take the values it was built with (version 1:
+    dataset image normalisation, the dense encoder), then the defaults."""
+    out = dict(config)
+    for key, value in _LEGACY_CONFIG.get(schema_version, {}).items():
+        out.setdefault(key, value)
+    for f in dataclasses.fields(PolicyConfig):
+        if f.name not in out and f.default is not dataclasses.MISSING:
+            out[f.name] = f.default
+    return out
+
+
 def policy_from_payload(blob: Any, source: str,
                         architecture: str | type[PolicyNet] | None = None) -> PolicyNet:
     """Rebuild a policy from :func:`policy_payload`'s dict; ``source`` names it in errors."""
     require(isinstance(blob, dict) and blob.get("format") == POLICY_FORMAT, source,
             "not a tubeaug policy checkpoint")
     version = blob.get("schema_version")
-    require(version == POLICY_SCHEMA_VERSION, source,
-            f"policy schema version {version}, this tubeaug reads {POLICY_SCHEMA_VERSION}")
+    require(version == POLICY_SCHEMA_VERSION or version in _LEGACY_CONFIG, source,
+            f"policy schema version {version}; this tubeaug reads versions "
+            f"{sorted([*_LEGACY_CONFIG, POLICY_SCHEMA_VERSION])}")
     name = blob.get("architecture")
     if architecture is not None:
         want = architecture if isinstance(architecture, str) else architecture.architecture
         require(name == want, source, f"checkpoint holds a {name}, expected a {want}")
     require(name in ARCHITECTURES, source,
             f"unknown architecture {name!r}; known: {sorted(ARCHITECTURES)}")
-    config = PolicyConfig(**blob["config"])
+    stored = stored_config(blob["config"], int(version))
+    try:
+        config = PolicyConfig(**stored)
+    except TypeError as exc:
+        raise ConfigError(source, f"policy schema version {version} with an unknown config "
+                                  f"field ({exc})") from exc
     policy = ARCHITECTURES[name](config)
     try:
         policy.load_state_dict(blob["state_dict"], strict=True)

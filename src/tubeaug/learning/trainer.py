@@ -42,6 +42,7 @@ from tubeaug.learning.policy import (
     policy_from_payload,
     policy_payload,
     save_policy,
+    stored_config,
 )
 from tubeaug.learning.train_config import LR_SCHEDULES, PRECISIONS, TrainConfig
 from tubeaug.learning.train_step import StepEngine, evaluate_loss, resolve_precision, runtime
@@ -274,6 +275,8 @@ def _load_checkpoint(path: Path, resume: bool, fingerprint: dict[str, Any],
     except Exception as exc:
         raise ConfigError(str(path), f"cannot read the checkpoint ({exc})") from exc
     stored = json.loads(state["fingerprint"])
+    stored["policy_config"] = json.loads(dumps(stored_config(
+        stored["policy_config"], int(state["policy"].get("schema_version", 1))), indent=None))
     for key in ("architecture", "policy_config", "train", "data"):
         require(stored[key] == fingerprint[key], str(path),
                 f"was made with another {key.replace('_', ' ')}: {_short(stored[key])} "

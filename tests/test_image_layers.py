@@ -1,0 +1,159 @@
+"""The appearance-robust image path: per-image and local normalisation, the pooled and keypoint
+encoders, their ONNX graphs, and policy files of the previous schema."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from tubeaug.errors import ConfigError
+from tubeaug.learning.image_layers import ImageStandardize, SpatialSoftmax
+from tubeaug.learning.inference import OnnxPolicy, export_onnx, folded_policy
+from tubeaug.learning.normalization import NormStats
+from tubeaug.learning.policy import (
+    PolicyConfig,
+    VisuomotorPolicy,
+    atomic_torch_save,
+    load_policy,
+    policy_payload,
+)
+
+torch.set_num_threads(1)
+BASE = dict(image_size=32, conv_channels=(4, 8, 8), hidden=(32, 16))
+VARIANTS = {
+    "dense, per image": PolicyConfig(**BASE, image_norm="per_image", encoder="dense"),
+    "pooled, per image": PolicyConfig(**BASE, image_norm="per_image", encoder="pooled",
+                                      pool_side=2),
+    "keypoints, local": PolicyConfig(**BASE, image_norm="local", local_norm_px=4.0,
+                                     encoder="keypoints"),
+    "pooled, dataset": PolicyConfig(**BASE, encoder="pooled", pool_side=4,
+                                    image_norm="dataset"),
+}
+
+
+def _stats() -> NormStats:
+    rng = np.random.default_rng(3)
+    return NormStats(image_mean=90.0, image_std=40.0, other_mean=rng.normal(size=5),
+                     other_std=rng.uniform(0.1, 1, 5), reference_mean=rng.normal(size=8),
+                     reference_std=rng.uniform(0.1, 2, 8), u_mean=rng.normal(size=3),
+                     u_std=rng.uniform(0.1, 1, 3), state_mean=rng.normal(size=8),
+                     state_std=rng.uniform(0.1, 2, 8), count=10)
+
+
+def _policy(cfg: PolicyConfig) -> VisuomotorPolicy:
+    torch.manual_seed(0)
+    p = VisuomotorPolicy(cfg)
+    p.fit_normalization(_stats())
+    return p.eval()
+
+
+def _images(n: int, side: int, seed: int = 0) -> torch.Tensor:
+    g = torch.Generator().manual_seed(seed)
+    return torch.randint(40, 200, (n, 1, side, side), generator=g, dtype=torch.uint8)
+
+
+@pytest.mark.parametrize("mode", ["per_image", "local"])
+def test_standardisation_is_invariant_to_gain_and_offset(mode: str) -> None:
+    x = _images(3, 32).to(torch.float32)
+    std = ImageStandardize(mode, 4.0, eps=1e-3)
+    for gain, offset in ((0.6, 0.0), (1.4, -30.0), (0.8, 25.0)):
+        torch.testing.assert_close(std(gain * x + offset), std(x), atol=2e-4, rtol=0)
+    if mode == "per_image":  # zero mean, unit variance per image
+        y = std(x)
+        torch.testing.assert_close(y.mean(dim=(2, 3)), torch.zeros(3, 1), atol=1e-5, rtol=0)
+        torch.testing.assert_close(y.var(dim=(2, 3), unbiased=False), torch.ones(3, 1),
+                                   atol=1e-4, rtol=0)
+
+
+def test_a_flat_image_standardises_to_zeros() -> None:
+    flat = torch.full((1, 1, 16, 16), 77.0)
+    for mode in ("per_image", "local"):
+        out = ImageStandardize(mode, 3.0, eps=1.0)(flat)  # float rounding of the local mean
+        torch.testing.assert_close(out, torch.zeros_like(flat), atol=1e-4, rtol=0)
+
+
+def test_spatial_softmax_finds_a_peak() -> None:
+    f = torch.zeros(1, 2, 5, 7)
+    f[0, 0, 0, 6] = 50.0  # top right
+    f[0, 1, 4, 0] = 50.0  # bottom left
+    xy = SpatialSoftmax(5, 7)(f)
+    torch.testing.assert_close(xy, torch.tensor([[1.0, -1.0, -1.0, 1.0]]), atol=1e-4, rtol=0)
+
+
+def test_policy_output_is_invariant_to_the_camera_gain() -> None:
+    p = _policy(VARIANTS["pooled, per image"])
+    img = _images(4, 32)
+    other, ref = torch.randn(4, 5), torch.randn(4, 31, 8)
+    darker = (img.to(torch.float32) * 0.5).round().to(torch.uint8)
+    with torch.no_grad():
+        u, _ = p(img, other, ref)
+        u_dark, _ = p(darker, other, ref)
+        u_ref, _ = _policy(VARIANTS["pooled, dataset"])(img, other, ref)
+        u_ref_dark, _ = _policy(VARIANTS["pooled, dataset"])(darker, other, ref)
+    # the rounding of the darker image to grey levels is the only difference left
+    assert float((u - u_dark).abs().max()) < 0.05 * float((u_ref - u_ref_dark).abs().max())
+
+
+@pytest.mark.parametrize("name", sorted(VARIANTS))
+def test_onnx_graph_equals_the_policy(name: str, tmp_path: Path) -> None:
+    p = _policy(VARIANTS[name])
+    folded_policy(p)  # raises if the folded function differs
+    runner = OnnxPolicy(export_onnx(p, tmp_path / "p.onnx"))
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        inputs = {"image": rng.integers(0, 256, (1, 32, 32), dtype=np.uint8),
+                  "other": rng.normal(size=5).astype(np.float32),
+                  "reference": rng.normal(size=(31, 8)).astype(np.float32)}
+        with torch.no_grad():
+            want, _ = p(torch.from_numpy(inputs["image"][None]),
+                        torch.from_numpy(inputs["other"][None]),
+                        torch.from_numpy(inputs["reference"][None]))
+        np.testing.assert_allclose(runner.predict(inputs), want.numpy()[0], atol=1e-4)
+
+
+def test_pooled_and_keypoint_encoders_shrink_the_first_layer() -> None:
+    dense = VisuomotorPolicy(PolicyConfig(encoder="dense"))
+    pooled = VisuomotorPolicy(PolicyConfig(encoder="pooled"))
+    keypoints = VisuomotorPolicy(PolicyConfig(encoder="keypoints"))
+    first = {name: next(m for m in p.mlp if isinstance(m, torch.nn.Linear)).in_features
+             for name, p in (("dense", dense), ("pooled", pooled), ("kp", keypoints))}
+    assert first == {"dense": 32 * 8 * 8 + 5 + 31 * 8, "pooled": 32 * 4 * 4 + 5 + 31 * 8,
+                     "kp": 2 * 32 + 5 + 31 * 8}
+
+
+def test_schema_1_file_loads_as_the_dense_dataset_policy(tmp_path: Path) -> None:
+    legacy = _policy(PolicyConfig(**BASE, encoder="dense", image_norm="dataset"))
+    blob = policy_payload(legacy)
+    blob["schema_version"] = 1
+    for key in ("image_norm", "local_norm_px", "encoder", "pool_side"):
+        del blob["config"][key]  # what a schema-1 file holds
+    atomic_torch_save(blob, tmp_path / "old.pt")
+    loaded = load_policy(tmp_path / "old.pt")
+    assert loaded.config.encoder == "dense" and loaded.config.image_norm == "dataset"
+    img, other, ref = _images(2, 32), torch.randn(2, 5), torch.randn(2, 31, 8)
+    with torch.no_grad():
+        torch.testing.assert_close(loaded(img, other, ref)[0], legacy(img, other, ref)[0])
+    blob["schema_version"] = 7
+    atomic_torch_save(blob, tmp_path / "future.pt")
+    with pytest.raises(ConfigError, match="schema version 7"):
+        load_policy(tmp_path / "future.pt")
+
+
+def test_bad_encoder_options_are_refused() -> None:
+    with pytest.raises(ConfigError, match="policy.encoder"):
+        PolicyConfig(encoder="resnet")
+    with pytest.raises(ConfigError, match="policy.image_norm"):
+        PolicyConfig(image_norm="clahe")
+    with pytest.raises(ConfigError, match="policy.pool_side"):
+        PolicyConfig(encoder="pooled", pool_side=3)  # 8 x 8 features: 3 does not divide it
+
+
+def test_blank_training_images_are_refused() -> None:
+    import dataclasses
+
+    blank = dataclasses.replace(_stats(), image_mean=255.0, image_std=0.0)
+    with pytest.raises(ConfigError, match="stats.image_std"):
+        VisuomotorPolicy(PolicyConfig(**BASE)).fit_normalization(blank)
