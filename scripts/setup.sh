@@ -32,9 +32,11 @@ if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   echo "[setup] installing tubeaug[$EXTRAS] into $VENV (first time: a few minutes)"
   "$VENV/bin/python" -m pip install -q --upgrade pip
   "$VENV/bin/python" -m pip install -q -e ".[$EXTRAS]"
-  # robomimic's own dataset loader, for the export round-trip test: its pinned requirements
-  # (torchvision, egl_probe, ...) do not install beside this project's CPU torch, and its
-  # dataset class needs none of them, so it is installed without them.
-  "$VENV/bin/python" -m pip install -q --no-deps "robomimic==0.3.0" "termcolor>=2,<4"
+  # robomimic's own dataset loader and training entry point, for the export tests: its pinned
+  # requirements (torchvision, egl_probe, ...) do not install beside this project's CPU torch
+  # (torchvision's wheels need a CUDA torch), so it is installed without them, with the two
+  # pure-Python ones its config and logging import (six, termcolor).
+  "$VENV/bin/python" -m pip install -q --no-deps "robomimic==0.3.0" "termcolor>=2,<4" \
+    "six>=1.16,<2"
   touch "$stamp"
 fi

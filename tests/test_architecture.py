@@ -53,7 +53,8 @@ ALLOWED: dict[str, set[str]] = {
     # beside eval, not above it: the rounds that evaluate policies are in experiments
     "learning": {"agent", "control", "dynamics", "envs", "errors", "io", "machine", "sim",
                  "vision"},
-    "export": {"dynamics", "errors", "io", "learning", "media"},
+    # the action box U of the default vehicle comes from sim's input constraints
+    "export": {"dynamics", "errors", "io", "learning", "media", "sim"},
     # images + poses + intrinsics in, a mesh and its report out
     "reconstruction": {"errors", "io", "vision"},
     "experiments": {"agent", "envs", "errors", "eval", "io", "learning", "machine",

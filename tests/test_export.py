@@ -13,6 +13,7 @@ from export_data import CONFIG, SEEDS, make_dataset
 
 from tubeaug.cli import main
 from tubeaug.errors import ConfigError
+from tubeaug.export.actions import box_of, to_command
 from tubeaug.export.write import export_dataset
 from tubeaug.learning.store import read_demonstrations, read_samples
 
@@ -51,7 +52,7 @@ def test_robomimic_layout_follows_the_documented_schema(robomimic_file: Path) ->
                 assert g[key].shape[0] == n
             for key in g["obs"]:
                 assert g["obs"][key].shape[0] == g["next_obs"][key].shape[0] == n
-            assert g["obs/image"].dtype == np.uint8 and g["obs/image"].shape[1:] == (16, 16, 1)
+            assert g["obs/image"].dtype == np.uint8 and g["obs/image"].shape[1:] == (16, 16, 3)
             assert g["dones"][-1] == 1
         assert int(data.attrs["total"]) == total
         env = json.loads(data.attrs["env_args"])
@@ -67,6 +68,15 @@ def test_robomimic_layout_follows_the_documented_schema(robomimic_file: Path) ->
         assert masks["valid_demonstrations"] == ["demo_1"]
 
 
+def _grey3(image: np.ndarray) -> np.ndarray:
+    """(n, 1, H, W) -> robomimic's (n, H, W, 3), the grey channel replicated."""
+    return np.repeat(np.moveaxis(image, 1, -1), 3, axis=-1)
+
+
+def _scaled(u: np.ndarray) -> np.ndarray:
+    return box_of({}).normalize(u).astype(np.float32)
+
+
 def test_robomimic_round_trip_equals_the_source(source: Path, robomimic_file: Path) -> None:
     demos, blocks = read_demonstrations(source), read_samples(source)
     f32 = np.float32
@@ -75,10 +85,12 @@ def test_robomimic_round_trip_equals_the_source(source: Path, robomimic_file: Pa
             g = f[f"data/demo_{i}"]
             assert g.attrs["kind"] == "demonstration" and g.attrs["seed"] == d.seed
             assert g.attrs["domain"] == d.domain
-            assert np.array_equal(g["obs/image"][()], np.moveaxis(d.image, 1, -1))
+            assert np.array_equal(g["obs/image"][()], _grey3(d.image))
             assert np.array_equal(g["next_obs/image"][:-1], g["obs/image"][1:])
+            assert np.array_equal(g["actions"][()], _scaled(d.u))
+            assert np.allclose(to_command(g["actions"][()], robomimic_file), d.u, atol=1e-5)
             for key, ref in (("obs/other", d.other), ("obs/reference", d.reference),
-                             ("actions", d.u), ("states", d.x), ("x_hat", d.x_hat),
+                             ("states", d.x), ("x_hat", d.x_hat),
                              ("x_bar", d.x_bar), ("u_bar", d.u_bar),
                              ("timing_ms", d.timing_ms)):
                 assert np.array_equal(g[key][()], ref.astype(f32)), key
@@ -87,10 +99,11 @@ def test_robomimic_round_trip_equals_the_source(source: Path, robomimic_file: Pa
             g = f[f"data/demo_{len(demos) + j}"]
             d = demos[j]  # block j was drawn around demonstration j
             assert g.attrs["kind"] == "tube" and g.attrs["source_demo"] == f"demo_{j}"
-            assert np.array_equal(g["obs/image"][()], np.moveaxis(b.image, 1, -1))
+            assert np.array_equal(g["obs/image"][()], _grey3(b.image))
             assert g["next_obs/image"].id == g["obs/image"].id  # linked, not copied
+            assert np.array_equal(g["actions"][()], _scaled(b.u))
             for key, ref in (("obs/other", b.other), ("obs/reference", b.reference),
-                             ("actions", b.u), ("states", b.x_target), ("x_hat", b.x_target),
+                             ("states", b.x_target), ("x_hat", b.x_target),
                              ("x_bar", d.x_bar[b.source_step]),
                              ("u_bar", d.u_bar[b.source_step])):
                 assert np.array_equal(g[key][()], ref.astype(f32)), key
@@ -114,15 +127,14 @@ def test_robomimic_sequence_dataset_reads_the_export(source: Path,
     assert len(ds) == sum(map(len, demos)) + sum(map(len, blocks))
     rows = [ds[i] for i in range(len(ds))]
     images = np.concatenate([d.image for d in demos] + [b.image for b in blocks])
-    actions = np.concatenate([d.u.astype(np.float32) for d in demos] + [b.u for b in blocks])
-    assert np.array_equal(np.stack([r["obs"]["image"][0] for r in rows]),
-                          np.moveaxis(images, 1, -1))
-    assert np.array_equal(np.stack([r["actions"][0] for r in rows]), actions)
+    actions = np.concatenate([d.u for d in demos] + [b.u for b in blocks])
+    assert np.array_equal(np.stack([r["obs"]["image"][0] for r in rows]), _grey3(images))
+    assert np.array_equal(np.stack([r["actions"][0] for r in rows]), _scaled(actions))
     tube = rm_dataset.SequenceDataset(
         hdf5_path=str(robomimic_file), obs_keys=keys, dataset_keys=("actions",),
         load_next_obs=False, hdf5_cache_mode="all", filter_by_attribute="tube")
     assert len(tube) == sum(map(len, blocks))
-    assert np.array_equal(tube[0]["actions"][0], blocks[0].u[0])
+    assert np.array_equal(tube[0]["actions"][0], _scaled(blocks[0].u[:1])[0])
 
 
 def test_cli_export_and_help(source: Path, tmp_path: Path, capsys) -> None:

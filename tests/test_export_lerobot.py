@@ -15,6 +15,7 @@ import pyarrow.parquet as pq
 import pytest
 from export_data import CONFIG, SEEDS, make_dataset
 
+from tubeaug.export.actions import box_of
 from tubeaug.export.write import export_dataset
 from tubeaug.learning.store import read_demonstrations, read_samples
 
@@ -135,8 +136,9 @@ def test_round_trip_equals_the_source(exported: tuple[Path, str], source: Path) 
         rows = frames[frames["episode_index"] == e]
         if ep["tubeaug/kind"] == "demonstration":
             d = demos[ep["tubeaug/index"]]
-            want = {"observation.state": d.other, "observation.reference": d.reference,
-                    "action": d.u, "state.x_hat": d.x_hat, "state.x": d.x,
+            want = {"observation.state": d.other,
+                    "observation.environment_state": d.reference.reshape(len(d), -1),
+                    "action": box_of({}).normalize(d.u), "state.x_hat": d.x_hat, "state.x": d.x,
                     "tube.x_bar": d.x_bar, "tube.u_bar": d.u_bar}
             step, image, source_ep = np.arange(len(d)), d.image, e
             assert np.array_equal(rows["expert.timing_ms"], d.timing_ms.astype(f32))
@@ -144,23 +146,28 @@ def test_round_trip_equals_the_source(exported: tuple[Path, str], source: Path) 
         else:
             b = blocks[ep["tubeaug/index"]]
             d = demos[ep["tubeaug/source_episode"]]
-            want = {"observation.state": b.other, "observation.reference": b.reference,
-                    "action": b.u, "state.x_hat": b.x_target, "state.x": b.x_target,
+            want = {"observation.state": b.other,
+                    "observation.environment_state": b.reference.reshape(len(b), -1),
+                    "action": box_of({}).normalize(b.u), "state.x_hat": b.x_target,
+                    "state.x": b.x_target,
                     "tube.x_bar": d.x_bar[b.source_step], "tube.u_bar": d.u_bar[b.source_step]}
             step, image, source_ep = b.source_step, b.image, ep["tubeaug/source_episode"]
             assert np.isnan(rows["expert.timing_ms"]).all()
         for key, ref in want.items():
             assert np.array_equal(col(rows, key), ref.astype(f32)), key
         assert np.array_equal(rows["tube.source_step"], step)
+        assert (rows["is_tube_sample"] == int(ep["tubeaug/kind"] == "tube")).all()
         assert (rows["tube.source_episode"] == source_ep).all()
-        if camera == "image":
-            got = np.stack([np.asarray(Image.open(io.BytesIO(v["bytes"]))) for v in rows[KEY]])
-        else:  # lossless H.264 (full-range 4:4:4, qp 0): exactly the source pixels
+        if camera == "image":  # RGB PNGs, three equal channels: exactly the source pixels
+            rgb = np.stack([np.asarray(Image.open(io.BytesIO(v["bytes"]))) for v in rows[KEY]])
+            assert rgb.shape[-1] == 3 and (rgb == rgb[..., :1]).all()
+            assert np.array_equal(rgb[..., 0], image[:, 0])
+        else:  # lossless H.264 in yuv420p (limited range): within one grey level
             video = root / f"videos/{KEY}/chunk-000/file-000.mp4"
             start = round(ep[f"videos/{KEY}/from_timestamp"] * 10)
             stop = round(ep[f"videos/{KEY}/to_timestamp"] * 10)
             got = _decode(video)[start:stop]
-        assert np.array_equal(got, image[:, 0])
+            assert np.abs(got.astype(int) - image[:, 0]).max() <= 1
 
 
 def test_video_decodes_to_the_right_number_of_frames(exported: tuple[Path, str]) -> None:
@@ -211,17 +218,19 @@ def test_lerobot_dataset_reads_the_export(exported: tuple[Path, str], source: Pa
     first, last = ds[0], ds[len(ds) - 1]
     assert first["task"].endswith("expert demonstration")
     assert last["task"].endswith("tube-augmented samples")
-    assert np.array_equal(first["action"].numpy(), demos[0].u[0].astype(np.float32))
-    assert np.array_equal(last["observation.reference"].numpy(), blocks[-1].reference[-1])
+    assert np.array_equal(first["action"].numpy(),
+                          box_of({}).normalize(demos[0].u[:1])[0].astype(np.float32))
+    assert np.array_equal(last["observation.environment_state"].numpy(),
+                          blocks[-1].reference[-1].reshape(-1))
     image = np.round(last[KEY].numpy() * 255).astype(np.uint8)  # (C, H, W) in [0, 1]
     assert np.array_equal(image[0], blocks[-1].image[-1, 0])
 
 
 def test_image_statistics_match_numpy_on_the_pixels() -> None:
-    from tubeaug.export.lerobot import QUANTILES, _image_stats
+    from tubeaug.export.lerobot_stats import QUANTILES, image_stats
 
     images = np.random.default_rng(0).integers(0, 200, (7, 1, 9, 11), dtype=np.uint8)
-    st = _image_stats(images)
+    st = image_stats(images)
     px = images[:, 0].reshape(-1) / 255.0
     for key, want in (("min", px.min()), ("max", px.max()), ("mean", px.mean()),
                       ("std", px.std())):

@@ -1,4 +1,5 @@
-"""What both exporters share: reading a tubeaug dataset into episodes, and atomic folder writes.
+"""What both exporters share: reading a tubeaug dataset into episodes, the column names, and the
+checks of the output folder (written through :func:`tubeaug.io.atomic_dir`).
 
 A tubeaug dataset holds demonstrations (closed-loop episodes of the expert) and blocks of
 tube-augmented samples (states drawn inside the tube around a demonstration's steps, each
@@ -27,18 +28,16 @@ tube centres.
 
 from __future__ import annotations
 
-import contextlib
-import os
-import shutil
-import tempfile
-from collections.abc import Iterator
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from tubeaug.dynamics.state import INPUT_NAMES, OTHER_INDEX, STATE_NAMES
 from tubeaug.errors import ConfigError, require
+from tubeaug.export.actions import MODES, box_of, check_fits
 
 # The one place that knows where the dataset store lives.
 from tubeaug.learning.store import dataset_info, read_demonstrations, read_samples
@@ -48,9 +47,14 @@ FPS = 10
 DEMO = "demonstration"
 TUBE = "tube"
 FLOAT_COLUMNS = ("other", "reference", "action", "x_hat", "x", "x_bar", "u_bar", "timing_ms")
-OTHER_NAMES = ("vx", "vy", "vz", "roll", "pitch")
-STATE_NAMES = ("px", "py", "pz", "vx", "vy", "vz", "roll", "pitch")
-ACTION_NAMES = ("roll_cmd", "pitch_cmd", "thrust_cmd")
+#: Names of the exported state vectors' components (x_hat, x, x_bar): the state layout of
+#: :data:`tubeaug.dynamics.state.STATE_NAMES`, with the positions written "px", "py", "pz" as
+#: exports have always named them (readers of existing exports look them up by name; a
+#: component "x" would also read like the feature ``state.x`` it belongs to).
+EXPORT_STATE_NAMES = tuple(f"p{n}" if n in ("x", "y", "z") else n for n in STATE_NAMES)
+#: Names of o_other's components (velocity and tilt), the state components it measures.
+OTHER_NAMES = tuple(STATE_NAMES[i] for i in OTHER_INDEX)
+CHANNELS = (1, 3)
 TASKS = {DEMO: "fly the figure-eight: expert demonstration",
          TUBE: "fly the figure-eight: tube-augmented samples"}
 
@@ -93,6 +97,8 @@ class Source:
     versions: dict[str, str]
     schema_version: int
     episodes: tuple[Episode, ...]
+    #: how ``action`` is stored (:mod:`tubeaug.export.actions`): {"mode": "raw"} or the box
+    actions: dict[str, Any] = field(default_factory=lambda: {"mode": "raw"})
 
     @property
     def demonstrations(self) -> tuple[Episode, ...]:
@@ -116,7 +122,7 @@ class Source:
         """Provenance stored beside the export: source file, config, seeds, versions."""
         return {"source": self.path.name, "schema_version": self.schema_version,
                 "config": self.config, "seeds": list(self.seeds), "versions": self.versions,
-                "control_period_s": CONTROL_PERIOD_S}
+                "control_period_s": CONTROL_PERIOD_S, "actions": self.actions}
 
 
 def load_source(path: str | Path) -> Source:
@@ -169,42 +175,46 @@ def load_source(path: str | Path) -> Source:
                   schema_version=info.schema_version, episodes=tuple(episodes))
 
 
+def scale_actions(source: Source, mode: str) -> Source:
+    """``source`` with its actions scaled to [-1, 1] by the input box U (``mode``
+    "normalized") or kept in their units ("raw"); see :mod:`tubeaug.export.actions`.
+
+    Raises:
+        ConfigError: an unknown mode; (field: the dataset) commands outside U.
+    """
+    require(mode in MODES, "actions", f"must be one of {MODES}, got {mode!r}")
+    if mode == "raw":
+        return dataclasses.replace(source, actions={"mode": "raw", "names": list(INPUT_NAMES)})
+    box = box_of(source.config)
+    check_fits(box, np.concatenate([e.columns["action"] for e in source.episodes]),
+               str(source.path))
+    episodes = tuple(dataclasses.replace(e, columns={
+        **e.columns, "action": box.normalize(e.columns["action"]).astype(np.float32)})
+        for e in source.episodes)
+    return dataclasses.replace(source, episodes=episodes, actions=box.metadata())
+
+
+def with_channels(images: np.ndarray, channels: int) -> np.ndarray:
+    """Grey images (n, 1, H, W) as (n, channels, H, W): replicated for 3 (an RGB view of the
+    grey camera), as they are for 1."""
+    return images if channels == 1 else np.repeat(images, channels, axis=1)
+
+
+def check_channels(channels: int) -> None:
+    require(channels in CHANNELS, "channels", f"must be 1 or 3, got {channels!r}")
+
+
 def check_out(out: Path, overwrite: bool) -> None:
-    """Refuse an ``out`` that is a file, a non-empty folder (unless ``overwrite``) or has no
-    parent folder."""
-    require(out.parent.is_dir(), str(out), "parent folder does not exist")
+    """Refuse an ``out`` that is a file or a non-empty folder (unless ``overwrite``); missing
+    parent folders are created by the export."""
+    for parent in out.parents:
+        if parent.exists():
+            require(parent.is_dir(), str(out), f"{parent} is not a folder")
+            break
     if out.exists():
         require(out.is_dir(), str(out), "exists and is not a folder")
         require(overwrite or not any(out.iterdir()), str(out),
                 "folder exists and is not empty (pass --overwrite to replace it)")
-
-
-@contextlib.contextmanager
-def atomic_folder(out: str | Path, overwrite: bool = False) -> Iterator[Path]:
-    """Yield a fresh temporary folder beside ``out``; on success it replaces ``out``.
-
-    ``out`` must not exist or be an empty folder, unless ``overwrite``. On an exception the
-    temporary folder is deleted and ``out`` is left as it was.
-
-    Raises:
-        ConfigError: ``out`` is a file, a non-empty folder (without ``overwrite``), or its
-            parent folder does not exist.
-    """
-    out = Path(out)
-    check_out(out, overwrite)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    try:
-        yield tmp
-        old = None
-        if out.exists():
-            old = out.parent / f".{out.name}.old-{os.getpid()}"
-            os.replace(out, old)
-        os.replace(tmp, out)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
 
 
 def check_format(fmt: str, formats: tuple[str, ...]) -> None:

@@ -21,55 +21,73 @@ block's samples in stored order. Those frames are independent samples, not a tim
 neighbouring frames (``delta_timestamps``) in tube episodes. ``tube.source_step`` and
 ``tube.source_episode`` say which demonstration step each sample was drawn around.
 
+Features that LeRobot's policies read: ``observation.image`` (the grey camera replicated to 3
+channels by default, ``channels=1`` keeps one), ``observation.state`` (o_other) and
+``observation.environment_state`` (the reference window, flattened row by row into
+``(N+1) * 8`` values; ``reference="state"`` appends it to ``observation.state`` instead).
+``action`` is scaled to [-1, 1] by the input box U unless the source was read with raw actions
+(:mod:`tubeaug.export.actions`). Every array feature is a fixed-size list of float32 (pyarrow
+``FixedSizeList``), as LeRobot's writer stores 1-D features. ``is_tube_sample`` (int64, 0/1)
+flags the rows of tube episodes, so that sequence models can drop them.
+
 Camera: ``camera="image"`` (default) stores each frame as a PNG inside the parquet rows
 (lossless, exact round trip, no video decoder needed); ``camera="video"`` encodes the frames of
-all episodes into one H.264 MP4 stream (a new file once one passes 200 MB); ``video_crf=0``:
-lossless full-range 4:4:4, exact; ``> 0``: lossy 4:2:0 (crf 30: 7x smaller than lossless on
-rendered views, errors of tens of grey levels). Measurements in ``docs/data.md``.
+all episodes into one H.264 MP4 stream (a new file once one passes 200 MB), in LeRobot's pixel
+format yuv420p (limited range: grey values come back within 1) or, with
+``video_pix_fmt="yuvj444p"``, full-range 4:4:4 (exact with ``video_crf=0``); ``video_crf=0`` is
+lossless coding, ``> 0`` lossy, smaller and inexact (sizes and errors measured in
+``docs/data.md``). Encoding goes through :mod:`tubeaug.media`.
 """
 
 from __future__ import annotations
 
 import io
-import json
-from collections.abc import Callable
-from fractions import Fraction
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from tubeaug.dynamics.state import INPUT_NAMES
 from tubeaug.errors import ConfigError, require
 from tubeaug.export.common import (
-    ACTION_NAMES,
+    CHANNELS,
+    DEMO,
+    EXPORT_STATE_NAMES,
     FPS,
     OTHER_NAMES,
-    STATE_NAMES,
     TASKS,
+    TUBE,
     Episode,
     Source,
+    with_channels,
 )
+from tubeaug.export.lerobot_stats import frame_stats, image_stats, merge_stats
+from tubeaug.io import write_json
+from tubeaug.media import VideoFormat, VideoWriter
 
 CODEBASE_VERSION = "v3.0"
 CAMERA_KEY = "observation.image"
 CHUNKS_SIZE = 1000  # files per chunk folder
 DATA_FILE_MB = 100  # a data file is closed once it reaches this size (at an episode boundary)
 VIDEO_FILE_MB = 200
-QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)
 CAMERAS = ("image", "video")
+REFERENCE_TARGETS = ("environment_state", "state")
+VIDEO_PIX_FMTS = ("yuv420p", "yuvj444p")
+STATE_KEY = "observation.state"
+ENV_KEY = "observation.environment_state"
 
-# exported column -> (source column, names); float32 everywhere (what policies consume)
+# exported column -> (source column, names); float32 everywhere (what policies consume);
+# observation.state and observation.environment_state are built by _frame_columns
 FLOAT_FEATURES: dict[str, tuple[str, Any]] = {
-    "observation.state": ("other", list(OTHER_NAMES)),
-    "observation.reference": ("reference", ["window_step", "state"]),
-    "action": ("action", list(ACTION_NAMES)),
-    "state.x_hat": ("x_hat", list(STATE_NAMES)),
-    "state.x": ("x", list(STATE_NAMES)),
-    "tube.x_bar": ("x_bar", list(STATE_NAMES)),
-    "tube.u_bar": ("u_bar", list(ACTION_NAMES)),
+    "action": ("action", list(INPUT_NAMES)),
+    "state.x_hat": ("x_hat", list(EXPORT_STATE_NAMES)),
+    "state.x": ("x", list(EXPORT_STATE_NAMES)),
+    "tube.x_bar": ("x_bar", list(EXPORT_STATE_NAMES)),
+    "tube.u_bar": ("u_bar", list(INPUT_NAMES)),
     "expert.timing_ms": ("timing_ms", None),
 }
-INT_FEATURES = ("tube.source_step", "tube.source_episode")
+INT_FEATURES = ("tube.source_step", "tube.source_episode", "is_tube_sample")
 INDEX_FEATURES = ("frame_index", "episode_index", "index", "task_index")
 
 
@@ -98,18 +116,41 @@ def _video_rel(i: int, key: str = CAMERA_KEY) -> str:
     return f"videos/{key}/chunk-{c:03d}/file-{f:03d}.mp4"
 
 
-def features(source: Source, camera: str) -> dict[str, dict[str, Any]]:
+def check_options(camera: str, video_crf: int, channels: int, reference: str,
+                  video_pix_fmt: str) -> None:
+    """Refuse bad LeRobot options (one ConfigError each), before anything is read."""
+    require(camera in CAMERAS, "camera", f"must be one of {CAMERAS}, got {camera!r}")
+    require(0 <= video_crf <= 51, "video_crf", f"must be in 0..51, got {video_crf}")
+    require(channels in CHANNELS, "channels", f"must be 1 or 3, got {channels!r}")
+    require(camera != "video" or channels == 3, "channels",
+            "video frames decode to 3 channels: use --channels 3 with --camera video")
+    require(reference in REFERENCE_TARGETS, "reference",
+            f"must be one of {REFERENCE_TARGETS}, got {reference!r}")
+    require(video_pix_fmt in VIDEO_PIX_FMTS, "video_pix_fmt",
+            f"must be one of {VIDEO_PIX_FMTS}, got {video_pix_fmt!r}")
+
+
+def reference_names(window: int) -> list[str]:
+    """Names of the flattened reference window: ``ref{k}.{component}``, step k = 0..N."""
+    return [f"ref{k}.{n}" for k in range(window) for n in EXPORT_STATE_NAMES]
+
+
+def features(source: Source, camera: str, channels: int = 3,
+             reference: str = "environment_state") -> dict[str, dict[str, Any]]:
     """The ``features`` entry of meta/info.json."""
     out: dict[str, dict[str, Any]] = {}
     shape = source.image_shape
     if shape is not None:
         _, h, w = shape
-        out[CAMERA_KEY] = {"dtype": camera, "shape": [h, w, 1 if camera == "image" else 3],
+        out[CAMERA_KEY] = {"dtype": camera, "shape": [h, w, channels if camera == "image" else 3],
                            "names": ["height", "width", "channels"]}
-    window = source.window
+    ref = reference_names(source.window)
+    state = list(OTHER_NAMES) + (ref if reference == "state" else [])
+    out[STATE_KEY] = {"dtype": "float32", "shape": [len(state)], "names": state}
+    if reference == "environment_state":
+        out[ENV_KEY] = {"dtype": "float32", "shape": [len(ref)], "names": ref}
     for key, (_, names) in FLOAT_FEATURES.items():
-        dims = {"observation.reference": [window, 8], "expert.timing_ms": [1]}.get(
-            key, [len(names)] if names else [1])
+        dims = [len(names)] if names else [1]
         out[key] = {"dtype": "float32", "shape": dims, "names": names}
     for key in INT_FEATURES:
         out[key] = {"dtype": "int64", "shape": [1], "names": None}
@@ -120,10 +161,17 @@ def features(source: Source, camera: str) -> dict[str, dict[str, Any]]:
 
 
 def _frame_columns(ep: Episode, ep_index: int, start: int, task_index: int,
-                   source_episode: int) -> dict[str, np.ndarray]:
+                   source_episode: int, reference: str) -> dict[str, np.ndarray]:
     n = len(ep)
     cols: dict[str, np.ndarray] = {key: np.asarray(ep.columns[src], dtype=np.float32)
                                    for key, (src, _) in FLOAT_FEATURES.items()}
+    other = np.asarray(ep.columns["other"], dtype=np.float32)
+    ref = np.asarray(ep.columns["reference"], dtype=np.float32).reshape(n, -1)
+    if reference == "state":
+        cols[STATE_KEY] = np.concatenate([other, ref], axis=1)
+    else:
+        cols[STATE_KEY], cols[ENV_KEY] = other, ref
+    cols["is_tube_sample"] = np.full(n, int(ep.kind == TUBE), dtype=np.int64)
     cols["tube.source_step"] = np.asarray(ep.columns["source_step"], dtype=np.int64)
     cols["tube.source_episode"] = np.full(n, source_episode, dtype=np.int64)
     cols["frame_index"] = np.arange(n, dtype=np.int64)
@@ -134,74 +182,6 @@ def _frame_columns(ep: Episode, ep_index: int, start: int, task_index: int,
     return cols
 
 
-def _quantile_keys() -> list[str]:
-    return [f"q{int(round(q * 100)):02d}" for q in QUANTILES]
-
-
-def _stats(arr: np.ndarray) -> dict[str, np.ndarray]:
-    """LeRobot's per-feature statistics over frames: min, max, mean, std, count, q01..q99."""
-    a = arr.astype(np.float64)
-    if a.ndim == 1:
-        a = a[:, None]
-    rows = np.isfinite(a).all(axis=tuple(range(1, a.ndim)))
-    finite = int(rows.sum())
-    a = a[rows] if finite else np.zeros((1, *a.shape[1:]))  # NaN rows (tube timing) left out
-    out = {"min": a.min(axis=0), "max": a.max(axis=0), "mean": a.mean(axis=0),
-           "std": a.std(axis=0)}
-    for key, v in zip(_quantile_keys(), np.quantile(a, QUANTILES, axis=0), strict=True):
-        out[key] = v
-    out["count"] = np.array([arr.shape[0]])
-    out["_finite"] = np.array([finite])  # weight when merging; not written
-    return out
-
-
-def _image_stats(images: np.ndarray) -> dict[str, np.ndarray]:
-    """Per-channel statistics of uint8 images (n, C, H, W), scaled to [0, 1], shaped (C, 1, 1)
-    as LeRobot stores them; exact, from each channel's 256-bin histogram."""
-    values = np.arange(256) / 255.0
-    per: dict[str, list[float]] = {k: [] for k in ("min", "max", "mean", "std",
-                                                   *_quantile_keys())}
-    for c in range(images.shape[1]):
-        hist = np.bincount(images[:, c].reshape(-1), minlength=256).astype(np.float64)
-        total = hist.sum()
-        mean = float(hist @ values / total)
-        present = np.flatnonzero(hist)
-        per["min"].append(values[present[0]])
-        per["max"].append(values[present[-1]])
-        per["mean"].append(mean)
-        per["std"].append(float(np.sqrt(max(hist @ values**2 / total - mean**2, 0.0))))
-        cum = np.cumsum(hist)
-        for key, q in zip(_quantile_keys(), QUANTILES, strict=True):
-            pos = q * (total - 1)  # numpy's default (linear) quantile on the sorted pixels
-            lo = values[np.searchsorted(cum, np.floor(pos), side="right")]
-            hi = values[np.searchsorted(cum, np.ceil(pos), side="right")]
-            per[key].append(lo + (pos - np.floor(pos)) * (hi - lo))
-    out = {k: np.array(v).reshape(-1, 1, 1) for k, v in per.items()}
-    out["count"] = np.array([images.shape[0]])
-    out["_finite"] = np.array([images.shape[0]])
-    return out
-
-
-def _merge_stats(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
-    """Combine per-episode statistics (exact for min/max/mean/std; quantiles count-weighted)."""
-    w = np.array([float(p["_finite"][0]) for p in parts])
-    total = max(w.sum(), 1.0)
-
-    def wsum(key: str, f: Callable[[np.ndarray], np.ndarray] = lambda x: x) -> np.ndarray:
-        return sum(wi * f(p[key]) for wi, p in zip(w, parts, strict=True)) / total
-
-    mean = wsum("mean")
-    var = wsum("std", np.square) + wsum("mean", np.square) - np.square(mean)
-    used = [p for wi, p in zip(w, parts, strict=True) if wi > 0] or parts
-    out = {"min": np.min([p["min"] for p in used], axis=0),
-           "max": np.max([p["max"] for p in used], axis=0),
-           "mean": mean, "std": np.sqrt(np.maximum(var, 0.0)),
-           "count": np.array([sum(int(p["count"][0]) for p in parts)])}
-    for k in _quantile_keys():
-        out[k] = wsum(k)
-    return out
-
-
 def _images(ep: Episode) -> np.ndarray:
     """The images of ``ep``, from a source with images (where every episode has them)."""
     if ep.image is None:
@@ -210,12 +190,14 @@ def _images(ep: Episode) -> np.ndarray:
 
 
 def _png(images: np.ndarray) -> list[bytes]:
+    """PNG files of (n, C, H, W) uint8 images: grey for C = 1, RGB for C = 3."""
     from PIL import Image
 
     out = []
     for img in images:
         buf = io.BytesIO()
-        Image.fromarray(img[0]).save(buf, format="PNG", compress_level=6)
+        Image.fromarray(img[0] if img.shape[0] == 1 else np.moveaxis(img, 0, -1)).save(
+            buf, format="PNG", compress_level=6)
         out.append(buf.getvalue())
     return out
 
@@ -235,50 +217,21 @@ def _arrow_table(pa: Any, cols: dict[str, np.ndarray], feats: dict[str, dict[str
         typ = pa.float32() if ft["dtype"] == "float32" else pa.int64()
         if ft["shape"] == [1]:
             arr = pa.array(a.reshape(-1), typ)
-        elif len(ft["shape"]) == 1:
+        else:  # 1-D features: fixed-size lists, as LeRobot's writer (a datasets Sequence)
             flat = pa.array(a.reshape(-1), typ)
             arr = pa.FixedSizeListArray.from_arrays(flat, ft["shape"][0])
-        else:  # 2-D: nested lists, the storage of the datasets library's Array2D
-            n, r, c = a.shape
-            inner = pa.ListArray.from_arrays(
-                pa.array(np.arange(0, n * r * c + 1, c, dtype=np.int32)),
-                pa.array(a.reshape(-1), typ))
-            arr = pa.ListArray.from_arrays(pa.array(np.arange(0, n * r + 1, r, dtype=np.int32)),
-                                           inner)
         arrays.append(arr)
         names.append(key)
     return pa.Table.from_arrays(arrays, names=names)
 
 
-class _VideoWriter:
-    """One MP4 stream of grey frames (H.264; lossless full-range 4:4:4 when crf is 0)."""
-
-    def __init__(self, path: Path, width: int, height: int, crf: int) -> None:
-        import av
-
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self.path = path
-        self.frames = 0
-        self._container = av.open(str(path), "w", format="mp4")
-        self._stream = self._container.add_stream("libx264", rate=FPS)
-        self._stream.width, self._stream.height = width, height
-        self._stream.pix_fmt = "yuvj444p" if crf == 0 else "yuvj420p"
-        self._stream.time_base = Fraction(1, FPS)
-        self._stream.codec_context.time_base = Fraction(1, FPS)
-        self._stream.options = {"qp": "0"} if crf == 0 else {"crf": str(crf), "g": "2"}
-        self._av = av
-
-    def add(self, images: np.ndarray) -> None:
-        for img in images:
-            frame = self._av.VideoFrame.from_ndarray(np.ascontiguousarray(img[0]), format="gray")
-            frame.pts = self.frames
-            frame.time_base = Fraction(1, FPS)
-            self._container.mux(self._stream.encode(frame))
-            self.frames += 1
-
-    def close(self) -> None:
-        self._container.mux(self._stream.encode())
-        self._container.close()
+def _video_format(crf: int, pix_fmt: str = "yuv420p") -> VideoFormat:
+    """The export's encoding: ``pix_fmt`` (LeRobot's yuv420p, or full-range yuvj444p), lossless
+    coding (qp 0) for ``crf`` 0, lossy otherwise (with a key frame every 2 frames, so a single
+    frame decodes quickly)."""
+    if crf == 0:
+        return VideoFormat(fps=FPS, pix_fmt=pix_fmt, options={"qp": "0"})
+    return VideoFormat(fps=FPS, pix_fmt=pix_fmt, options={"crf": str(crf), "g": "2"})
 
 
 def _video_info(path: Path) -> dict[str, Any]:
@@ -292,121 +245,221 @@ def _video_info(path: Path) -> dict[str, Any]:
                 "has_audio": False}
 
 
+@dataclass(frozen=True)
+class _Plan:
+    """What every episode of one export shares: the features, the tasks and the camera storage.
+
+    Attributes:
+        feats: the ``features`` of meta/info.json.
+        task_names: the task strings present, in :data:`TASKS` order (index = task_index).
+        use_video: camera frames go into MP4 files (else PNGs in the parquet rows, or none).
+        episode_of_demo: a demonstration's index in the source -> its episode index.
+    """
+
+    feats: dict[str, dict[str, Any]]
+    task_names: tuple[str, ...]
+    use_video: bool
+    episode_of_demo: dict[int, int]
+    channels: int = 3
+    reference: str = "environment_state"
+
+    @classmethod
+    def of(cls, source: Source, camera: str, channels: int = 3,
+           reference: str = "environment_state") -> _Plan:
+        kinds = {e.kind for e in source.episodes}
+        return cls(feats=features(source, camera, channels, reference),
+                   task_names=tuple(TASKS[k] for k in TASKS if k in kinds),
+                   use_video=source.image_shape is not None and camera == "video",
+                   episode_of_demo={e.index: i for i, e in enumerate(source.episodes)
+                                    if e.kind == DEMO},
+                   channels=channels if camera == "image" else 3, reference=reference)
+
+
+class _DataFiles:
+    """The parquet files under data/: a new file once the current one reaches
+    :data:`DATA_FILE_MB` (checked at episode boundaries)."""
+
+    def __init__(self, root: Path, pq: Any) -> None:
+        self.root, self._pq = root, pq
+        self.index = 0
+        self._writer: Any = None  # a pyarrow ParquetWriter (pyarrow is untyped)
+        self._path = root / _data_rel(0)
+
+    def write(self, table: Any) -> int:
+        """Append ``table`` (one episode's rows); returns the index of the file it went to."""
+        if self._writer is not None and self._path.stat().st_size >= DATA_FILE_MB * 2**20:
+            self.close()
+            self.index += 1
+        if self._writer is None:
+            self._path = self.root / _data_rel(self.index)
+            self._path.parent.mkdir(parents=True, exist_ok=True)
+            self._writer = self._pq.ParquetWriter(self._path, table.schema,
+                                                  compression="snappy")
+        self._writer.write_table(table)
+        return self.index
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+
+
+class _VideoFiles:
+    """The MP4 files under videos/: one H.264 stream of every episode's frames, a new file once
+    the current one reaches :data:`VIDEO_FILE_MB` (checked at episode boundaries)."""
+
+    def __init__(self, root: Path, image_shape: tuple[int, int, int], crf: int,
+                 pix_fmt: str = "yuv420p") -> None:
+        self.root = root
+        _, self._height, self._width = image_shape
+        self._fmt = _video_format(crf, pix_fmt)
+        self.index = 0
+        self._writer: VideoWriter | None = None
+
+    def add(self, images: np.ndarray) -> tuple[int, int]:
+        """Encode ``images`` (n, 1, H, W); returns (file index, the first frame's index in it)."""
+        if self._writer is not None and self._writer.path.stat().st_size >= VIDEO_FILE_MB * 2**20:
+            self.close()
+            self.index += 1
+        if self._writer is None:
+            self._writer = VideoWriter(self.root / _video_rel(self.index), self._width,
+                                       self._height, self._fmt)
+        start = self._writer.frames
+        for image in images:
+            self._writer.add(image[0])
+        return self.index, start
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+
+
+def _episode_stats(cols: dict[str, np.ndarray], ep: Episode, plan: _Plan
+                   ) -> dict[str, dict[str, np.ndarray]]:
+    """Per-feature statistics of one episode (the camera's per channel, shaped (C, 1, 1); three
+    equal channels for video and for 3-channel images, computed once from the grey image)."""
+    out = {key: frame_stats(cols[key]) for key, ft in plan.feats.items()
+           if ft["dtype"] not in ("image", "video")}
+    if CAMERA_KEY in plan.feats:
+        image = image_stats(_images(ep))
+        if plan.channels == 3:
+            image = {k: (v if k in ("count", "_finite") else np.repeat(v, 3, axis=0))
+                     for k, v in image.items()}
+        out[CAMERA_KEY] = image
+    return out
+
+
+def _episode_row(ep: Episode, ep_index: int, first: int, data_file: int,
+                 video_at: tuple[int, int] | None, source_episode: int,
+                 stats: dict[str, dict[str, np.ndarray]]) -> dict[str, Any]:
+    """The row of meta/episodes for ``ep`` (frames ``first`` .. ``first + len(ep)`` of the
+    dataset; ``video_at``: its video file and first frame there, None without video)."""
+    n = len(ep)
+    row: dict[str, Any] = {
+        "episode_index": ep_index, "tasks": [TASKS[ep.kind]], "length": n,
+        "data/chunk_index": _chunk_file(data_file)[0],
+        "data/file_index": _chunk_file(data_file)[1],
+        "dataset_from_index": first, "dataset_to_index": first + n,
+    }
+    if video_at is not None:
+        video_file, start = video_at
+        c, f = _chunk_file(video_file)
+        row.update({f"videos/{CAMERA_KEY}/chunk_index": c,
+                    f"videos/{CAMERA_KEY}/file_index": f,
+                    f"videos/{CAMERA_KEY}/from_timestamp": start / FPS,
+                    f"videos/{CAMERA_KEY}/to_timestamp": (start + n) / FPS})
+    row.update({"meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0})
+    for key, st in stats.items():
+        for name, value in st.items():
+            if name != "_finite":  # nested like the statistic: images (C, 1, 1), as LeRobot
+                row[f"stats/{key}/{name}"] = value.tolist()
+    row.update({"tubeaug/kind": ep.kind, "tubeaug/index": ep.index, "tubeaug/seed": ep.seed,
+                "tubeaug/domain": ep.domain, "tubeaug/source_episode": source_episode})
+    return row
+
+
+def _info(source: Source, plan: _Plan, frames: int) -> dict[str, Any]:
+    """meta/info.json."""
+    n = len(source.episodes)
+    return {
+        "codebase_version": CODEBASE_VERSION, "robot_type": "quadrotor",
+        "total_episodes": n, "total_frames": frames, "total_tasks": len(plan.task_names),
+        "chunks_size": CHUNKS_SIZE, "data_files_size_in_mb": DATA_FILE_MB,
+        "video_files_size_in_mb": VIDEO_FILE_MB, "fps": FPS, "splits": {"train": f"0:{n}"},
+        "data_path": "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet",
+        "video_path": ("videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
+                       if plan.use_video else None),
+        "features": plan.feats,
+    }
+
+
+def _write_meta(root: Path, source: Source, plan: _Plan, rows: list[dict[str, Any]],
+                stats: list[dict[str, dict[str, np.ndarray]]], frames: int,
+                tubeaug: dict[str, Any], pd: Any) -> None:
+    """meta/: the episodes and tasks tables, the merged statistics, info.json, tubeaug.json."""
+    meta = root / "meta"
+    (meta / "episodes/chunk-000").mkdir(parents=True, exist_ok=True)
+    pd.DataFrame(rows).to_parquet(meta / "episodes/chunk-000/file-000.parquet")
+    pd.DataFrame({"task_index": range(len(plan.task_names))},
+                 index=list(plan.task_names)).to_parquet(meta / "tasks.parquet")
+    merged = {key: merge_stats([s[key] for s in stats]) for key in stats[0]}
+    _write_json(meta / "stats.json", {k: {n: v.tolist() for n, v in st.items() if n != "_finite"}
+                                      for k, st in merged.items()})
+    if plan.use_video:
+        plan.feats[CAMERA_KEY]["info"] = _video_info(root / _video_rel(0))
+    _write_json(meta / "info.json", _info(source, plan, frames))
+    _write_json(meta / "tubeaug.json", {**source.metadata(), **tubeaug})
+
+
 def write(source: Source, root: Path, camera: str = "image", video_crf: int = 0,
-          repo_id: str = "tubeaug/export") -> dict[str, Any]:
+          repo_id: str = "tubeaug/export", channels: int = 3,
+          reference: str = "environment_state", video_pix_fmt: str = "yuv420p"
+          ) -> dict[str, Any]:
     """Write ``source`` as a LeRobot v3.0 dataset into the (empty) folder ``root``.
 
     Returns:
-        A summary: episodes, frames, files and bytes written.
+        A summary: episodes, frames, data and video files written.
     """
-    require(camera in CAMERAS, "camera", f"must be one of {CAMERAS}, got {camera!r}")
-    require(0 <= video_crf <= 51, "video_crf", f"must be in 0..51, got {video_crf}")
+    check_options(camera, video_crf, channels, reference, video_pix_fmt)
     pa, pq, pd = _imports()
-    has_image = source.image_shape is not None
-    use_video = has_image and camera == "video"
-    feats = features(source, camera)
-    task_names = [TASKS[k] for k in TASKS if any(e.kind == k for e in source.episodes)]
-    task_index = {t: i for i, t in enumerate(task_names)}
-    demo_episode = {e.index: i for i, e in enumerate(source.episodes) if e.kind == "demonstration"}
-
-    episodes_rows: list[dict[str, Any]] = []
-    all_stats: list[dict[str, dict[str, np.ndarray]]] = []
-    data_file = 0
-    data_writer: Any = None  # a pyarrow ParquetWriter (pyarrow is untyped) writing data_path
-    data_path = root / _data_rel(data_file)
-    video_file, video = 0, None
-    frames_total = 0
-    for ep_index, ep in enumerate(source.episodes):
-        n = len(ep)
-        task = TASKS[ep.kind]
-        src_ep = demo_episode.get(ep.source_demo, -1)
-        cols = _frame_columns(ep, ep_index, frames_total, task_index[task], src_ep)
-        pngs = _png(_images(ep)) if has_image and not use_video else None
-        table = _arrow_table(pa, cols, feats, pngs)
-        if data_writer is not None and data_path.stat().st_size >= DATA_FILE_MB * 2**20:
-            data_writer.close()
-            data_writer, data_file = None, data_file + 1
-        if data_writer is None:
-            data_path = root / _data_rel(data_file)
-            data_path.parent.mkdir(parents=True, exist_ok=True)
-            data_writer = pq.ParquetWriter(data_path, table.schema, compression="snappy")
-        data_writer.write_table(table)
-        row: dict[str, Any] = {
-            "episode_index": ep_index, "tasks": [task], "length": n,
-            "data/chunk_index": _chunk_file(data_file)[0],
-            "data/file_index": _chunk_file(data_file)[1],
-            "dataset_from_index": frames_total, "dataset_to_index": frames_total + n,
-        }
-        if use_video:
-            if video is not None and video.path.stat().st_size >= VIDEO_FILE_MB * 2**20:
-                video.close()
-                video, video_file = None, video_file + 1
-            if video is None:
-                shape = source.image_shape
-                assert shape is not None  # use_video: the source has images
-                _, h, w = shape
-                video = _VideoWriter(root / _video_rel(video_file), w, h, video_crf)
-            start = video.frames
-            video.add(_images(ep))
-            c, f = _chunk_file(video_file)
-            row.update({f"videos/{CAMERA_KEY}/chunk_index": c,
-                        f"videos/{CAMERA_KEY}/file_index": f,
-                        f"videos/{CAMERA_KEY}/from_timestamp": start / FPS,
-                        f"videos/{CAMERA_KEY}/to_timestamp": (start + n) / FPS})
-        row.update({"meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0})
-        ep_stats = {key: _stats(cols[key]) for key in feats
-                    if feats[key]["dtype"] not in ("image", "video")}
-        if has_image:
-            ep_stats[CAMERA_KEY] = _image_stats(_images(ep))
-            if use_video:  # decoded video frames are RGB with equal channels
-                ep_stats[CAMERA_KEY] = {k: (v if k in ("count", "_finite")
-                                            else np.repeat(v, 3, axis=0))
-                                        for k, v in ep_stats[CAMERA_KEY].items()}
-        for key, st in ep_stats.items():
-            for name, value in st.items():
-                if name == "_finite":
-                    continue
-                row[f"stats/{key}/{name}"] = value.reshape(-1).tolist() if value.ndim else value
-        row.update({"tubeaug/kind": ep.kind, "tubeaug/index": ep.index,
-                    "tubeaug/seed": ep.seed, "tubeaug/domain": ep.domain,
-                    "tubeaug/source_episode": src_ep})
-        episodes_rows.append(row)
-        all_stats.append(ep_stats)
-        frames_total += n
-    if data_writer is not None:
-        data_writer.close()
-    if video is not None:
-        video.close()
-
-    meta = root / "meta"
-    (meta / "episodes/chunk-000").mkdir(parents=True, exist_ok=True)
-    pd.DataFrame(episodes_rows).to_parquet(meta / "episodes/chunk-000/file-000.parquet")
-    pd.DataFrame({"task_index": range(len(task_names))}, index=task_names).to_parquet(
-        meta / "tasks.parquet")
-    stats = {key: _merge_stats([s[key] for s in all_stats]) for key in all_stats[0]}
-    _write_json(meta / "stats.json",
-                {k: {n: v.tolist() for n, v in st.items() if n != "_finite"}
-                 for k, st in stats.items()})
-    if use_video:
-        feats[CAMERA_KEY]["info"] = _video_info(root / _video_rel(0))
-    info = {
-        "codebase_version": CODEBASE_VERSION, "robot_type": "quadrotor",
-        "total_episodes": len(source.episodes), "total_frames": frames_total,
-        "total_tasks": len(task_names), "chunks_size": CHUNKS_SIZE,
-        "data_files_size_in_mb": DATA_FILE_MB, "video_files_size_in_mb": VIDEO_FILE_MB,
-        "fps": FPS, "splits": {"train": f"0:{len(source.episodes)}"},
-        "data_path": "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet",
-        "video_path": ("videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
-                       if use_video else None),
-        "features": feats,
-    }
-    _write_json(meta / "info.json", info)
-    _write_json(meta / "tubeaug.json", {**source.metadata(), "repo_id": repo_id,
-                                        "camera": camera if has_image else None,
-                                        "video_crf": video_crf if use_video else None})
-    return {"episodes": len(source.episodes), "frames": frames_total,
-            "data_files": data_file + 1, "video_files": video_file + 1 if use_video else 0}
+    plan = _Plan.of(source, camera, channels, reference)
+    shape = source.image_shape
+    data = _DataFiles(root, pq)
+    video = (_VideoFiles(root, shape, video_crf, video_pix_fmt)
+             if plan.use_video and shape else None)
+    rows: list[dict[str, Any]] = []
+    stats: list[dict[str, dict[str, np.ndarray]]] = []
+    frames = 0
+    try:
+        for ep_index, ep in enumerate(source.episodes):
+            source_episode = plan.episode_of_demo.get(ep.source_demo, -1)
+            cols = _frame_columns(ep, ep_index, frames,
+                                  plan.task_names.index(TASKS[ep.kind]), source_episode,
+                                  plan.reference)
+            pngs = (_png(with_channels(_images(ep), plan.channels))
+                    if shape is not None and video is None else None)
+            data_file = data.write(_arrow_table(pa, cols, plan.feats, pngs))
+            video_at = video.add(_images(ep)) if video is not None else None
+            stats.append(_episode_stats(cols, ep, plan))
+            rows.append(_episode_row(ep, ep_index, frames, data_file, video_at, source_episode,
+                                     stats[-1]))
+            frames += len(ep)
+    finally:
+        data.close()
+        if video is not None:
+            video.close()
+    _write_meta(root, source, plan, rows, stats, frames,
+                {"repo_id": repo_id, "camera": camera if shape is not None else None,
+                 "channels": plan.channels if shape is not None else None,
+                 "reference": reference,
+                 "video_crf": video_crf if video is not None else None,
+                 "video_pix_fmt": video_pix_fmt if video is not None else None}, pd)
+    return {"episodes": len(source.episodes), "frames": frames, "data_files": data.index + 1,
+            "video_files": video.index + 1 if video is not None else 0}
 
 
 def _write_json(path: Path, data: Any) -> None:
-    path.write_text(json.dumps(data, indent=4, ensure_ascii=False) + "\n")
+    """LeRobot's JSON layout (4-space indent, keys in insertion order), strict
+    (:func:`tubeaug.io.write_json`)."""
+    write_json(path, data, indent=4, sort_keys=False)

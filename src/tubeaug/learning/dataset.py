@@ -147,7 +147,8 @@ class PolicyDataset(Dataset):
             lo = int(self._offsets[n])
             with guard(self.paths[src.file], f"read {src.group}"):
                 arrays = group_arrays(self._file(src.file)[src.group])
-                for k in self.keys:
+            for k in self.keys:
+                with guard(self.paths[src.file], f"read array {src.group}/{k}"):
                     if k not in self._memory:
                         dtype = np.uint8 if k == "image" else np.float32
                         shape = (len(self), *arrays[k].shape[1:])

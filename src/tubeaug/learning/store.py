@@ -10,8 +10,12 @@ Layout (schema version 1, documented in ``docs/data.md``)::
                       attrs: kind="samples", length, seed (-1: unknown), demo (-1: none),
                              has_image, config (JSON)
 
-Every dataset is chunked along its first axis and compressed (LZF by default; measured faster
-than gzip for 64x64 uint8 camera images at a similar ratio, see ``tubeaug.bench.data``).
+Every dataset is chunked along its first axis, compressed (LZF by default; measured faster
+than gzip for 64x64 uint8 camera images at a similar ratio, see ``tubeaug.bench.data``) and
+checksummed: HDF5's Fletcher-32 filter stores a checksum with every chunk and verifies it on
+every read, so bytes damaged on disk give a :class:`~tubeaug.errors.ConfigError` naming the file
+and the array instead of silently wrong values. Files written before checksums existed stay
+readable; reading them warns once (:class:`UnverifiedDatasetWarning`).
 
 Writes are transactions: :class:`DatasetWriter` copies the existing file to a temporary file
 beside it, appends there and atomically renames it over the original on success. A crash or an
@@ -29,6 +33,7 @@ import json
 import shutil
 import sys
 import time
+import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import metadata
@@ -51,9 +56,13 @@ COMPRESSIONS = ("lzf", "gzip", "none")
 
 __all__ = [
     "AugmentedSamples", "DatasetInfo", "DatasetWriter", "Demonstration", "GroupInfo",
-    "StorageConfig", "dataset_info", "open_checked", "read_demonstrations", "read_samples",
-    "write_dataset",
+    "StorageConfig", "UnverifiedDatasetWarning", "dataset_info", "open_checked", "read_array",
+    "read_demonstrations", "read_samples", "write_dataset",
 ]
+
+
+class UnverifiedDatasetWarning(UserWarning):
+    """A dataset file written without checksums: damaged bytes would go unnoticed."""
 
 
 @dataclass(frozen=True)
@@ -130,8 +139,42 @@ def guard(path: Path, what: str) -> Iterator[None]:
     except ConfigError:
         raise
     except (OSError, KeyError, ValueError, RuntimeError) as exc:
+        if _is_checksum_error(exc):
+            raise ConfigError(str(path), f"cannot {what}: checksum mismatch, the file's bytes "
+                                         f"are damaged; restore or regenerate it ({exc})") from exc
         raise ConfigError(str(path), f"cannot {what}: the file is truncated, corrupt or not a "
                                      f"tubeaug dataset ({exc})") from exc
+
+
+def _is_checksum_error(exc: BaseException) -> bool:
+    """HDF5's report of a failed Fletcher-32 check (or of a filter that could not decode the
+    damaged bytes of a chunk)."""
+    text = str(exc).lower()
+    return "fletcher32" in text or "checksum" in text or "filter returned failure" in text
+
+
+def read_array(path: Path, grp: h5py.Group, name: str) -> np.ndarray:
+    """The whole array ``name`` of ``grp``, its checksums verified.
+
+    Raises:
+        ConfigError: (field: the file) naming the array, when a chunk fails its checksum or
+            cannot be decoded.
+    """
+    with guard(path, f"read array {grp.name.lstrip('/')}/{name}"):
+        return np.asarray(grp[name][()])
+
+
+def _warn_unverified(f: h5py.File, path: Path) -> None:
+    """Warn when the file's arrays carry no checksums (written by an older tubeaug)."""
+    for kind in ("demos", "samples"):
+        for _, grp in f.get(kind, {}).items():
+            for name in grp:
+                ds = grp[name]
+                if isinstance(ds, h5py.Dataset) and not ds.fletcher32:
+                    warnings.warn(f"{path}: written without checksums (an older tubeaug); "
+                                  "damaged bytes would not be detected. Rewrite it to add them.",
+                                  UnverifiedDatasetWarning, stacklevel=3)
+                    return
 
 
 def open_checked(path: str | Path, **kwargs: Any) -> h5py.File:
@@ -147,6 +190,8 @@ def open_checked(path: str | Path, **kwargs: Any) -> h5py.File:
         f = h5py.File(path, "r", **kwargs)
     try:
         _validate(f, path)
+        with guard(path, "read its metadata"):
+            _warn_unverified(f, path)
     except BaseException:
         f.close()
         raise
@@ -203,8 +248,8 @@ def read_demonstrations(path: str | Path) -> list[Demonstration]:
     out = []
     with open_checked(path) as f, guard(path, "read its demonstrations"):
         for _, g in sorted(f.get("demos", {}).items()):
-            arrays = {k: g[k][()] for k in DEMO_FIELDS}
-            image = g["image"][()] if g.attrs["has_image"] else None
+            arrays = {k: read_array(path, g, k) for k in DEMO_FIELDS}
+            image = read_array(path, g, "image") if g.attrs["has_image"] else None
             out.append(Demonstration(**arrays, seed=int(g.attrs["seed"]),
                                      domain=str(g.attrs["domain"]), image=image))
     return out
@@ -216,8 +261,8 @@ def read_samples(path: str | Path) -> list[AugmentedSamples]:
     out = []
     with open_checked(path) as f, guard(path, "read its samples"):
         for _, g in sorted(f.get("samples", {}).items()):
-            arrays = {k: g[k][()] for k in SAMPLE_FIELDS}
-            image = g["image"][()] if g.attrs["has_image"] else None
+            arrays = {k: read_array(path, g, k) for k in SAMPLE_FIELDS}
+            image = read_array(path, g, "image") if g.attrs["has_image"] else None
             seed = int(g.attrs["seed"])
             out.append(AugmentedSamples(**arrays, image=image, seed=None if seed < 0 else seed))
     return out
@@ -328,7 +373,9 @@ class DatasetWriter:
             if self.storage.compression == "gzip":
                 opts["compression_opts"] = self.storage.gzip_level
             opts["shuffle"] = arr.dtype.itemsize > 1
-        grp.create_dataset(name, data=arr, chunks=(rows, *arr.shape[1:]), **opts)
+        # fletcher32: a checksum per chunk, verified by HDF5 on every read
+        grp.create_dataset(name, data=arr, chunks=(rows, *arr.shape[1:]), fletcher32=True,
+                           **opts)
 
     def add_demonstration(self, demo: Demonstration) -> int:
         """Append a demonstration; returns its index among the file's demonstrations."""
