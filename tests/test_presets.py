@@ -38,3 +38,8 @@ def test_the_reconstruction_preset_runs_the_whole_chain() -> None:
     assert cfg.compare_true_room and cfg.methods[0].startswith("vsa-")
     quick = load_config(LearnConfig, "learn", "quick")
     assert quick.methods[0] == "vsa-100+bc" and quick.run.train.batch_size == 32
+    # the main job is the chain; the true-room variant is one preset away
+    assert quick.reconstruct is not None and quick.run.train.photometric is not None
+    true_room = load_config(LearnConfig, "learn", "true_room")
+    assert true_room.reconstruct is None and true_room.augment_world is None
+    assert true_room.run == quick.run and true_room.methods == quick.methods

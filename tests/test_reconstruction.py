@@ -222,3 +222,16 @@ def test_without_evaluation_inputs_coverage_uses_the_demonstration_footprint(
     assert rep.accuracy_median_m is None and rep.tube_views is None
     assert rep.reference_views is None and rep.files.contact_sheet is None
     assert rep.camera_centre_error_median_m < 0.03  # true poses alone give the centre error
+
+
+def test_the_same_flight_gives_a_byte_identical_mesh_and_texture(
+        flight: FlightImages, done: tuple[Path, object], tmp_path: Path) -> None:
+    """Reproducible chain: a second reconstruction from nothing writes the same OBJ, MTL and
+    texture bytes (the texture atlas is deterministic), hence the same augmentation images."""
+    again = tmp_path / "again"
+    reconstruct(flight, SMALL, again, small_evaluation())
+    files = sorted(p.relative_to(done[0] / "mesh") for p in (done[0] / "mesh").iterdir())
+    assert files and files == sorted(p.relative_to(again / "mesh")
+                                     for p in (again / "mesh").iterdir())
+    for name in files:
+        assert (again / "mesh" / name).read_bytes() == (done[0] / "mesh" / name).read_bytes(), name

@@ -1,15 +1,20 @@
-# The default main job: under 3 minutes on 2 CPU cores (173 s measured: docs/results.md).
-# Reduced relative to the paper's VSA protocol: 6 epochs instead of 50, one round (M = 1)
-# instead of 2, BC instead of DAgger. S = 100 as in the paper, batch 32 (the paper's; batch 128
-# measured worse with one demonstration: docs/learning.md). Training uses both cores (the jobs
-# run one after the other). 10 epochs (--run.train.epochs 10, 271 s) track closer (expert gap
-# 1.1 / 10.9 % against 22.5 / 28.1 %) at the same success. Plain BC is trained on at least 30k
-# samples (100 epochs of its 300 rows; VSA sees 182k), so that it fits its data.
+# The default main job, the paper's whole chain: the expert flies ONE demonstration in the true
+# room (noise domain) -> the room is reconstructed from that flight's own camera images
+# (320x240, the expert's estimated poses; SfM, stereo, TSDF, a 300-triangle textured mesh) ->
+# VSA-100+BC whose tube samples are rendered from the reconstruction -> plain BC on the same
+# demonstration beside it -> both evaluated in the TRUE room on 20 seeded episodes per domain.
+# The shipped network (per-image standardisation, pooled encoder) trained with random cameras
+# (train.photometric). Reduced relative to the paper's VSA protocol: 6 epochs instead of 50,
+# one round instead of 2, BC instead of DAgger; batch 32 as in the paper. Training uses both
+# cores (the jobs run one after the other). Plain BC sees at least 30k samples. Cost on 2 CPU
+# cores and results: docs/results.md. The same job augmented from the true room instead:
+# --preset true_room.
 preset: quick
 methods: [vsa-100+bc, bc]
 seed: 0
 out: runs/learn
 render_workers: 1
+reconstruct: {}
 run:
   rounds: 1
   demos_per_round: 1
@@ -20,3 +25,4 @@ run:
     batch_size: 32
     lr: 0.001
     threads: 2
+    photometric: {p: 0.8}

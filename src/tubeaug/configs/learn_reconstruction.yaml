@@ -1,11 +1,7 @@
-# The paper's whole chain, end to end: the VSA demonstration (noise domain, true room) ->
-# `tubeaug reconstruct` of that flight's own camera images at 320x240 with the expert's
-# estimated poses (SfM, dense stereo, TSDF, a 300-triangle textured mesh) -> VSA-100+BC whose
-# tube samples are rendered from the reconstruction -> evaluation in the TRUE room. The same
-# method augmented from the true room is trained beside it (compare_true_room), so the table
-# shows what the reconstruction costs. The policy low-passes its input (1.5 px), which
-# removes the fine detail the reconstruction gets wrong (docs/results/reconstruction/).
-# Otherwise the quick main job's settings; about 7 minutes on 2 CPU cores.
+# The paper's whole chain with the comparison beside it: the quick main job's chain (one
+# demonstration -> its own reconstruction -> VSA-100+BC augmented from it -> evaluation in the
+# TRUE room) at 10 epochs, and the same method augmented from the true room (compare_true_room),
+# so the table shows what the reconstruction costs. About 8 minutes on 2 CPU cores.
 preset: reconstruction
 methods: [vsa-100+bc]
 seed: 0
@@ -22,5 +18,4 @@ run:
     batch_size: 32
     lr: 0.001
     threads: 2
-  policy:
-    input_blur_px: 1.5
+    photometric: {p: 0.8}

@@ -1,74 +1,66 @@
 # The reconstruction study (docs/results/reconstruction/): VSA-100+BC from ONE demonstration per
-# seed, the quick main job's training (10 epochs, batch 32), 20 evaluation episodes per domain in the
-# true room, 2 seeds. Conditions: where the tube samples' images come from (the true room, the
-# seed's own reconstruction, the true room degraded in one way at a few levels), the remedies
-# (random texture where the mesh has no surface; photometric invariance), and deployment
-# cameras that differ photometrically from the renders (these re-evaluate trained policies).
+# seed, 10 epochs at batch 32, 20 evaluation episodes per domain, 2 seeds; the chosen design
+# (series "chosen": the shipped network, per-image standardisation and a pooled encoder, trained
+# with random cameras) beside the previous design (series "current": the dense, dataset-
+# normalised network of policy schema 1, no random cameras). Conditions: where the tube
+# samples' images come from (the true room; the seed's own reconstruction, its baked texture or
+# its demonstration frames warped through its depth; the true room with holes or a blurred
+# texture), the paper's setting (trained and deployed in the reconstruction), and deployment
+# cameras that differ photometrically (these re-evaluate the reconstruction-trained policies in
+# the true room). About 70 minutes on 2 CPU cores.
 preset: reconstruction
 out: runs/study-reconstruction
 method: vsa-100+bc
 seeds: [0, 1]
+workers: 2
 run:
   rounds: 1
   demos_per_round: 1
   eval_episodes: 20
-  train: {epochs: 10, batch_size: 32}
+  train: {epochs: 10, batch_size: 32, threads: 1}
 conditions:
-  - {name: true room, family: reference}
-  - {name: true room + jitter, family: reference, series: remedy,
-     photometric: {p: 0.8}}
-  - {name: reconstruction, family: reconstruction, level: 0, augment: reconstruction}
-  - {name: reconstruction + input blur 1.5 px, family: reconstruction, level: 0,
-     series: remedy, augment: reconstruction, input_blur_px: 1.5}
-  - {name: reconstruction + fill, family: reconstruction, level: 0, series: remedy,
-     augment: reconstruction, fill_unseen: true}
-  - {name: "reconstruction, deployed in it", family: paper setting, augment: reconstruction,
-     deploy_in_reconstruction: true}
-  - {name: holes 10%, family: "holes [area fraction]", level: 0.1, augment: degraded,
-     degrade: {holes: 0.1, max_edge_m: 0.5}}
-  - {name: holes 30%, family: "holes [area fraction]", level: 0.3, augment: degraded,
-     degrade: {holes: 0.3, max_edge_m: 0.5}}
-  - {name: holes 50%, family: "holes [area fraction]", level: 0.5, augment: degraded,
-     degrade: {holes: 0.5, max_edge_m: 0.5}}
-  - {name: holes 30% + fill, family: "holes [area fraction]", level: 0.3, series: remedy,
-     augment: degraded, degrade: {holes: 0.3, max_edge_m: 0.5}, fill_unseen: true}
-  - {name: holes 50% + fill, family: "holes [area fraction]", level: 0.5, series: remedy,
-     augment: degraded, degrade: {holes: 0.5, max_edge_m: 0.5}, fill_unseen: true}
-  - {name: vertex noise 5 cm, family: "vertex noise [m]", level: 0.05, augment: degraded,
-     degrade: {vertex_noise_m: 0.05, max_edge_m: 0.5}}
-  - {name: vertex noise 15 cm, family: "vertex noise [m]", level: 0.15, augment: degraded,
-     degrade: {vertex_noise_m: 0.15, max_edge_m: 0.5}}
-  - {name: texture blur 3 cm, family: "texture blur [m]", level: 0.03, augment: degraded,
-     degrade: {blur_m: 0.03}}
-  - {name: texture blur 8 cm, family: "texture blur [m]", level: 0.08, augment: degraded,
-     degrade: {blur_m: 0.08}}
-  - {name: texture 1/4 resolution, family: texture downsampling, level: 4, augment: degraded,
-     degrade: {texture_factor: 4}}
-  - {name: texture 1/16 resolution, family: texture downsampling, level: 16,
-     augment: degraded, degrade: {texture_factor: 16}}
-  - {name: shifted 10 cm, family: "misalignment [m]", level: 0.1, augment: degraded,
-     degrade: {translation_m: [0.1, 0.0, 0.0]}}
-  - {name: shifted 25 cm, family: "misalignment [m]", level: 0.25, augment: degraded,
-     degrade: {translation_m: [0.25, 0.0, 0.0]}}
-  - {name: shifted 50 cm, family: "misalignment [m]", level: 0.5, augment: degraded,
-     degrade: {translation_m: [0.5, 0.0, 0.0]}}
-  - {name: camera gain 0.6, family: camera gain, level: 0.6, deploy_camera: {gain: 0.6},
-     trained_as: true room}
-  - {name: camera gain 1.4, family: camera gain, level: 1.4, deploy_camera: {gain: 1.4},
-     trained_as: true room}
-  - {name: camera gamma 0.7, family: camera gamma, level: 0.7, deploy_camera: {gamma: 0.7},
-     trained_as: true room}
-  - {name: camera gamma 1.4, family: camera gamma, level: 1.4, deploy_camera: {gamma: 1.4},
-     trained_as: true room}
-  - {name: camera blur 1.5 px, family: "camera blur [px]", level: 1.5,
-     deploy_camera: {blur_px: 1.5}, trained_as: true room}
-  - {name: camera noise 8, family: "camera noise [grey levels]", level: 8,
-     deploy_camera: {noise: 8.0}, trained_as: true room}
-  - {name: camera gain 0.6 + jitter, family: camera gain, level: 0.6, series: remedy,
-     deploy_camera: {gain: 0.6}, trained_as: true room + jitter}
-  - {name: camera gamma 1.4 + jitter, family: camera gamma, level: 1.4, series: remedy,
-     deploy_camera: {gamma: 1.4}, trained_as: true room + jitter}
-  - {name: camera blur 1.5 px + jitter, family: "camera blur [px]", level: 1.5,
-     series: remedy, deploy_camera: {blur_px: 1.5}, trained_as: true room + jitter}
-  - {name: camera noise 8 + jitter, family: "camera noise [grey levels]", level: 8,
-     series: remedy, deploy_camera: {noise: 8.0}, trained_as: true room + jitter}
+  # the chosen design
+  - &chosen {name: true room, family: reference, series: chosen, photometric: {p: 0.8}}
+  - {<<: *chosen, name: reconstruction, family: reconstruction, augment: reconstruction}
+  - {<<: *chosen, name: reconstruction frames, family: reconstruction, level: 1,
+     augment: reconstruction, augment_views: frames}
+  - {<<: *chosen, name: "reconstruction, deployed in it", family: paper setting,
+     augment: reconstruction, deploy_in_reconstruction: true}
+  - {<<: *chosen, name: holes 30%, family: "holes [area fraction]", level: 0.3,
+     augment: degraded, degrade: {holes: 0.3, max_edge_m: 0.5}}
+  - {<<: *chosen, name: texture blur 8 cm, family: "texture blur [m]", level: 0.08,
+     augment: degraded, degrade: {blur_m: 0.08}}
+  # the previous design, as the baseline
+  - &current {name: true room (current), family: reference, series: current,
+              policy: {conv_channels: [16, 32, 32], encoder: dense, image_norm: dataset}}
+  - {<<: *current, name: reconstruction (current), family: reconstruction,
+     augment: reconstruction}
+  - {<<: *current, name: "reconstruction, deployed in it (current)", family: paper setting,
+     augment: reconstruction, deploy_in_reconstruction: true}
+  - {<<: *current, name: holes 30% (current), family: "holes [area fraction]", level: 0.3,
+     augment: degraded, degrade: {holes: 0.3, max_edge_m: 0.5}}
+  - {<<: *current, name: texture blur 8 cm (current), family: "texture blur [m]", level: 0.08,
+     augment: degraded, degrade: {blur_m: 0.08}}
+  # deployment cameras: the reconstruction-trained policies, flown in the true room
+  - &cam {name: camera gain 0.6, family: camera gain, level: 0.6, series: chosen,
+          deploy_camera: {gain: 0.6}, trained_as: reconstruction}
+  - {<<: *cam, name: camera gain 1.4, level: 1.4, deploy_camera: {gain: 1.4}}
+  - {<<: *cam, name: camera gamma 0.7, family: camera gamma, level: 0.7,
+     deploy_camera: {gamma: 0.7}}
+  - {<<: *cam, name: camera gamma 1.4, family: camera gamma, level: 1.4,
+     deploy_camera: {gamma: 1.4}}
+  - {<<: *cam, name: camera blur 1.5 px, family: "camera blur [px]", level: 1.5,
+     deploy_camera: {blur_px: 1.5}}
+  - {<<: *cam, name: camera noise 8, family: "camera noise [grey levels]", level: 8,
+     deploy_camera: {noise: 8.0}}
+  - &camc {name: camera gain 0.6 (current), family: camera gain, level: 0.6, series: current,
+           deploy_camera: {gain: 0.6}, trained_as: reconstruction (current)}
+  - {<<: *camc, name: camera gain 1.4 (current), level: 1.4, deploy_camera: {gain: 1.4}}
+  - {<<: *camc, name: camera gamma 0.7 (current), family: camera gamma, level: 0.7,
+     deploy_camera: {gamma: 0.7}}
+  - {<<: *camc, name: camera gamma 1.4 (current), family: camera gamma, level: 1.4,
+     deploy_camera: {gamma: 1.4}}
+  - {<<: *camc, name: camera blur 1.5 px (current), family: "camera blur [px]", level: 1.5,
+     deploy_camera: {blur_px: 1.5}}
+  - {<<: *camc, name: camera noise 8 (current), family: "camera noise [grey levels]",
+     level: 8, deploy_camera: {noise: 8.0}}

@@ -8,18 +8,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
 from tubeaug.dynamics.state import NX
 from tubeaug.errors import ConfigError, require
 from tubeaug.sim.outcome import Outcome, StateConstraints
 from tubeaug.vision.camera.pinhole import ImageSource
-
-
-def _frozen(a: np.ndarray, dtype: npt.DTypeLike = float) -> np.ndarray:
-    out: np.ndarray = np.array(a, dtype=dtype)
-    out.setflags(write=False)
-    return out
+from tubeaug.vision.worlds.world import frozen_array
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,12 +54,12 @@ class EpisodeFrames:
     title: str = ""
 
     def __post_init__(self) -> None:
-        x = _frozen(self.x)
+        x = frozen_array(self.x)
         require(x.ndim == 2 and x.shape[0] >= 1 and x.shape[1] == NX, "frames.x",
                 f"must have shape (T+1, {NX}) with T+1 >= 1, got {x.shape}")
         n = x.shape[0]
         steps = n - 1
-        x_des = _frozen(self.x_des)
+        x_des = frozen_array(self.x_des)
         require(x_des.shape == x.shape, "frames.x_des",
                 f"must have the shape of x {x.shape}, got {x_des.shape}")
         require(bool(np.isfinite(x_des).all()), "frames.x_des", "must be finite")
@@ -78,7 +72,7 @@ class EpisodeFrames:
                 f"must be uint8 grey levels, got dtype {images.dtype}")
         dt = float(self.dt)
         require(np.isfinite(dt) and dt > 0, "frames.dt", f"must be positive, got {self.dt}")
-        lower, upper = _frozen(self.lower), _frozen(self.upper)
+        lower, upper = frozen_array(self.lower), frozen_array(self.upper)
         for name, a in (("frames.lower", lower), ("frames.upper", upper)):
             require(a.shape == (3,), name, f"must have 3 entries (x, y, z) [m], got {a.shape}")
             require(bool(np.isfinite(a).all()), name, "must be finite")
@@ -86,14 +80,14 @@ class EpisodeFrames:
                 f"must exceed lower on every axis, got lower {lower} and upper {upper}")
         wind = None
         if self.wind is not None:
-            wind = _frozen(self.wind)
+            wind = frozen_array(self.wind)
             require(wind.shape == (steps, 3), "frames.wind",
                     f"must have shape (T, 3) = ({steps}, 3), one force per step, "
                     f"got {wind.shape}")
             require(bool(np.isfinite(wind).all()), "frames.wind", "must be finite")
         plan = None
         if self.x_bar_plan is not None:
-            plan = _frozen(self.x_bar_plan)
+            plan = frozen_array(self.x_bar_plan)
             require(plan.ndim == 3 and plan.shape[0] == steps and plan.shape[1] >= 1
                     and plan.shape[2] == NX, "frames.x_bar_plan",
                     f"must have shape (T, N+1, {NX}) with T = {steps}, got {plan.shape}")
@@ -102,7 +96,7 @@ class EpisodeFrames:
         if self.tube_z is not None:
             require(plan is not None, "frames.tube_z",
                     "the tube is drawn around the plan: give x_bar_plan too")
-            tube = _frozen(self.tube_z)
+            tube = frozen_array(self.tube_z)
             require(tube.shape == (NX,), "frames.tube_z",
                     f"must have {NX} half-widths, got shape {tube.shape}")
             require(bool(np.isfinite(tube).all() and (tube >= 0).all()), "frames.tube_z",
@@ -115,7 +109,7 @@ class EpisodeFrames:
                 f"must be an integer step in 0..{steps}, got {self.end_step!r}")
         object.__setattr__(self, "x", x)
         object.__setattr__(self, "x_des", x_des)
-        object.__setattr__(self, "images", _frozen(images, np.uint8))
+        object.__setattr__(self, "images", frozen_array(images, np.uint8))
         object.__setattr__(self, "dt", dt)
         object.__setattr__(self, "lower", lower)
         object.__setattr__(self, "upper", upper)

@@ -76,7 +76,7 @@ from tubeaug.reconstruction.frames_warp import (
 from tubeaug.vision.camera.pinhole import CameraConfig, invert_rigid
 from tubeaug.vision.render.base import StateRendering, ViewRenderer, check_poses
 from tubeaug.vision.render.renderer import Renderer
-from tubeaug.vision.worlds.world import World
+from tubeaug.vision.worlds.world import World, frozen_array
 
 _T = TypeVar("_T")
 
@@ -84,11 +84,6 @@ _T = TypeVar("_T")
 MAX_GREY = 254
 
 
-
-def _readonly(a: np.ndarray, dtype: type[np.generic]) -> np.ndarray:
-    out: np.ndarray = np.array(a, dtype=dtype, copy=True)
-    out.setflags(write=False)
-    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,14 +110,14 @@ class FrameSet:
         require(images.dtype == np.uint8, "frames.images", f"must be uint8, got {images.dtype}")
         require(min(images.shape[1:]) >= 8, "frames.images",
                 f"must be at least 8 x 8 pixels, got {images.shape[2]} x {images.shape[1]}")
-        object.__setattr__(self, "images", _readonly(images, np.uint8))
+        object.__setattr__(self, "images", frozen_array(images, np.uint8))
         k = np.asarray(self.intrinsics, dtype=float)
         require(k.shape == (3, 3) and bool(np.all(np.isfinite(k))), "frames.intrinsics",
                 f"must be a finite 3 x 3 matrix K, got shape {k.shape}")
         require(k[0, 0] > 0 and k[1, 1] > 0 and k[0, 1] == 0 and k[1, 0] == 0
                 and bool(np.allclose(k[2], [0, 0, 1])), "frames.intrinsics",
                 "must be a pinhole K = [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0")
-        object.__setattr__(self, "intrinsics", _readonly(k, np.float64))
+        object.__setattr__(self, "intrinsics", frozen_array(k, np.float64))
         n = images.shape[0]
         poses = np.asarray(self.poses, dtype=float)
         require(poses.shape == (n, 4, 4), "frames.poses",
@@ -139,7 +134,7 @@ class FrameSet:
         require(len(bad) == 0, "frames.poses",
                 f"pose of frame {int(bad[0]) if len(bad) else -1} is not a rigid transform "
                 "(orthonormal rotation, last row [0, 0, 0, 1])")
-        object.__setattr__(self, "poses", _readonly(poses, np.float64))
+        object.__setattr__(self, "poses", frozen_array(poses, np.float64))
 
     def __len__(self) -> int:
         return int(self.images.shape[0])

@@ -14,13 +14,7 @@ import numpy as np
 
 from tubeaug.errors import ConfigError, require
 from tubeaug.vision.camera.pinhole import CameraConfig
-from tubeaug.vision.worlds.world import World, WorldConfig
-
-
-def _readonly(a: np.ndarray, dtype: type[np.generic]) -> np.ndarray:
-    out: np.ndarray = np.array(a, dtype=dtype, copy=True)
-    out.setflags(write=False)
-    return out
+from tubeaug.vision.worlds.world import World, WorldConfig, frozen_array
 
 
 def check_pose_stack(poses: np.ndarray, n: int, field: str) -> None:
@@ -72,27 +66,27 @@ class FlightImages:
         n = images.shape[0]
         require(min(images.shape[1:]) >= 16, "images",
                 f"must be at least 16 x 16 pixels, got {images.shape[2]} x {images.shape[1]}")
-        object.__setattr__(self, "images", _readonly(images, np.uint8))
+        object.__setattr__(self, "images", frozen_array(images, np.uint8))
         k = np.asarray(self.intrinsics, dtype=float)
         require(k.shape == (3, 3) and bool(np.all(np.isfinite(k))), "intrinsics",
                 f"must be a finite 3 x 3 matrix K, got shape {k.shape}")
         require(k[0, 0] > 0 and k[1, 1] > 0 and np.allclose(k[2], [0, 0, 1]) and k[1, 0] == 0
                 and k[0, 1] == 0, "intrinsics",
                 "must be a pinhole K = [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0")
-        object.__setattr__(self, "intrinsics", _readonly(k, np.float64))
+        object.__setattr__(self, "intrinsics", frozen_array(k, np.float64))
         est = np.asarray(self.poses_estimated, dtype=float)
         check_pose_stack(est, n, "poses_estimated")
-        object.__setattr__(self, "poses_estimated", _readonly(est, np.float64))
+        object.__setattr__(self, "poses_estimated", frozen_array(est, np.float64))
         if self.poses_true is not None:
             true = np.asarray(self.poses_true, dtype=float)
             check_pose_stack(true, n, "poses_true")
-            object.__setattr__(self, "poses_true", _readonly(true, np.float64))
+            object.__setattr__(self, "poses_true", frozen_array(true, np.float64))
         if self.timestamps is not None:
             t = np.asarray(self.timestamps, dtype=float)
             require(t.shape == (n,) and bool(np.all(np.isfinite(t))), "timestamps",
                     f"must be {n} finite times [s], got shape {t.shape}")
             require(bool(np.all(np.diff(t) > 0)), "timestamps", "must be strictly increasing")
-            object.__setattr__(self, "timestamps", _readonly(t, np.float64))
+            object.__setattr__(self, "timestamps", frozen_array(t, np.float64))
 
     def __len__(self) -> int:
         return int(self.images.shape[0])
@@ -143,12 +137,12 @@ class EvaluationInputs:
         require(ref.ndim == 2 and ref.shape[1] == 8 and len(ref) > 0, "evaluation.reference",
                 f"must have shape (M, 8) with M > 0 states, got {ref.shape}")
         require(bool(np.all(np.isfinite(ref))), "evaluation.reference", "must be finite")
-        object.__setattr__(self, "reference", _readonly(ref, np.float64))
+        object.__setattr__(self, "reference", frozen_array(ref, np.float64))
         if self.tube_half_widths is not None:
             h = np.asarray(self.tube_half_widths, dtype=float)
             require(h.shape == (8,) and bool(np.all(np.isfinite(h))) and bool(np.all(h >= 0)),
                     "evaluation.tube_half_widths",
                     f"must be 8 finite non-negative half-widths, got {h}")
-            object.__setattr__(self, "tube_half_widths", _readonly(h, np.float64))
+            object.__setattr__(self, "tube_half_widths", frozen_array(h, np.float64))
         require(bool(np.isfinite(self.floor_z)), "evaluation.floor_z", "must be finite")
         require(self.tube_samples > 0, "evaluation.tube_samples", "must be positive")

@@ -15,10 +15,12 @@ procedural room (:mod:`tubeaug.vision.worlds.room`) or a mesh file
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+import numpy.typing as npt
 
 from tubeaug.errors import require
 from tubeaug.vision.textures.mosaic import MosaicConfig
@@ -177,7 +179,8 @@ class WorldConfig:
         return file_to_world(self.up, self.similarity)
 
 
-def _frozen(a: np.ndarray, dtype: type[np.generic]) -> np.ndarray:
+def frozen_array(a: np.ndarray | Sequence[float], dtype: npt.DTypeLike = float) -> np.ndarray:
+    """A read-only copy of ``a`` as ``dtype`` (the arrays of frozen records stay frozen)."""
     out: np.ndarray = np.array(a, dtype=dtype, copy=True)
     out.setflags(write=False)
     return out
@@ -209,8 +212,9 @@ class World:
         # Private read-only copies in the documented dtypes: a World may be shared (cached).
         for name, dtype in (("vertices", np.float32), ("faces", np.int32), ("uv", np.float32),
                             ("layer", np.int32), ("shade", np.float32)):
-            object.__setattr__(self, name, _frozen(getattr(self, name), dtype))
-        object.__setattr__(self, "textures", tuple(_frozen(t, np.uint8) for t in self.textures))
+            object.__setattr__(self, name, frozen_array(getattr(self, name), dtype))
+        object.__setattr__(self, "textures",
+                           tuple(frozen_array(t, np.uint8) for t in self.textures))
         n = len(self.vertices)
         require(self.vertices.ndim == 2 and self.vertices.shape[1] == 3, "world.vertices",
                 "must have shape (V, 3)")
