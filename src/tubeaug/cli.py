@@ -287,6 +287,10 @@ CONFIG_COMMANDS = {
              "samples rendered from the true room, the seed's own reconstruction or a degraded "
              "room, deployed with cameras that differ photometrically; table, figure and "
              "report in the results folder; rerun the same command to resume.",
+    "envelope": "The robustness envelope: success and expert gap of the expert and of trained "
+                "policy files against wind magnitude and period, mass, drag, attitude-loop and "
+                "sensing-noise mismatch; table and one plot per family in the results folder; "
+                "rerun the same command to resume.",
 }
 
 
@@ -303,6 +307,13 @@ def study_cmd() -> None:
     """The reconstruction study (mesh imperfections, deployment cameras, remedies). Options:
     --preset NAME or --config FILE and any config field (see `tubeaug study --help`)."""
     config_command("study", [])  # pragma: no cover - `main` dispatches before tyro sees it
+
+
+@app.command(name="envelope")
+def envelope_cmd() -> None:
+    """The robustness envelope of the expert and of policy files. Options: --preset NAME or
+    --config FILE and any config field (see `tubeaug envelope --help`)."""
+    config_command("envelope", [])  # pragma: no cover - `main` dispatches before tyro sees it
 
 
 @app.command(name="sweep")
@@ -373,6 +384,15 @@ def config_command(name: str, argv: list[str]) -> None:
                               default_preset="reconstruction")
         run_study(study)
         print(f"wrote {make_study_report(study.out)}")
+        return
+    if name == "envelope":
+        from tubeaug.experiments.envelope import EnvelopeConfig, run_envelope
+        from tubeaug.experiments.envelope_report import make_envelope_report
+
+        envelope, _ = config_cli(EnvelopeConfig, "envelope", argv, "tubeaug envelope",
+                                 CONFIG_COMMANDS[name], default_preset="standard")
+        run_envelope(envelope)
+        print(f"wrote {make_envelope_report(envelope.out)}")
         return
     from tubeaug.experiments.sweep import run_sweep
     from tubeaug.experiments.sweep_config import SweepConfig
@@ -477,7 +497,8 @@ def reconstruct_cmd(
 @app.command(name="report")
 def report_cmd(results_dir: tyro.conf.Positional[Path], archive: Path | None = None) -> None:
     """Tables I-III and Figures 4-6 (Markdown, CSV, PNG, SVG) of a sweep's results folder, in
-    its report/ folder; for a study's folder (it holds study.json), its table and figures.
+    its report/ folder; for a study's folder (it holds study.json) or an envelope's
+    (envelope.json), its table and figures.
 
     Args:
         results_dir: the folder a `tubeaug sweep` (sweep.json) or `tubeaug study` (study.json)
@@ -487,10 +508,18 @@ def report_cmd(results_dir: tyro.conf.Positional[Path], archive: Path | None = N
             folder and write the report there, so that `tubeaug report ARCHIVE` regenerates it
             from the records alone.
     """
+    from tubeaug.experiments.envelope import ENVELOPE_FILE
     from tubeaug.experiments.report import archive_records, make_report
     from tubeaug.experiments.study import STUDY_FILE
     from tubeaug.experiments.study_report import archive_study, make_study_report
 
+    if (Path(results_dir) / ENVELOPE_FILE).is_file():
+        from tubeaug.experiments.envelope_report import archive_envelope, make_envelope_report
+
+        print(f"wrote {make_envelope_report(results_dir)}")
+        if archive is not None:
+            print(f"wrote {archive_envelope(results_dir, archive)}")
+        return
     if (Path(results_dir) / STUDY_FILE).is_file():
         print(f"wrote {make_study_report(results_dir)}")
         if archive is not None:

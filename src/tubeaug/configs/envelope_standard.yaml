@@ -2,7 +2,8 @@
 # standard sweep (`tubeaug sweep --preset standard`, seed 0): VSA from one demonstration,
 # DR+DAgger and DAgger at the preset's demonstrations; only flown here. Six families, 29 levels,
 # 20 episodes each on the shared evaluation seeds (what a level means: docs/evaluation.md).
-# Point the policies elsewhere with --policies NAME PATH ... (a .pt/.onnx file or a run folder).
+# Repoint a policy with --policies.NAME PATH (a .pt/.onnx file or a run folder); other names
+# through --config FILE.
 preset: standard
 out: runs/envelope-standard
 policies:
