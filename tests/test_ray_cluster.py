@@ -5,7 +5,10 @@ The cluster is two nodes on this machine, each started by ``ray start`` in a ses
 (own temporary folder, free ports, one CPU each), so that a node is exactly the processes of its
 session: killing the worker node is SIGKILL to every process of that session (raylet, agents,
 the worker process running the job), and the clean-up kills both sessions whatever happens.
-Linux only (the processes are found in /proc)."""
+The cluster uses Ray's token authentication (the default of current Ray): a token made here
+for this cluster only, in a private file that every node and the driver read through
+``RAY_AUTH_TOKEN_PATH`` (nothing read from or written to ``~/.ray``); Ray versions without
+token authentication ignore it. Linux only (the processes are found in /proc)."""
 
 from __future__ import annotations
 
@@ -13,6 +16,7 @@ import dataclasses
 import os
 import pickle
 import re
+import secrets
 import shutil
 import signal
 import socket
@@ -46,6 +50,13 @@ from pathlib import Path
 from tubeaug.experiments.sweep import run_sweep
 config, summary = map(Path, sys.argv[1:])
 summary.write_bytes(pickle.dumps(run_sweep(pickle.loads(config.read_bytes()), progress=False)))
+"""
+# a driver that only joins the cluster
+JOIN = """\
+import sys
+from tubeaug.experiments.backends import RayBackend
+with RayBackend(sys.argv[1], 1, 1.0, 0.0):
+    pass
 """
 
 
@@ -85,13 +96,27 @@ def _kill_session(sid: int, timeout_s: float = 20.0) -> None:
     assert not _session_members(sid), f"processes of session {sid} survive SIGKILL"
 
 
-def _env() -> dict[str, str]:
+AUTH_ENV = ("RAY_AUTH_MODE", "RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH")
+
+
+def _make_token(path: Path) -> Path:
+    """A fresh token for one cluster, in a file only its owner reads (what
+    ``ray get-auth-token --generate`` makes, without touching ``~/.ray``)."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w") as fh:
+        fh.write(secrets.token_hex(32))
+    return path
+
+
+def _env(token: Path) -> dict[str, str]:
     """The environment of the nodes and the driver: this checkout's package first, one thread
-    per process, no usage reporting, no inherited cluster address."""
+    per process, no usage reporting, no inherited cluster address or token, the cluster's
+    token (token authentication on, whatever this Ray's default)."""
     src = str(Path(tubeaug.__file__).resolve().parents[1])
-    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    env = {k: v for k, v in os.environ.items() if k not in ("RAY_ADDRESS", *AUTH_ENV)}
     env.update(PYTHONPATH=os.pathsep.join([src, *filter(None, [env.get("PYTHONPATH")])]),
-               OMP_NUM_THREADS="1", RAY_USAGE_STATS_ENABLED="0")
+               OMP_NUM_THREADS="1", RAY_USAGE_STATS_ENABLED="0", RAY_AUTH_MODE="token",
+               RAY_AUTH_TOKEN_PATH=str(token))
     return env
 
 
@@ -103,6 +128,7 @@ class Cluster:
         self.sessions: dict[str, int] = {}
         self.port = _free_port()
         self.address = f"127.0.0.1:{self.port}"
+        self.token = _make_token(root / "auth_token")
 
     def start(self, name: str, *, head: bool) -> None:
         ports = {f"--{k}": str(_free_port()) for k in (
@@ -120,8 +146,8 @@ class Cluster:
                 "--disable-usage-stats", *[x for kv in ports.items() for x in kv]]
         log = self.root / f"{name}.log"
         with open(log, "w") as fh:
-            proc = subprocess.Popen(args, env=_env(), stdout=fh, stderr=subprocess.STDOUT,
-                                    start_new_session=True)
+            proc = subprocess.Popen(args, env=_env(self.token), stdout=fh,
+                                    stderr=subprocess.STDOUT, start_new_session=True)
         self.sessions[name] = proc.pid  # the session's id: known before anything can fail
         try:
             rc = proc.wait(timeout=START_TIMEOUT_S)
@@ -170,6 +196,23 @@ def cluster() -> Iterator[Cluster]:
             shutil.rmtree(c.root, ignore_errors=True)
 
 
+def _has_token_auth() -> bool:
+    try:
+        from ray._raylet import AuthenticationTokenLoader  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _join_without_token(cluster: Cluster, home: Path) -> subprocess.CompletedProcess[str]:
+    """A driver with no token at all (none in its environment, an empty home folder)."""
+    home.mkdir()
+    env = {k: v for k, v in _env(cluster.token).items() if k != "RAY_AUTH_TOKEN_PATH"}
+    env["HOME"] = str(home)
+    return subprocess.run([sys.executable, "-c", JOIN, cluster.address], env=env,
+                          capture_output=True, text=True, timeout=120)
+
+
 def _files(folder: Path) -> dict[str, tuple[int, int]]:
     return {str(p.relative_to(folder)): (p.stat().st_ino, p.stat().st_mtime_ns)
             for p in sorted(folder.rglob("*")) if p.is_file()}
@@ -180,7 +223,12 @@ def test_a_sweep_survives_the_loss_of_a_ray_worker_node(tmp_path: Path, cluster:
     """The job that Ray puts on the worker node (named by that node's worker logs) runs until
     its first round is finished; then the worker node is killed. The sweep must finish every job
     with no failure; the killed job must be rerun on the head, resume after its finished round
-    (left untouched on disk) and give, like every job, the record of an undisturbed local run."""
+    (left untouched on disk) and give, like every job, the record of an undisturbed local run.
+    Before that, a driver without the cluster's token is refused (Ray with token
+    authentication)."""
+    if _has_token_auth():  # the cluster refuses a driver without its token, and says why
+        alone = _join_without_token(cluster, tmp_path / "home")
+        assert alone.returncode != 0 and "token authentication" in alone.stderr, alone.stderr
     three = RoundSchedule(3, 1)  # rounds after the first: the window for the kill
     ref = tiny(tmp_path / "local", augmented=three, baselines=three, workers=2)
     run_sweep(ref, progress=False)
@@ -189,8 +237,8 @@ def test_a_sweep_survives_the_loss_of_a_ray_worker_node(tmp_path: Path, cluster:
     (tmp_path / "cfg.pkl").write_bytes(pickle.dumps(cfg))
     with open(tmp_path / "driver.log", "w") as log:
         driver = subprocess.Popen([sys.executable, "-c", DRIVER, str(tmp_path / "cfg.pkl"),
-                                   str(tmp_path / "summary.pkl")], env=_env(), stdout=log,
-                                  stderr=subprocess.STDOUT, start_new_session=True)
+                                   str(tmp_path / "summary.pkl")], env=_env(cluster.token),
+                                  stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
         victim, killed, kept = None, None, {}
         deadline = time.monotonic() + SWEEP_TIMEOUT_S

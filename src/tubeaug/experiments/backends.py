@@ -11,10 +11,13 @@ Contract (:class:`Backend`): a context manager whose ``imap_unordered(fn, tasks)
 - ``ray``: Ray tasks reserving ``cpus_per_task`` CPUs and ``gpus_per_task`` GPUs each, on a local
   Ray started here (``workers`` CPUs) or on an existing cluster by address. The address is
   checked with a plain TCP connection first: ``ray.init`` waits for minutes on an address that
-  does not answer. A task whose worker process or node dies is retried by Ray (up to
-  ``max_retries`` times, on any node that has the resources); exceptions raised by the job
-  function are not retried. The job function must therefore be safe to run again: the sweep's
-  jobs resume from what their killed attempt finished.
+  does not answer. A cluster with token authentication (current Ray's default) needs its token
+  here too, read by Ray itself: ``~/.ray/auth_token``, the file ``RAY_AUTH_TOKEN_PATH`` names,
+  or ``RAY_AUTH_TOKEN``; a refusal for want of it says so (:data:`AUTH_HINT`). A task whose
+  worker process or node dies is retried by Ray (up to ``max_retries`` times, on any node that
+  has the resources); exceptions raised by the job function are not retried. The job function
+  must therefore be safe to run again: the sweep's jobs resume from what their killed attempt
+  finished.
 """
 
 from __future__ import annotations
@@ -34,6 +37,12 @@ from tubeaug.errors import ConfigError
 T = TypeVar("T")
 THREAD_ENV = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 ADDRESS_TIMEOUT_S = 3.0
+# what to do when a cluster refuses this process for want of its token (Ray's own message says
+# where Ray looks; this one says how to hand the token to a sweep)
+AUTH_HINT = ("the cluster uses token authentication: copy the token that `ray get-auth-token` "
+             "prints on the head node to ~/.ray/auth_token here, or run this command with "
+             "RAY_AUTH_TOKEN_PATH=FILE (a file holding it, readable by you only) or "
+             "RAY_AUTH_TOKEN=TOKEN; every node needs the same token")
 
 
 class Backend(Protocol):
@@ -174,9 +183,10 @@ class RayBackend:
             try:
                 ray.init(address=self.address, runtime_env=env, logging_level=logging.WARNING)
             except Exception as err:  # noqa: BLE001 - connection, authentication, version
+                hint = f"; {AUTH_HINT}" if type(err).__name__ == "AuthenticationError" else ""
                 raise ConfigError("ray_address", f"cannot join the Ray cluster at "
                                                  f"{self.address!r}: {type(err).__name__}: "
-                                                 f"{err}") from err
+                                                 f"{err}{hint}") from err
         else:
             try:
                 ray.init(num_cpus=self.workers, include_dashboard=False, runtime_env=env,
