@@ -32,10 +32,17 @@ def test_committed_sweep_tables_regenerate_from_the_committed_records(name: str,
 
 
 
-def test_committed_study_table_regenerates_from_the_committed_records(tmp_path: Path) -> None:
-    committed = RESULTS / "reconstruction"
-    assert (committed / "study.json").is_file(), f"{committed} has no records"
-    copy = tmp_path / "reconstruction"
+STUDIES = sorted(p.parent for p in RESULTS.rglob("study.json"))
+
+
+def test_the_reconstruction_study_is_committed() -> None:
+    assert RESULTS / "reconstruction" in STUDIES
+
+
+@pytest.mark.parametrize("committed", STUDIES, ids=lambda p: str(p.relative_to(RESULTS)))
+def test_committed_study_table_regenerates_from_the_committed_records(committed: Path,
+                                                                      tmp_path: Path) -> None:
+    copy = tmp_path / "study"
     shutil.copytree(committed, copy,
                     ignore=shutil.ignore_patterns("table.*", "report.md", "figure*"))
     make_study_report(copy)

@@ -66,7 +66,7 @@ def test_output_shapes(cls: type[PolicyNet]) -> None:
 
 def test_default_architecture_size() -> None:
     p = VisuomotorPolicy()
-    assert p.num_parameters() == 179_211  # documented in docs/learning.md
+    assert p.num_parameters() == 482_411  # documented in docs/learning.md
     assert p.config.feature_side() == 8
     u, x = p(*_inputs(p, 2))
     assert u.shape == (2, 3)

@@ -1,13 +1,13 @@
 # The reconstruction study (docs/results/reconstruction/): VSA-100+BC from ONE demonstration per
 # seed, 10 epochs at batch 32, 20 evaluation episodes per domain, 2 seeds; the chosen design
-# (series "chosen": the shipped network, per-image standardisation and a pooled encoder, trained
-# with random cameras) beside the previous design (series "current": the dense, dataset-
+# (series "chosen": the shipped network, each image standardised by its own statistics,
+# trained with random cameras) beside the previous design (series "current": the dataset-
 # normalised network of policy schema 1, no random cameras). Conditions: where the tube
-# samples' images come from (the true room; the seed's own reconstruction, its baked texture or
-# its demonstration frames warped through its depth; the true room with holes or a blurred
+# samples' images come from (the true room; the seed's own reconstruction, its baked texture
+# or its demonstration frames warped through its depth; the true room with holes or a blurred
 # texture), the paper's setting (trained and deployed in the reconstruction), and deployment
 # cameras that differ photometrically (these re-evaluate the reconstruction-trained policies in
-# the true room). About 70 minutes on 2 CPU cores.
+# the true room). About 50 minutes on 2 CPU cores.
 preset: reconstruction
 out: runs/study-reconstruction
 method: vsa-100+bc
@@ -32,15 +32,9 @@ conditions:
      augment: degraded, degrade: {blur_m: 0.08}}
   # the previous design, as the baseline
   - &current {name: true room (current), family: reference, series: current,
-              policy: {conv_channels: [16, 32, 32], encoder: dense, image_norm: dataset}}
+              policy: {encoder: dense, image_norm: dataset}}
   - {<<: *current, name: reconstruction (current), family: reconstruction,
      augment: reconstruction}
-  - {<<: *current, name: "reconstruction, deployed in it (current)", family: paper setting,
-     augment: reconstruction, deploy_in_reconstruction: true}
-  - {<<: *current, name: holes 30% (current), family: "holes [area fraction]", level: 0.3,
-     augment: degraded, degrade: {holes: 0.3, max_edge_m: 0.5}}
-  - {<<: *current, name: texture blur 8 cm (current), family: "texture blur [m]", level: 0.08,
-     augment: degraded, degrade: {blur_m: 0.08}}
   # deployment cameras: the reconstruction-trained policies, flown in the true room
   - &cam {name: camera gain 0.6, family: camera gain, level: 0.6, series: chosen,
           deploy_camera: {gain: 0.6}, trained_as: reconstruction}

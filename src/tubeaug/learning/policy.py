@@ -1,9 +1,9 @@
 """The learned policies (paper Fig. 3) and their single-file checkpoints.
 
 :class:`VisuomotorPolicy`: image (1, 64, 64) -> each image standardised by its own mean and
-std (invariant to the camera's gain and offset) -> three strided conv layers (8, 16, 32
-channels) -> average-pooled to a 4 x 4 grid and flattened (the paper's dense layer over the
-whole 8 x 8 map, ``encoder="dense"``, is kept as an option and is what schema-1 files hold),
+std (invariant to the camera's gain and offset; schema-1 files hold the dataset normalisation)
+-> three strided conv layers (16, 32, 32 channels) -> the last 8 x 8 map flattened (or
+average-pooled to a coarser grid, ``encoder="pooled"``, or spatial-softmax keypoints),
 concatenated with the reference window X_des_t (N+1, 8, world frame, absolute: the policy never
 sees its position, so the window cannot be made relative to it) and o_other (5) -> fully
 connected layers -> two heads: u (3) and an auxiliary state estimate (8) used only in the loss.
@@ -48,8 +48,7 @@ POLICY_FORMAT = "tubeaug.policy"
 # 2: PolicyConfig gained image_norm, local_norm_px, encoder and pool_side. A version-1 file is
 # read as what it was: dataset image normalisation and the dense encoder.
 POLICY_SCHEMA_VERSION = 2
-_LEGACY_CONFIG = {1: {"image_norm": "dataset", "encoder": "dense",
-                     "conv_channels": (16, 32, 32)}}
+_LEGACY_CONFIG = {1: {"image_norm": "dataset", "encoder": "dense"}}
 IMAGE_NORMS = ("dataset", "per_image", "local")
 ENCODERS = ("dense", "pooled", "keypoints")
 Batch = Mapping[str, torch.Tensor]
@@ -93,7 +92,7 @@ class PolicyConfig:
     """
 
     image_size: int = 64
-    conv_channels: tuple[int, ...] = (8, 16, 32)
+    conv_channels: tuple[int, ...] = (16, 32, 32)
     conv_kernels: tuple[int, ...] = (5, 3, 3)
     conv_strides: tuple[int, ...] = (2, 2, 2)
     hidden: tuple[int, ...] = (192, 128)
@@ -105,7 +104,7 @@ class PolicyConfig:
     input_blur_px: float = 0.0
     image_norm: str = "per_image"
     local_norm_px: float = 8.0
-    encoder: str = "pooled"
+    encoder: str = "dense"
     pool_side: int = 4
 
     def __post_init__(self) -> None:
