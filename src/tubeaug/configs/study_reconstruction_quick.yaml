@@ -1,7 +1,8 @@
-# The reconstruction study cut to about half an hour on 2 CPU cores (the run committed in
-# docs/results/reconstruction/): ONE seed, VSA-100+BC from one demonstration, the quick main
-# job's training (10 epochs, batch 32), 20 evaluation episodes per domain in the true room.
-# The full design (study_reconstruction.yaml: 2 seeds, more levels) is ~4x the cost.
+# The previous reconstruction study, cut to about half an hour on 2 CPU cores (its run with the
+# previous network is committed in docs/results/reconstruction-previous/; run today it trains
+# the shipped network): ONE seed, VSA-100+BC from one demonstration, 10 epochs at batch 32, 20
+# evaluation episodes per domain in the true room. The two-seed study of the shipped design
+# against the previous one: study_reconstruction.yaml.
 # Conditions: the augmentation world (true room, the seed's own reconstruction, the true room
 # degraded one way), the remedies (random texture where the mesh has no surface; a fixed input
 # low-pass; random cameras in training) and deployment cameras that differ photometrically
