@@ -70,3 +70,19 @@ def test_archiving_an_archive_copies_exactly_its_records(tmp_path: Path) -> None
     assert records(tmp_path / "again") == records(committed)
     for rel in records(committed):
         assert (tmp_path / "again" / rel).read_bytes() == (committed / rel).read_bytes(), rel
+
+
+ENVELOPES = sorted(p.parent for p in RESULTS.rglob("envelope.json"))
+
+
+@pytest.mark.parametrize("committed", ENVELOPES, ids=lambda p: str(p.relative_to(RESULTS)))
+def test_committed_envelope_regenerates_from_the_committed_records(committed: Path,
+                                                                   tmp_path: Path) -> None:
+    from tubeaug.experiments.envelope_report import make_envelope_report
+
+    copy = tmp_path / "envelope"
+    shutil.copytree(committed, copy, ignore=shutil.ignore_patterns(
+        "table.*", "report.md", "envelope_*"))
+    make_envelope_report(copy)
+    for file in ("table.csv", "table.md", "report.md"):
+        assert (copy / file).read_text() == (committed / file).read_text(), file
