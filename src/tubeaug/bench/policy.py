@@ -143,7 +143,7 @@ def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples:
             out.update(inference.in_loop(fly, task.new_expert, runners))
     out["agent_speedup_vs_expert_loop"] = (out["loop_expert_ms_median"]
                                            / out["loop_default_ms_median"])
-    out.update(_networks(result.policy, data, observations, threads, seed))
+    out.update(_networks(result.policy, train_samples, observations, threads, seed))
     out["threads"] = float(threads)
     out["load_avg_1min"] = float(load)
     return out
@@ -156,17 +156,20 @@ PREVIOUS_NETWORK = PolicyConfig(conv_channels=(16, 32, 32), encoder="dense",
                                 image_norm="dataset")
 
 
-def _networks(default: PolicyNet, data: Path, observations: list[Observation], threads: int,
+def _networks(default: PolicyNet, samples: int, observations: list[Observation], threads: int,
               seed: int, repeats: int = 3, calls: int = 1000) -> dict[str, float]:
     """The shipped network against :data:`PREVIOUS_NETWORK` in the same process, interleaved:
     training samples/s (one epoch of the same data, batch 32, ``threads`` threads, ``repeats``
     times each; median) and the batch-1 ONNX latency on the flight's observations (median of
-    ``repeats`` blocks of ``calls`` calls) [ms]; with their ratios."""
+    ``repeats`` blocks of ``calls`` calls) [ms]; with their ratios. Training reads ``samples``
+    synthetic rows from an HDF5 file, as the other training benchmarks do."""
     inputs = [inference._inputs_of(o) for o in observations]
     rates: dict[str, list[float]] = {"default": [], "previous": []}
     latency: dict[str, list[float]] = {"default": [], "previous": []}
     with tempfile.TemporaryDirectory(prefix="tubeaug-bench-") as tmp:
         root = Path(tmp)
+        data = write_dataset(root / "train.h5", samples=[
+            regression_samples(samples, seed, image_size=64)])
         torch.manual_seed(seed)
         previous = VisuomotorPolicy(PREVIOUS_NETWORK)  # untrained: latency needs no weights
         previous.fit_normalization(_stats_of(default))
