@@ -54,7 +54,6 @@ from tubeaug.envs.task import Task, TaskConfig, build_task
 from tubeaug.learning.augment import AugmentConfig, TubeLaw, tube_augment
 from tubeaug.learning.collect import collect
 from tubeaug.learning.inference import OnnxPolicy, export_onnx
-from tubeaug.learning.normalization import NormStats
 from tubeaug.learning.policy import PolicyConfig, PolicyNet, VisuomotorPolicy
 from tubeaug.learning.records import Demonstration
 from tubeaug.learning.store import write_dataset
@@ -172,7 +171,7 @@ def _networks(default: PolicyNet, samples: int, observations: list[Observation],
             regression_samples(samples, seed, image_size=64)])
         torch.manual_seed(seed)
         previous = VisuomotorPolicy(PREVIOUS_NETWORK)  # untrained: latency needs no weights
-        previous.fit_normalization(_stats_of(default))
+        previous.normalizer.load_state_dict(default.normalizer.state_dict())
         runners = {name: OnnxPolicy(export_onnx(p, root / f"{name}.onnx"))
                    for name, p in (("default", default), ("previous", previous))}
         old_threads = torch.get_num_threads()
@@ -204,19 +203,6 @@ def _networks(default: PolicyNet, samples: int, observations: list[Observation],
                                                   / out["network_default_onnx_ms_median"])
     return out
 
-
-def _stats_of(policy: PolicyNet) -> NormStats:
-    """The normalisation statistics held by ``policy``'s buffers (image: its scalar mean/std)."""
-    n = policy.normalizer
-
-    def arr(t: torch.Tensor) -> np.ndarray:
-        return t.detach().to(torch.float64).numpy().reshape(-1)
-
-    return NormStats(image_mean=float(n.image.mean), image_std=float(n.image.std),
-                     other_mean=arr(n.other.mean), other_std=arr(n.other.std),
-                     reference_mean=arr(n.reference.mean), reference_std=arr(n.reference.std),
-                     u_mean=arr(n.u.mean), u_std=arr(n.u.std), state_mean=arr(n.state.mean),
-                     state_std=arr(n.state.std), count=1)
 
 
 def _expert_and_augmentation(duration_s: float = 30.0, samples_per_step: int = 50

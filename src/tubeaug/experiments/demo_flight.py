@@ -145,9 +145,11 @@ def demonstration_images(cfg: DemoConfig | None = None, demo: DemoStates | None 
     evaluation inputs (the episode's reference, the expert's tube, the true world) of ``demo``
     (default: the expert's demonstration flown by :func:`fly_demonstration`)."""
     cfg = cfg if cfg is not None else DemoConfig()
+    world = build_world(cfg.world)
+    if not cfg.world.is_default:  # a misplaced mesh: refused before the flight and the SfM
+        require_flight_area_coverage(world)
     demo = demo if demo is not None else fly_demonstration(cfg)
     cam = cfg.camera()
-    world = build_world(cfg.world)
     with Renderer(world, cam, max_batch=64) as r:
         images = r.render_states(demo.x)
     flight = FlightImages(images=images, intrinsics=cam.intrinsics,
@@ -174,8 +176,6 @@ def reconstruct_demonstration(setup: ReconstructionSetup, demo: DemoConfig, out_
         index: which demonstration of ``dataset``.
     """
     cfg = dataclasses.replace(demo, imaging=setup.imaging)
-    if not cfg.world.is_default:  # a misplaced mesh: refused before the flight and the SfM
-        require_flight_area_coverage(build_world(cfg.world))
     stored = stored_demonstration(str(dataset), index, cfg) if dataset is not None else None
     flight, evaluation = demonstration_images(cfg, stored)
     return reconstruct(flight, setup.settings, out_dir, evaluation)
