@@ -180,6 +180,23 @@ def test_exported_metadata_round_trips(fold: bool, tmp_path: Path) -> None:
     assert meta["tubeaug.version"] == metadata.version("tubeaug")
 
 
+def test_per_image_standardisation_is_one_instance_norm_node(tmp_path: Path) -> None:
+    """The shipped per-image standardisation reaches ONNX as one InstanceNormalization node
+    (not the seven elementwise and reduction nodes of its formula), and equals the formula."""
+    import onnx
+
+    p = _policy(VisuomotorPolicy, SMALL, seed=3)
+    ops = [n.op_type for n in onnx.load(str(export_onnx(p, tmp_path / "p.onnx"))).graph.node]
+    assert ops.count("InstanceNormalization") == 1
+    assert not {"ReduceMean", "Sqrt", "Pow", "Div"} & set(ops)
+    x = torch.rand(4, 1, 32, 32) * 255
+    mean = x.mean(dim=(2, 3), keepdim=True)
+    var = ((x - mean) ** 2).mean(dim=(2, 3), keepdim=True)
+    assert p.standardize is not None
+    torch.testing.assert_close(p.standardize(x), (x - mean) / torch.sqrt(var + 1.0),
+                               rtol=1e-5, atol=1e-5)
+
+
 def test_previous_path_still_available_and_equal(tmp_path: Path) -> None:
     p = _policy(VisuomotorPolicy, SMALL, seed=2)
     new = OnnxPolicy(export_onnx(p, tmp_path / "new.onnx"))

@@ -81,12 +81,12 @@ class ImageStandardize(nn.Module):
         return F.conv2d(F.pad(x, (0, 0, r, r), mode="replicate"), self.column.to(x.dtype))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if self.mode == "local":
-            mean = self._local_mean(x)
-            var = (self._local_mean(x * x) - mean * mean).clamp_min(0.0)
-        else:
-            mean = x.mean(dim=(2, 3), keepdim=True)
-            var = ((x - mean) ** 2).mean(dim=(2, 3), keepdim=True)
+        if self.mode != "local":
+            # the same formula as one fused kernel, exported as ONNX InstanceNormalization (one
+            # node instead of seven: 7 % of the deployed policy's latency, docs/learning.md)
+            return F.instance_norm(x, eps=self.eps2)
+        mean = self._local_mean(x)
+        var = (self._local_mean(x * x) - mean * mean).clamp_min(0.0)
         return (x - mean) * torch.rsqrt(var + self.eps2)
 
 
