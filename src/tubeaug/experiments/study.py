@@ -50,6 +50,7 @@ from tubeaug.io import read_json, to_jsonable, write_json
 from tubeaug.learning.jitter import PhotometricJitter
 from tubeaug.learning.methods import MethodSpec
 from tubeaug.learning.policy import PolicyConfig, load_policy
+from tubeaug.learning.train_config import LR_SCHEDULES
 from tubeaug.machine import MachineInfo, available_cores
 from tubeaug.reconstruction.config import ReconstructionSetup
 from tubeaug.reconstruction.frames_folder import load_frame_renderer
@@ -91,6 +92,8 @@ class Condition:
             study's ``run.policy``), e.g. a candidate design beside the current one;
             ``input_blur_px`` above, when not 0, replaces its low-pass.
         epochs: training epochs of this condition (None: the study's ``run.train.epochs``).
+        lr_schedule: the learning-rate schedule of this condition (None: the study's
+            ``run.train.lr_schedule``), so a baseline can keep the schedule it was designed with.
         augment_views: with ``augment = "reconstruction"``: the tube samples' images from the
             GL renderer of its baked texture (``"mesh"``) or from the demonstration's own
             frames warped through its depth (``"frames"``, image-based rendering).
@@ -110,6 +113,7 @@ class Condition:
     trained_as: str | None = None
     policy: PolicyConfig | None = None
     epochs: int | None = None
+    lr_schedule: str | None = None
     augment_views: Literal["mesh", "frames"] = "mesh"
 
     def __post_init__(self) -> None:
@@ -127,9 +131,13 @@ class Condition:
                 "an evaluation-only condition needs both deploy_camera and trained_as")
         require(self.epochs is None or self.epochs >= 1, f"condition {self.name}.epochs",
                 f"must be >= 1, got {self.epochs}")
+        require(self.lr_schedule is None or self.lr_schedule in LR_SCHEDULES,
+                f"condition {self.name}.lr_schedule",
+                f"must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
         require(self.trained_as is None or (not self.fill_unseen and self.input_blur_px == 0
                                             and self.photometric is None
-                                            and self.policy is None and self.epochs is None),
+                                            and self.policy is None and self.epochs is None
+                                            and self.lr_schedule is None),
                 f"condition {self.name}.trained_as",
                 "an evaluation-only condition trains nothing: its remedies are those of the "
                 "condition it evaluates")
@@ -272,7 +280,8 @@ def run_study_task(task: StudyTask) -> StudyRecord:
                 policy=dataclasses.replace(policy, input_blur_px=c.input_blur_px
                                            or policy.input_blur_px),
                 train=dataclasses.replace(cfg.run.train, photometric=c.photometric,
-                                          epochs=c.epochs or cfg.run.train.epochs))
+                                          epochs=c.epochs or cfg.run.train.epochs,
+                                          lr_schedule=c.lr_schedule or cfg.run.train.lr_schedule))
             augment = _augment_renderer(cfg, c, augment_world, task.reconstruction)
             try:
                 training = run_method(
