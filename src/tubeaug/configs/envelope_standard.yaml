@@ -1,7 +1,9 @@
 # The robustness envelope at its default size: the expert and three policies trained by the
-# standard sweep (`tubeaug sweep --preset standard`, seed 0): VSA from one demonstration,
-# DR+DAgger and DAgger at the preset's demonstrations; only flown here. Six families, 29 levels,
-# 20 episodes each on the shared evaluation seeds (what a level means: docs/evaluation.md).
+# standard sweep (`tubeaug sweep --preset standard`, seed 0; `--methods vsa-100+bc dagger
+# dr+dagger` trains only these): VSA from one demonstration per round (2 rounds), DR+DAgger and
+# DAgger at the preset's demonstrations (40); only flown here. Six families, 29 levels, 20
+# episodes each on the shared evaluation seeds (what a level means: docs/evaluation.md).
+# Results: docs/results/envelope-standard/.
 # Repoint a policy with --policies.NAME PATH (a .pt/.onnx file or a run folder); other names
 # through --config FILE.
 preset: standard
