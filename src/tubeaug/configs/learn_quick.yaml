@@ -3,9 +3,11 @@
 # (320x240, the expert's estimated poses; SfM, stereo, TSDF, a 300-triangle textured mesh) ->
 # VSA-100+BC whose tube samples are rendered from the reconstruction -> plain BC on the same
 # demonstration beside it -> both evaluated in the TRUE room on 20 seeded episodes per domain.
-# The shipped network (per-image standardisation, pooled encoder) trained with random cameras
-# (train.photometric). Reduced relative to the paper's VSA protocol: 6 epochs instead of 50,
-# one round instead of 2, BC instead of DAgger; batch 32 as in the paper. Training uses both
+# The shipped network (per-image standardisation, three conv layers, the dense layer over the
+# last 8x8 map) trained with random cameras (train.photometric) and a cosine learning rate.
+# Reduced relative to the paper's VSA protocol: 16 epochs instead of 50 (the study's chosen
+# design trains 30: docs/results/reconstruction/; 16 is what fits the 5-minute budget), one
+# round instead of 2, BC instead of DAgger; batch 32 as in the paper. Training uses both
 # cores (the jobs run one after the other). Plain BC sees at least 30k samples. Cost on 2 CPU
 # cores and results: docs/results.md. The same job augmented from the true room instead:
 # --preset true_room.
@@ -21,7 +23,8 @@ run:
   eval_episodes: 20
   min_train_samples: 30000
   train:
-    epochs: 6
+    epochs: 16
+    lr_schedule: cosine
     batch_size: 32
     lr: 0.001
     threads: 2

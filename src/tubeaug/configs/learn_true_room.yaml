@@ -11,7 +11,8 @@ run:
   eval_episodes: 20
   min_train_samples: 30000
   train:
-    epochs: 6
+    epochs: 16
+    lr_schedule: cosine
     batch_size: 32
     lr: 0.001
     threads: 2

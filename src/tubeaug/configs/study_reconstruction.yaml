@@ -1,13 +1,14 @@
 # The reconstruction study (docs/results/reconstruction/): VSA-100+BC from ONE demonstration per
-# seed, 10 epochs at batch 32, 20 evaluation episodes per domain, 2 seeds; the chosen design
-# (series "chosen": the shipped network, each image standardised by its own statistics,
-# trained with random cameras) beside the previous design (series "current": the dataset-
-# normalised network of policy schema 1, no random cameras). Conditions: where the tube
-# samples' images come from (the true room; the seed's own reconstruction, its baked texture
-# or its demonstration frames warped through its depth; the true room with holes or a blurred
-# texture), the paper's setting (trained and deployed in the reconstruction), and deployment
-# cameras that differ photometrically (these re-evaluate the reconstruction-trained policies in
-# the true room). About 50 minutes on 2 CPU cores.
+# seed, batch 32, 20 evaluation episodes per domain, 2 seeds; the chosen design (series
+# "chosen": the shipped network, each image standardised by its own statistics, trained 30
+# epochs with a cosine learning rate and random cameras) beside the previous design (series
+# "current": the dataset-normalised network of policy schema 1, no random cameras, 10 epochs at
+# a constant rate). Conditions: where the tube samples' images come from (the true room; the
+# seed's own reconstruction, as baked or with its unseen pixels filled with random texture; the
+# true room with holes or a blurred texture), the paper's setting (trained and deployed in the
+# reconstruction), and deployment cameras that differ photometrically (these re-evaluate the
+# reconstruction-trained policies in the true room). About 90 minutes on 2 CPU cores (the
+# chosen design's 24 jobs took 68 minutes beside other work; the current design's 16 about 20).
 preset: reconstruction
 out: runs/study-reconstruction
 method: vsa-100+bc
@@ -20,10 +21,11 @@ run:
   train: {epochs: 10, batch_size: 32, threads: 1}
 conditions:
   # the chosen design
-  - &chosen {name: true room, family: reference, series: chosen, photometric: {p: 0.8}}
+  - &chosen {name: true room, family: reference, series: chosen, photometric: {p: 0.8},
+              epochs: 30, lr_schedule: cosine}
   - {<<: *chosen, name: reconstruction, family: reconstruction, augment: reconstruction}
-  - {<<: *chosen, name: reconstruction frames, family: reconstruction, level: 1,
-     augment: reconstruction, augment_views: frames}
+  - {<<: *chosen, name: "reconstruction, unseen filled", family: reconstruction, level: 1,
+     augment: reconstruction, fill_unseen: true}
   - {<<: *chosen, name: "reconstruction, deployed in it", family: paper setting,
      augment: reconstruction, deploy_in_reconstruction: true}
   - {<<: *chosen, name: holes 30%, family: "holes [area fraction]", level: 0.3,
