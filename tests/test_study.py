@@ -4,9 +4,11 @@ records, the table from the records."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
+import torch
 from helpers import short
 
 from tubeaug.cli import main
@@ -32,7 +34,7 @@ def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) ->
             Condition("true room", "reference"),
             Condition("holes 30%", "holes", 0.3, augment="degraded",
                       degrade=Degradation(holes=0.3, max_edge_m=1.0), input_blur_px=1.5,
-                      photometric=PhotometricJitter(p=1.0)),
+                      photometric=PhotometricJitter(p=1.0), lr_schedule="cosine"),
             Condition("dark camera", "camera gain", 0.5, deploy_camera=Photometric(gain=0.5),
                       trained_as="true room"),
         ))
@@ -67,6 +69,11 @@ def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) ->
     plain = load_policy(tmp_path / "study" / "true-room" / "seed_0" / "round_00" / "train"
                         / "policy.pt")
     assert plain.config.input_blur_px == 0.0
+    # the condition's learning-rate schedule reaches its trainer; the others keep the study's
+    for slug, schedule in (("holes-30", "cosine"), ("true-room", "constant")):
+        ckpt = torch.load(tmp_path / "study" / slug / "seed_0" / "round_00" / "train"
+                          / "checkpoint.pt", weights_only=False)
+        assert json.loads(ckpt["fingerprint"])["train"]["lr_schedule"] == schedule
     for r in records.values():
         assert r.evaluation[Domain.NOISE].policy.episodes == 2
     report = make_study_report(tmp_path / "study")
@@ -89,3 +96,11 @@ def test_an_evaluation_only_condition_cannot_carry_remedies() -> None:
     with pytest.raises(ConfigError, match="evaluation-only condition trains nothing"):
         Condition("dark", "camera gain", 0.5, deploy_camera=Photometric(gain=0.5),
                   trained_as="true room", input_blur_px=1.0)
+
+
+def test_a_condition_names_a_known_schedule_and_an_evaluation_only_one_none() -> None:
+    with pytest.raises(ConfigError, match="lr_schedule"):
+        Condition("fast", "reference", lr_schedule="linear")
+    with pytest.raises(ConfigError, match="evaluation-only condition trains nothing"):
+        Condition("dark", "camera gain", 0.5, deploy_camera=Photometric(gain=0.5),
+                  trained_as="true room", lr_schedule="cosine")
