@@ -56,7 +56,7 @@ from tubeaug.eval.evaluate import ExpertBaseline, evaluate_policy
 from tubeaug.eval.metrics import wilson_interval
 from tubeaug.eval.records import DomainMetrics
 from tubeaug.experiments.backends import LocalBackend
-from tubeaug.experiments.grid import GridDefinition, Job, run_grid
+from tubeaug.experiments.grid import Job, RecordFileGrid, run_grid
 from tubeaug.experiments.replay import policy_runner
 from tubeaug.experiments.rounds import round_dir
 from tubeaug.io import read_json, to_jsonable, write_json
@@ -434,9 +434,10 @@ def _merge(stored: EnvelopeConfig, now: EnvelopeConfig) -> EnvelopeConfig:
                                levels=EnvelopeLevels(**levels))
 
 
-class EnvelopeGrid(GridDefinition[EnvelopeTask]):
+class EnvelopeGrid(RecordFileGrid[EnvelopeTask]):
     """The envelope as a job definition (see the module docstring)."""
 
+    record_type = EnvelopeRecord
     kind = "envelope"
     growable = ("policies", "families", *(f"families.{f}.levels" for f in FAMILIES))
 
@@ -485,19 +486,8 @@ class EnvelopeGrid(GridDefinition[EnvelopeTask]):
     def function(self) -> Callable[[EnvelopeTask], EnvelopeRecord]:
         return run_envelope_task
 
-    def _path(self, job: Job[EnvelopeTask]) -> Path:
+    def record_path(self, job: Job[EnvelopeTask]) -> Path:
         return self.cfg.record_path(job.task.method, job.task.family, job.task.level)
-
-    def is_finished(self, job: Job[EnvelopeTask]) -> bool:
-        try:
-            read_json(self._path(job), EnvelopeRecord)
-        except ConfigError:  # missing or unreadable: run it (again)
-            return False
-        return True
-
-    def store(self, job: Job[EnvelopeTask], result: EnvelopeRecord) -> bool:
-        write_json(self._path(job), result)
-        return True
 
     def describe(self, job: Job[EnvelopeTask], result: EnvelopeRecord) -> str:
         rate, lo, hi = result.success

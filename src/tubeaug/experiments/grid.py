@@ -46,7 +46,7 @@ from typing import Any, ClassVar, Generic, TypeVar
 
 from tubeaug.errors import ConfigError
 from tubeaug.experiments.backends import Backend, LocalBackend
-from tubeaug.io import write_json
+from tubeaug.io import read_json, write_json
 from tubeaug.machine import MachineInfo, available_cores
 
 T = TypeVar("T")
@@ -180,6 +180,28 @@ class GridDefinition(ABC, Generic[T]):
     def backend(self, n_tasks: int) -> Backend:
         """Where the jobs run (default: a local process pool of all cores)."""
         return LocalBackend(min(available_cores(), max(1, n_tasks)))
+
+
+class RecordFileGrid(GridDefinition[T]):
+    """A grid whose every job writes one JSON record file: finished = the file reads back as a
+    ``record_type``; storing writes it atomically (through :func:`tubeaug.io.write_json`)."""
+
+    record_type: ClassVar[type]
+
+    @abstractmethod
+    def record_path(self, job: Job[T]) -> Path:
+        """Where the job's record lies."""
+
+    def is_finished(self, job: Job[T]) -> bool:
+        try:
+            read_json(self.record_path(job), self.record_type)
+        except ConfigError:  # missing or unreadable: run it (again)
+            return False
+        return True
+
+    def store(self, job: Job[T], result: Any) -> bool:
+        write_json(self.record_path(job), result)
+        return True
 
 
 def _holder(kind: str) -> str:

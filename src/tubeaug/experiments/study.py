@@ -32,12 +32,12 @@ from pathlib import Path
 from typing import Any, Literal
 
 from tubeaug.envs.task import TaskConfig, build_task
-from tubeaug.errors import ConfigError, require
+from tubeaug.errors import require
 from tubeaug.eval.evaluate import ExpertBaseline, evaluate_policy
 from tubeaug.eval.records import PolicyEvaluation
 from tubeaug.experiments.backends import LocalBackend
 from tubeaug.experiments.demo_flight import DemoConfig, reconstruct_demonstration
-from tubeaug.experiments.grid import GridDefinition, Job, run_grid
+from tubeaug.experiments.grid import Job, RecordFileGrid, run_grid
 from tubeaug.experiments.rounds import (
     RoundRecord,
     RunConfig,
@@ -328,9 +328,10 @@ def _protocol(cfg: StudyConfig) -> dict[str, Any]:
     return data
 
 
-class StudyGrid(GridDefinition[StudyTask]):
+class StudyGrid(RecordFileGrid[StudyTask]):
     """The study as a job definition (see the module docstring)."""
 
+    record_type = StudyRecord
     kind = "study"
     growable = ("conditions",)
 
@@ -391,19 +392,8 @@ class StudyGrid(GridDefinition[StudyTask]):
     def function(self) -> Callable[[StudyTask], StudyRecord]:
         return run_study_task
 
-    def _path(self, job: Job[StudyTask]) -> Path:
+    def record_path(self, job: Job[StudyTask]) -> Path:
         return _record_path(self.cfg, self.cfg.condition(job.task.condition), job.task.seed)
-
-    def is_finished(self, job: Job[StudyTask]) -> bool:
-        try:
-            read_json(self._path(job), StudyRecord)
-        except ConfigError:  # missing or unreadable: run it (again)
-            return False
-        return True
-
-    def store(self, job: Job[StudyTask], result: StudyRecord) -> bool:
-        write_json(self._path(job), result)
-        return True
 
     def describe(self, job: Job[StudyTask], result: StudyRecord) -> str:
         ev = result.evaluation
