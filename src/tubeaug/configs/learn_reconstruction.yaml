@@ -1,7 +1,8 @@
 # The paper's whole chain with the comparison beside it: the quick main job's chain (one
 # demonstration -> its own reconstruction -> VSA-100+BC augmented from it -> evaluation in the
-# TRUE room) at the reconstruction study's chosen training (30 epochs, cosine learning rate), and the same method augmented from the true room (compare_true_room),
-# so the table shows what the reconstruction costs. About 15 minutes on 2 CPU cores.
+# TRUE room) at the reconstruction study's chosen training (30 epochs, cosine learning rate),
+# and the same method augmented from the true room (compare_true_room), so the table shows what
+# the reconstruction costs. About 15 minutes on 2 CPU cores (estimated, not timed).
 preset: reconstruction
 methods: [vsa-100+bc]
 seed: 0
