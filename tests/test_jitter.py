@@ -1,15 +1,18 @@
 """Photometric training augmentation: off is the identity, the draws stay in their ranges, the
 same seed gives the same images, each image is the deployment camera's model with its drawn
-parameters, and a policy trains with it."""
+parameters, a region gain is a smooth field in its range, and a policy trains with it."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 
-from tubeaug.learning.jitter import PhotometricJitter
+from tubeaug.errors import ConfigError
+from tubeaug.learning.jitter import PhotometricJitter, RegionGain
 from tubeaug.learning.policy import PolicyConfig, VisuomotorPolicy
 from tubeaug.learning.store import write_dataset
 from tubeaug.learning.synthetic import regression_samples
@@ -63,3 +66,30 @@ def test_a_policy_trains_with_jitter_and_resumes_to_the_same_weights(tmp_path: P
     for (ka, va), (kb, vb) in zip(a.policy.state_dict().items(), b.policy.state_dict().items(),
                                   strict=True):
         assert ka == kb and torch.equal(va, vb)
+
+
+def test_region_gain_is_a_smooth_field_in_its_range_drawn_after_the_camera() -> None:
+    regions = RegionGain(gain=(0.5, 2.0), cells=3)
+    plain = PhotometricJitter(p=1.0, gain=(1.0, 1.0), gamma=(1.0, 1.0), offset=(0.0, 0.0),
+                              blur_px=0.0, noise=0.0)
+    jit = dataclasses.replace(plain, regions=regions)
+    images = torch.full((8, 1, 32, 32), 100, dtype=torch.uint8)
+    draws = jit.sample(8, torch.Generator().manual_seed(3), (32, 32))
+    before = plain.sample(8, torch.Generator().manual_seed(3))
+    # the camera's own draws are unchanged by the field (it is drawn after them)
+    assert torch.equal(draws.gamma, before.gamma) and torch.equal(draws.offset, before.offset)
+    field = draws.gain
+    assert field.shape == (8, 1, 32, 32)
+    assert field.min() >= 0.5 - 1e-6 and field.max() <= 2.0 + 1e-6
+    assert (field.amax(dim=(2, 3)) / field.amin(dim=(2, 3))).min() > 1.05  # it varies
+    # smooth: neighbouring pixels differ by at most the largest cell step over 15.5 pixels
+    assert (field[..., 1:] / field[..., :-1]).max() < 4.0 ** (1 / 15.5) + 1e-5
+    out = jit.apply(images, torch.Generator().manual_seed(3))
+    assert torch.equal(out, (100.0 * field).round().clamp(0, 255).to(torch.uint8))
+
+
+def test_region_gain_refuses_an_empty_range_and_a_single_cell() -> None:
+    with pytest.raises(ConfigError, match="jitter.regions.gain"):
+        RegionGain(gain=(0.0, 1.0))
+    with pytest.raises(ConfigError, match="jitter.regions.cells"):
+        RegionGain(cells=1)

@@ -21,6 +21,41 @@ from tubeaug.vision.camera.photometric import through_camera
 
 
 @dataclass(frozen=True)
+class RegionGain:
+    """A smooth random gain field over each jittered image: a ``cells`` x ``cells`` grid of
+    independent factors, log-uniform in ``gain``, interpolated bilinearly across the image.
+
+    A reconstruction's texture is baked from a blend of views: one wall comes out darker, a
+    corner brighter, than the camera sees it. A single gain per image (which per-image
+    standardisation removes anyway) cannot imitate that; a field that varies across the image
+    can. Drawn in image space, so it is not tied to a surface from one view to the next.
+
+    Attributes:
+        gain: (low, high) factor of each cell.
+        cells: side of the grid of independent cells (>= 2: one cell is a global gain).
+    """
+
+    gain: tuple[float, float] = (0.75, 1.33)
+    cells: int = 3
+
+    def __post_init__(self) -> None:
+        lo, hi = self.gain
+        require(0 < lo <= hi, "jitter.regions.gain",
+                f"needs 0 < low <= high, got {self.gain}")
+        require(self.cells >= 2, "jitter.regions.cells",
+                f"needs at least a 2 x 2 grid, got {self.cells}")
+
+    def field(self, on: torch.Tensor, size: tuple[int, int],
+              generator: torch.Generator) -> torch.Tensor:
+        """(B, 1, H, W) factors: the field where ``on`` (B, 1, 1, 1) is 1, else 1."""
+        b = on.shape[0]
+        lo, hi = (float(torch.log(torch.tensor(v))) for v in self.gain)
+        cells = lo + (hi - lo) * torch.rand(b, 1, self.cells, self.cells, generator=generator)
+        log_field = F.interpolate(cells, size=size, mode="bilinear", align_corners=True)
+        return torch.exp(on * log_field)
+
+
+@dataclass(frozen=True)
 class PhotometricJitter:
     """Ranges of the random camera (uniform draws per image).
 
@@ -31,6 +66,9 @@ class PhotometricJitter:
         offset: (low, high) added grey levels.
         blur_px: sigma of the blur applied to half of the jittered images [px].
         noise: largest standard deviation of the additive noise [grey levels].
+        regions: a smooth gain field across each jittered image on top of its camera
+            (:class:`RegionGain`; None: one gain per image). Its draws follow the others, so
+            a jitter without it draws exactly what it did before it existed.
     """
 
     p: float = 0.8
@@ -39,6 +77,7 @@ class PhotometricJitter:
     offset: tuple[float, float] = (-15.0, 15.0)
     blur_px: float = 1.0
     noise: float = 6.0
+    regions: RegionGain | None = None
 
     def __post_init__(self) -> None:
         require(0 <= self.p <= 1, "jitter.p", f"is a fraction, got {self.p}")
@@ -50,8 +89,10 @@ class PhotometricJitter:
         require(self.blur_px >= 0 and self.noise >= 0, "jitter.blur_px",
                 "blur and noise must be >= 0")
 
-    def sample(self, b: int, generator: torch.Generator) -> CameraDraws:
-        """The cameras of a batch of ``b`` images, drawn from ``generator`` in a fixed order."""
+    def sample(self, b: int, generator: torch.Generator,
+               size: tuple[int, int] | None = None) -> CameraDraws:
+        """The cameras of a batch of ``b`` images, drawn from ``generator`` in a fixed order;
+        ``size`` (H, W): the images' (needed with ``regions``, whose gain is then (B, 1, H, W))."""
 
         def uniform(lo: float, hi: float) -> torch.Tensor:
             return lo + (hi - lo) * torch.rand(b, 1, 1, 1, generator=generator)
@@ -63,11 +104,15 @@ class PhotometricJitter:
         blurred = (on * (torch.rand(b, 1, 1, 1, generator=generator) < 0.5).to(torch.float32)
                    if self.blur_px > 0 else None)
         noise = on * uniform(0.0, self.noise) if self.noise > 0 else None
+        if self.regions is not None:
+            require(size is not None, "jitter.regions", "needs the images' size")
+            assert size is not None
+            gain = gain * self.regions.field(on, size, generator)
         return CameraDraws(gain, gamma, offset, blurred, noise)
 
     def apply(self, images: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
         """``images`` (B, 1, H, W) uint8 through random cameras (a new uint8 tensor)."""
-        draws = self.sample(images.shape[0], generator)
+        draws = self.sample(images.shape[0], generator, tuple(images.shape[-2:]))
         return through_camera(images, draws.gain, draws.gamma, draws.offset,
                               _TorchOps(self.blur_px, draws, generator))
 
@@ -77,7 +122,8 @@ class CameraDraws:
     """The random cameras of one batch, one per image; each tensor (B, 1, 1, 1) float32.
 
     Attributes:
-        gain: factor on the normalised intensity (1 where the image is not jittered).
+        gain: factor on the normalised intensity (1 where the image is not jittered); with a
+            region gain (B, 1, H, W).
         gamma: exponent of the normalised intensity (1 where not jittered).
         offset: added grey levels (0 where not jittered).
         blurred: 1 where the image is blurred, else 0; None when the jitter has no blur.
