@@ -175,6 +175,14 @@ def test_differences_name_each_path_and_growable_mappings_may_gain_keys() -> Non
     assert differences(a, b, ("conditions",)) == ["run.epochs (2 there, 3 now)"]
 
 
+def test_an_option_added_later_and_off_is_not_a_difference() -> None:
+    stored = {"run": {"photometric": {"p": 0.8}}}
+    assert differences(stored, {"run": {"photometric": {"p": 0.8, "regions": None}}}) == []
+    on = {"run": {"photometric": {"p": 0.8, "regions": {"cells": 3}}}}
+    assert differences(stored, on) == [
+        "run.photometric.regions (None there, {'cells': 3} now)"]
+
+
 HOLDER = """\
 import sys, time
 from pathlib import Path
