@@ -23,7 +23,10 @@ def test_network_comparison_reports_both_networks() -> None:
                        image=rng.integers(0, 256, (1, 64, 64), dtype=np.uint8),
                        state=rng.normal(size=8)) for i in range(4)]
     out = _networks(shipped, 64, obs, threads=1, seed=0, repeats=1, calls=5)
-    assert PREVIOUS_NETWORK.image_norm == "dataset" and shipped.config.image_norm == "per_image"
+    # the previously shipped network: the same layers without the 1 x 1 bottleneck
+    assert PREVIOUS_NETWORK.conv_channels == (16, 32, 32)
+    assert shipped.config.conv_channels == (16, 32, 32, 16)
+    assert PREVIOUS_NETWORK.image_norm == shipped.config.image_norm == "per_image"
     for name in ("default", "previous"):
         assert out[f"network_{name}_train_samples_per_s"] > 0
         assert out[f"network_{name}_onnx_ms_median"] > 0

@@ -2,7 +2,7 @@
 III), and training throughput at batch 32, measured in one process.
 
 - ``inference``: :func:`tubeaug.bench.inference.measure` of the trained default visuomotor
-  policy (~0.48 M parameters, 64x64 images): every candidate runner's latency (median, p99, ...)
+  policy (~0.29 M parameters, 64x64 images): every candidate runner's latency (median, p99, ...)
   and max action error against torch, timed interleaved with the expert replaying a recorded
   flight; the flight's rendered observations are the timed inputs, and with synthetic samples
   the inputs of the error check;
@@ -25,8 +25,8 @@ III), and training throughput at batch 32, measured in one process.
   HDF5 file read by :func:`tubeaug.learning.trainer.train`'s loader), interleaved in one run
   (``train_*`` keys: all of its numbers, the phase profile included);
 - ``network_{default,previous}_train_samples_per_s`` and
-  ``network_{default,previous}_onnx_ms_median``: the shipped network against the previous
-  schema's (:data:`PREVIOUS_NETWORK`) in the same run, interleaved (training at batch 32 on
+  ``network_{default,previous}_onnx_ms_median``: the shipped network against the previously
+  shipped one (:data:`PREVIOUS_NETWORK`) in the same run, interleaved (training at batch 32 on
   ``threads`` threads; batch-1 ONNX latency on the flight's observations), with
   ``network_train_speedup_vs_previous`` and
   ``network_latency_speedup_vs_previous``;
@@ -148,11 +148,11 @@ def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples:
     return out
 
 
-#: The visuomotor network of the previous schema (dense encoder over the whole last feature
-#: map, one mean/std of the training images, conv channels 16-32-32), benchmarked beside the
-#: shipped default in every run.
-PREVIOUS_NETWORK = PolicyConfig(conv_channels=(16, 32, 32), encoder="dense",
-                                image_norm="dataset")
+#: The previously shipped visuomotor network (each image standardised by its own statistics,
+#: conv channels 16-32-32 without the 1 x 1 bottleneck, the whole 32 x 8 x 8 map flattened into
+#: the first dense layer), benchmarked beside the shipped default in every run.
+PREVIOUS_NETWORK = PolicyConfig(conv_channels=(16, 32, 32), conv_kernels=(5, 3, 3),
+                                conv_strides=(2, 2, 2), encoder="dense", image_norm="per_image")
 
 
 def _networks(default: PolicyNet, samples: int, observations: list[Observation], threads: int,

@@ -1,6 +1,6 @@
 """Training throughput: the fast path against the previous one (fp32, batch 32), in one run.
 
-Every configuration trains the default visuomotor policy (~0.48 M parameters, 64x64 images)
+Every configuration trains the default visuomotor policy (~0.29 M parameters, 64x64 images)
 through :func:`tubeaug.learning.trainer.train` on the same HDF5 file (written with
 :func:`tubeaug.learning.store.write_dataset` from :func:`~tubeaug.learning.synthetic.
 regression_samples`), one epoch per timed block, so the numbers include the real data path.

@@ -3,12 +3,13 @@
 # (320x240, the expert's estimated poses; SfM, stereo, TSDF, a 300-triangle textured mesh) ->
 # VSA-100+BC whose tube samples are rendered from the reconstruction -> plain BC on the same
 # demonstration beside it -> both evaluated in the TRUE room on 20 seeded episodes per domain.
-# The shipped network (per-image standardisation, three conv layers, the dense layer over the
-# last 8x8 map) trained with random cameras (train.photometric) and a cosine learning rate.
-# Reduced relative to the paper's VSA protocol: 16 epochs instead of 50 (the study's chosen
-# design trains 30: docs/results/reconstruction/; 16 is what fits the 5-minute budget), one
-# round instead of 2, BC instead of DAgger; batch 32 as in the paper. Training uses both
-# cores (the jobs run one after the other). Plain BC sees at least 30k samples. Cost on 2 CPU
+# The shipped network (per-image standardisation, three conv layers and a 1x1 bottleneck to 16
+# channels, the dense layer over the last 8x8 map) trained with random cameras
+# (train.photometric) and a cosine learning rate. Reduced relative to the paper's VSA protocol:
+# 16 epochs instead of 50 (the study's chosen design, docs/results/reconstruction/, trains
+# VSA-300 for 10 epochs, about twice these gradient steps; 16 epochs of VSA-100 is what fits
+# the 5-minute budget), one round instead of 2, BC instead of DAgger; batch 32 as in the paper.
+# Training uses both cores (the jobs run one after the other). Plain BC sees at least 30k samples. Cost on 2 CPU
 # cores and results: docs/results.md. The same job augmented from the true room instead:
 # --preset true_room.
 preset: quick

@@ -2,7 +2,9 @@
 
 :class:`VisuomotorPolicy`: image (1, 64, 64) -> each image standardised by its own mean and
 std (invariant to the camera's gain and offset; schema-1 files hold the dataset normalisation)
--> three strided conv layers (16, 32, 32 channels) -> the last 8 x 8 map flattened (or
+-> three strided conv layers (16, 32, 32 channels) and a 1 x 1 conv layer down to 16 channels
+(a bottleneck: the first dense layer's weights halve, every cell of the map kept) -> the
+last 8 x 8 map flattened (or
 average-pooled to a coarser grid, ``encoder="pooled"``, or spatial-softmax keypoints),
 concatenated with the reference window X_des_t (N+1, 8, world frame, absolute: the policy never
 sees its position, so the window cannot be made relative to it) and o_other (5) -> fully
@@ -60,7 +62,9 @@ class PolicyConfig:
 
     Attributes:
         image_size: side of the square grayscale image [px].
-        conv_channels: output channels of each conv layer (the paper uses three layers).
+        conv_channels: output channels of each conv layer (the paper uses three layers; the
+            default adds a fourth, 1 x 1 at stride 1, that maps 32 channels to 16 before the
+            dense layer: ``docs/learning.md``, "Speed").
         conv_kernels: square kernel size of each conv layer (padding keeps "same" centring).
         conv_strides: stride of each conv layer.
         hidden: widths of the fully connected layers after the concatenation.
@@ -92,9 +96,9 @@ class PolicyConfig:
     """
 
     image_size: int = 64
-    conv_channels: tuple[int, ...] = (16, 32, 32)
-    conv_kernels: tuple[int, ...] = (5, 3, 3)
-    conv_strides: tuple[int, ...] = (2, 2, 2)
+    conv_channels: tuple[int, ...] = (16, 32, 32, 16)
+    conv_kernels: tuple[int, ...] = (5, 3, 3, 1)
+    conv_strides: tuple[int, ...] = (2, 2, 2, 1)
     hidden: tuple[int, ...] = (192, 128)
     window: int = 31
     u_lower: tuple[float, ...] = field(default_factory=lambda: _U_LOWER)
