@@ -34,7 +34,8 @@ def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) ->
             Condition("true room", "reference"),
             Condition("holes 30%", "holes", 0.3, augment="degraded",
                       degrade=Degradation(holes=0.3, max_edge_m=1.0), input_blur_px=1.5,
-                      photometric=PhotometricJitter(p=1.0), lr_schedule="cosine"),
+                      photometric=PhotometricJitter(p=1.0), lr_schedule="cosine",
+                      method="vsa-3+bc"),
             Condition("dark camera", "camera gain", 0.5, deploy_camera=Photometric(gain=0.5),
                       trained_as="true room"),
         ))
@@ -74,6 +75,11 @@ def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) ->
         ckpt = torch.load(tmp_path / "study" / slug / "seed_0" / "round_00" / "train"
                           / "checkpoint.pt", weights_only=False)
         assert json.loads(ckpt["fingerprint"])["train"]["lr_schedule"] == schedule
+    # the condition's own method (3 tube samples per step) against the study's (2)
+    holes_run, plain_run = records["holes 30%"].training, records["true room"].training
+    assert holes_run is not None and plain_run is not None
+    assert holes_run.method == "vsa-3+bc" and plain_run.method == "vsa-2+bc"
+    assert 2 * holes_run.samples == 3 * plain_run.samples > 0
     for r in records.values():
         assert r.evaluation[Domain.NOISE].policy.episodes == 2
     report = make_study_report(tmp_path / "study")
@@ -104,3 +110,11 @@ def test_a_condition_names_a_known_schedule_and_an_evaluation_only_one_none() ->
     with pytest.raises(ConfigError, match="evaluation-only condition trains nothing"):
         Condition("dark", "camera gain", 0.5, deploy_camera=Photometric(gain=0.5),
                   trained_as="true room", lr_schedule="cosine")
+
+
+def test_a_condition_method_is_an_augmented_visuomotor_one_and_not_on_an_evaluation() -> None:
+    with pytest.raises(ConfigError, match="fast.method"):
+        Condition("fast", "reference", method="bc")
+    with pytest.raises(ConfigError, match="evaluation-only condition trains nothing"):
+        Condition("dark", "camera gain", 0.5, deploy_camera=Photometric(gain=0.5),
+                  trained_as="true room", method="vsa-3+bc")

@@ -67,6 +67,12 @@ MESH_DIR = "reconstructions"  # out/reconstructions/seed_<s>: each seed's recons
 AUGMENT_SOURCES = ("true", "reconstruction", "degraded")
 
 
+def _require_augmented_visuomotor(method: str, where: str) -> None:
+    spec = MethodSpec.parse(method)
+    require(spec.uses_images and spec.augments, where,
+            f"must be a tube-augmented visuomotor method (vsa-S+...), got {method!r}")
+
+
 @dataclass(frozen=True)
 class Condition:
     """One condition of the study.
@@ -91,6 +97,8 @@ class Condition:
         policy: the policy's architecture and input processing for this condition (None: the
             study's ``run.policy``), e.g. a candidate design beside the current one;
             ``input_blur_px`` above, when not 0, replaces its low-pass.
+        method: the trained method of this condition (None: the study's ``method``), e.g. a
+            design with more tube samples beside a baseline that keeps its own.
         epochs: training epochs of this condition (None: the study's ``run.train.epochs``).
         lr_schedule: the learning-rate schedule of this condition (None: the study's
             ``run.train.lr_schedule``), so a baseline can keep the schedule it was designed with.
@@ -112,6 +120,7 @@ class Condition:
     deploy_camera: Photometric | None = None
     trained_as: str | None = None
     policy: PolicyConfig | None = None
+    method: str | None = None
     epochs: int | None = None
     lr_schedule: str | None = None
     augment_views: Literal["mesh", "frames"] = "mesh"
@@ -129,6 +138,8 @@ class Condition:
         require((self.deploy_camera is None) == (self.trained_as is None),
                 f"condition {self.name}.trained_as",
                 "an evaluation-only condition needs both deploy_camera and trained_as")
+        if self.method is not None:
+            _require_augmented_visuomotor(self.method, f"condition {self.name}.method")
         require(self.epochs is None or self.epochs >= 1, f"condition {self.name}.epochs",
                 f"must be >= 1, got {self.epochs}")
         require(self.lr_schedule is None or self.lr_schedule in LR_SCHEDULES,
@@ -137,6 +148,7 @@ class Condition:
         require(self.trained_as is None or (not self.fill_unseen and self.input_blur_px == 0
                                             and self.photometric is None
                                             and self.policy is None and self.epochs is None
+                                            and self.method is None
                                             and self.lr_schedule is None),
                 f"condition {self.name}.trained_as",
                 "an evaluation-only condition trains nothing: its remedies are those of the "
@@ -182,9 +194,7 @@ class StudyConfig:
     workers: int | None = None
 
     def __post_init__(self) -> None:
-        spec = MethodSpec.parse(self.method)
-        require(spec.uses_images and spec.augments, "method",
-                f"must be a tube-augmented visuomotor method (vsa-S+...), got {self.method!r}")
+        _require_augmented_visuomotor(self.method, "method")
         names = [c.name for c in self.conditions]
         require(len(set(names)) == len(names), "conditions", f"names repeat: {names}")
         slugs = [c.slug for c in self.conditions]
@@ -265,10 +275,10 @@ def run_study_task(task: StudyTask) -> StudyRecord:
     """Train (or re-evaluate) one (condition, seed); returns its record (the grid writes it)."""
     t0 = time.perf_counter()
     cfg, c = task.config, task.config.condition(task.condition)
-    spec = MethodSpec.parse(cfg.method)
     tsk = build_task(cfg.task)
     baseline = ExpertBaseline(tsk, cfg.run.eval_episodes)
     source = cfg.condition(c.trained_as) if c.trained_as is not None else c
+    spec = MethodSpec.parse(source.method or cfg.method)
     deploy_world, augment_world = _worlds(cfg, source, task.reconstruction)
     run_dir = Path(cfg.out) / source.slug / f"seed_{task.seed}"
     with Renderer(deploy_world, cfg.camera) as deploy:

@@ -202,7 +202,8 @@ def make_study_report(out: Path) -> Path:
     report = "\n".join([
         "# The reconstruction study", "",
         f"Method `{cfg.method}` from one demonstration per seed; seeds "
-        f"{', '.join(map(str, cfg.seeds))}; {cfg.run.train.epochs} epochs; "
+        f"{', '.join(map(str, cfg.seeds))}; {cfg.run.train.epochs} epochs"
+        f"{_own_training(cfg)}; "
         f"{cfg.run.eval_episodes} evaluation episodes per domain on seeds shared with the "
         "expert. Success in % over every seed's episodes with its 95 % Wilson interval "
         "(episodes treated as independent, so the seed-to-seed spread of training is not in "
@@ -237,3 +238,11 @@ def archive_study(out: Path, dest: Path) -> Path:
               for name in RECONSTRUCTION_FILES]
     copy_records(out, dest, names)
     return make_study_report(dest)
+
+
+def _own_training(cfg: StudyConfig) -> str:
+    """The trained conditions whose method or epochs are their own, as a clause ('' if none)."""
+    own = [f"{c.name}: {c.method or cfg.method}, {c.epochs or cfg.run.train.epochs} epochs"
+           for c in cfg.conditions
+           if c.trains and (c.method is not None or c.epochs is not None)]
+    return f" (conditions of their own: {'; '.join(own)})" if own else ""
