@@ -1,14 +1,17 @@
-# The reconstruction study (docs/results/reconstruction/): VSA-100+BC from ONE demonstration per
+# The reconstruction study (docs/results/reconstruction/): a policy from ONE demonstration per
 # seed, batch 32, 20 evaluation episodes per domain, 2 seeds; the chosen design (series
-# "chosen": the shipped network, each image standardised by its own statistics, trained 30
+# "chosen": VSA-300+BC, 300 tube samples per demonstration step, on the shipped network with its
+# 1 x 1 bottleneck to 16 channels, each image standardised by its own statistics, trained 10
 # epochs with a cosine learning rate and random cameras) beside the previous design (series
-# "current": the dataset-normalised network of policy schema 1, no random cameras, 10 epochs at
-# a constant rate). Conditions: where the tube samples' images come from (the true room; the
-# seed's own reconstruction, as baked or with its unseen pixels filled with random texture; the
-# true room with holes or a blurred texture), the paper's setting (trained and deployed in the
-# reconstruction), and deployment cameras that differ photometrically (these re-evaluate the
-# reconstruction-trained policies in the true room). About 90 minutes on 2 CPU cores (the
-# chosen design's 24 jobs took 68 minutes beside other work; the current design's 16 about 20).
+# "current": VSA-100+BC on the dataset-normalised 16-32-32 network of policy schema 1, no random
+# cameras, 10 epochs at a constant rate). Both networks are spelled out, so the study keeps its
+# meaning when the shipped default changes. Conditions: where the tube samples' images come from
+# (the seed's own reconstruction; the true room; the true room with holes or a blurred
+# texture), the paper's setting (trained and deployed in the reconstruction), and deployment
+# cameras that differ photometrically (these re-evaluate the reconstruction-trained policies in
+# the true room). About 80 minutes on 2 CPU cores (the chosen design's 22 jobs about 60, the
+# current design's 16 about 20). The candidates this design was chosen from, each a study
+# archive: docs/results/network-candidates/.
 preset: reconstruction
 out: runs/study-reconstruction
 method: vsa-100+bc
@@ -19,13 +22,14 @@ run:
   demos_per_round: 1
   eval_episodes: 20
   train: {epochs: 10, batch_size: 32, threads: 1}
+  policy: {conv_channels: [16, 32, 32, 16], conv_kernels: [5, 3, 3, 1],
+           conv_strides: [2, 2, 2, 1]}
 conditions:
   # the chosen design
-  - &chosen {name: true room, family: reference, series: chosen, photometric: {p: 0.8},
-              epochs: 30, lr_schedule: cosine}
-  - {<<: *chosen, name: reconstruction, family: reconstruction, augment: reconstruction}
-  - {<<: *chosen, name: "reconstruction, unseen filled", family: reconstruction, level: 1,
-     augment: reconstruction, fill_unseen: true}
+  - &chosen {name: reconstruction, family: reconstruction, augment: reconstruction,
+              series: chosen, photometric: {p: 0.8}, method: vsa-300+bc, epochs: 10,
+              lr_schedule: cosine}
+  - {<<: *chosen, name: true room, family: reference, augment: "true"}
   - {<<: *chosen, name: "reconstruction, deployed in it", family: paper setting,
      augment: reconstruction, deploy_in_reconstruction: true}
   - {<<: *chosen, name: holes 30%, family: "holes [area fraction]", level: 0.3,
@@ -34,7 +38,8 @@ conditions:
      augment: degraded, degrade: {blur_m: 0.08}}
   # the previous design, as the baseline
   - &current {name: true room (current), family: reference, series: current,
-              policy: {encoder: dense, image_norm: dataset}}
+              policy: {conv_channels: [16, 32, 32], conv_kernels: [5, 3, 3], conv_strides: [2, 2, 2],
+                       encoder: dense, image_norm: dataset}}
   - {<<: *current, name: reconstruction (current), family: reconstruction,
      augment: reconstruction}
   # deployment cameras: the reconstruction-trained policies, flown in the true room
