@@ -112,7 +112,7 @@ class PhotometricJitter:
 
     def apply(self, images: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
         """``images`` (B, 1, H, W) uint8 through random cameras (a new uint8 tensor)."""
-        draws = self.sample(images.shape[0], generator, tuple(images.shape[-2:]))
+        draws = self.sample(images.shape[0], generator, (images.shape[-2], images.shape[-1]))
         return through_camera(images, draws.gain, draws.gamma, draws.offset,
                               _TorchOps(self.blur_px, draws, generator))
 
