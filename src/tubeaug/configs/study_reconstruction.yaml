@@ -6,12 +6,14 @@
 # "current": VSA-100+BC on the dataset-normalised 16-32-32 network of policy schema 1, no random
 # cameras, 10 epochs at a constant rate). Both networks are spelled out, so the study keeps its
 # meaning when the shipped default changes. Conditions: where the tube samples' images come from
-# (the seed's own reconstruction; the true room; the true room with holes or a blurred
-# texture), the paper's setting (trained and deployed in the reconstruction), and deployment
-# cameras that differ photometrically (these re-evaluate the reconstruction-trained policies in
-# the true room). About 80 minutes on 2 CPU cores (the chosen design's 22 jobs about 60, the
-# current design's 16 about 20). The candidates this design was chosen from, each a study
-# archive: docs/results/network-candidates/.
+# (the seed's own reconstruction; the true room), the paper's setting (trained and deployed in
+# the reconstruction), and deployment cameras that differ photometrically (these re-evaluate
+# the reconstruction-trained policies in the true room). The true room with holes or a blurred
+# texture as the tube samples' world (`augment: degraded`) was measured with the previous
+# chosen design (2.5 % of the wind episodes each: docs/results/network-candidates/
+# wide-30ep-study/) and is not rerun here. About 60 minutes on 2 CPU cores (the chosen
+# design's 18 jobs about 45, the current design's 16 about 20). The candidates this design was
+# chosen from, each a study archive: docs/results/network-candidates/.
 preset: reconstruction
 out: runs/study-reconstruction
 method: vsa-100+bc
@@ -32,10 +34,6 @@ conditions:
   - {<<: *chosen, name: true room, family: reference, augment: "true"}
   - {<<: *chosen, name: "reconstruction, deployed in it", family: paper setting,
      augment: reconstruction, deploy_in_reconstruction: true}
-  - {<<: *chosen, name: holes 30%, family: "holes [area fraction]", level: 0.3,
-     augment: degraded, degrade: {holes: 0.3, max_edge_m: 0.5}}
-  - {<<: *chosen, name: texture blur 8 cm, family: "texture blur [m]", level: 0.08,
-     augment: degraded, degrade: {blur_m: 0.08}}
   # the previous design, as the baseline
   - &current {name: true room (current), family: reference, series: current,
               policy: {conv_channels: [16, 32, 32], conv_kernels: [5, 3, 3], conv_strides: [2, 2, 2],
