@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 import torch
@@ -98,23 +99,19 @@ def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) ->
             == (tmp_path / "study" / "table.csv").read_text())
 
 
-def test_an_evaluation_only_condition_cannot_carry_remedies() -> None:
+@pytest.mark.parametrize("remedy", [{"input_blur_px": 1.0}, {"lr_schedule": "cosine"},
+                                    {"method": "vsa-3+bc"}], ids=lambda r: next(iter(r)))
+def test_an_evaluation_only_condition_cannot_carry_remedies(remedy: dict[str, Any]) -> None:
     with pytest.raises(ConfigError, match="evaluation-only condition trains nothing"):
         Condition("dark", "camera gain", 0.5, deploy_camera=Photometric(gain=0.5),
-                  trained_as="true room", input_blur_px=1.0)
+                  trained_as="true room", **remedy)
 
 
-def test_a_condition_names_a_known_schedule_and_an_evaluation_only_one_none() -> None:
+def test_a_condition_names_a_known_schedule() -> None:
     with pytest.raises(ConfigError, match="lr_schedule"):
         Condition("fast", "reference", lr_schedule="linear")
-    with pytest.raises(ConfigError, match="evaluation-only condition trains nothing"):
-        Condition("dark", "camera gain", 0.5, deploy_camera=Photometric(gain=0.5),
-                  trained_as="true room", lr_schedule="cosine")
 
 
-def test_a_condition_method_is_an_augmented_visuomotor_one_and_not_on_an_evaluation() -> None:
+def test_a_condition_method_is_an_augmented_visuomotor_one() -> None:
     with pytest.raises(ConfigError, match="fast.method"):
         Condition("fast", "reference", method="bc")
-    with pytest.raises(ConfigError, match="evaluation-only condition trains nothing"):
-        Condition("dark", "camera gain", 0.5, deploy_camera=Photometric(gain=0.5),
-                  trained_as="true room", method="vsa-3+bc")

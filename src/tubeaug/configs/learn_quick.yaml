@@ -9,9 +9,9 @@
 # 16 epochs instead of 50 (the study's chosen design, docs/results/reconstruction/, trains
 # VSA-300 for 10 epochs, about twice these gradient steps; 16 epochs of VSA-100 is what fits
 # the 5-minute budget), one round instead of 2, BC instead of DAgger; batch 32 as in the paper.
-# Training uses both cores (the jobs run one after the other). Plain BC sees at least 30k samples. Cost on 2 CPU
-# cores and results: docs/results.md. The same job augmented from the true room instead:
-# --preset true_room.
+# Training uses both cores (the jobs run one after the other). Plain BC sees at least 30k
+# samples. Cost on 2 CPU cores and results: docs/results.md. The same job augmented from the
+# true room instead: --preset true_room.
 preset: quick
 methods: [vsa-100+bc, bc]
 seed: 0

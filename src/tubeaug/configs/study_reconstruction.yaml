@@ -36,8 +36,8 @@ conditions:
      augment: reconstruction, deploy_in_reconstruction: true}
   # the previous design, as the baseline
   - &current {name: true room (current), family: reference, series: current,
-              policy: {conv_channels: [16, 32, 32], conv_kernels: [5, 3, 3], conv_strides: [2, 2, 2],
-                       encoder: dense, image_norm: dataset}}
+              policy: {conv_channels: [16, 32, 32], conv_kernels: [5, 3, 3],
+                       conv_strides: [2, 2, 2], encoder: dense, image_norm: dataset}}
   - {<<: *current, name: reconstruction (current), family: reconstruction,
      augment: reconstruction}
   # deployment cameras: the reconstruction-trained policies, flown in the true room

@@ -11,6 +11,7 @@ this module draws its parameters per image and supplies torch's blur and noise. 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -49,7 +50,7 @@ class RegionGain:
               generator: torch.Generator) -> torch.Tensor:
         """(B, 1, H, W) factors: the field where ``on`` (B, 1, 1, 1) is 1, else 1."""
         b = on.shape[0]
-        lo, hi = (float(torch.log(torch.tensor(v))) for v in self.gain)
+        lo, hi = (math.log(v) for v in self.gain)
         cells = lo + (hi - lo) * torch.rand(b, 1, self.cells, self.cells, generator=generator)
         log_field = F.interpolate(cells, size=size, mode="bilinear", align_corners=True)
         return torch.exp(on * log_field)
