@@ -32,17 +32,20 @@ def law(setup):
     return TubeLaw.of_design(setup.design)
 
 
-def test_samples_lie_in_the_tube_and_labels_are_the_ancillary_law(setup, demo, law) -> None:
-    cfg = AugmentConfig(samples_per_step=50, seed=3, steps_per_block=7)
+@pytest.mark.parametrize("scale", [1.0, 1.5])
+def test_samples_lie_in_the_tube_and_labels_are_the_ancillary_law(setup, demo, law,
+                                                                  scale) -> None:
+    cfg = AugmentConfig(samples_per_step=50, seed=3, steps_per_block=7, tube_scale=scale)
     aug = tube_augment(demo, law, cfg)
     assert len(aug) == 40 * 50 and aug.image is None
     t = aug.source_step
     x = aug.x_target.astype(float)
     dev = x - demo.x_bar[t]
     tol = 1e-5 * (1 + np.abs(demo.x_bar[t]))  # float32 storage
-    assert np.all(dev >= law.z_lower - tol) and np.all(dev <= law.z_upper + tol)
-    # uniform in the box: every axis fills most of its width
-    span = (dev.max(0) - dev.min(0)) / (law.z_upper - law.z_lower)
+    lo, hi = scale * law.z_lower, scale * law.z_upper
+    assert np.all(dev >= lo - tol) and np.all(dev <= hi + tol)
+    # uniform in the (scaled) box: every axis fills most of its width
+    span = (dev.max(0) - dev.min(0)) / (hi - lo)
     assert np.all(span > 0.95)
     d = setup.design  # the ancillary law u+ = clip(u_bar + K (x+ - x_bar), U), by definition
     expected = np.clip(demo.u_bar[t] + (x - demo.x_bar[t]) @ d.K.T, d.U.lower, d.U.upper)
@@ -71,9 +74,31 @@ def test_vsa_images_are_the_views_of_the_sampled_states(demo, law) -> None:
         np.testing.assert_array_equal(aug.image[:, 0], r.render_states(aug.x_target[:, :]))
 
 
+def test_a_scaled_tube_draws_the_same_samples_stretched_about_the_nominal(demo, law) -> None:
+    """The same seed draws the same uniform numbers: the deviations at scale s are s times
+    those of the tube itself (the option changes where, not which, samples are drawn)."""
+    base = tube_augment(demo, law, AugmentConfig(samples_per_step=10, seed=4))
+    wide = tube_augment(demo, law, AugmentConfig(samples_per_step=10, seed=4, tube_scale=1.5))
+    t = base.source_step
+    dev = base.x_target.astype(float) - demo.x_bar[t]
+    dev_wide = wide.x_target.astype(float) - demo.x_bar[t]
+    tol = 2e-5 * (1 + np.abs(demo.x_bar[t]))
+    assert np.all(np.abs(dev_wide - 1.5 * dev) <= tol)
+
+
 def test_zero_samples_is_rejected() -> None:
     with pytest.raises(ConfigError, match="augment.samples_per_step"):
         AugmentConfig(samples_per_step=0)
+
+
+@pytest.mark.parametrize("scale", [0.0, -1.0])
+def test_a_tube_scale_that_is_not_positive_is_rejected(scale) -> None:
+    from tubeaug.experiments.rounds import RunConfig
+
+    with pytest.raises(ConfigError, match="augment.tube_scale"):
+        AugmentConfig(tube_scale=scale)
+    with pytest.raises(ConfigError, match="run.tube_scale"):
+        RunConfig(tube_scale=scale)
 
 
 class _Drifting:

@@ -21,6 +21,7 @@ from tubeaug.experiments.study_report import archive_study, make_study_report
 from tubeaug.io import read_json
 from tubeaug.learning.jitter import PhotometricJitter
 from tubeaug.learning.policy import load_policy
+from tubeaug.learning.store import dataset_info
 from tubeaug.learning.trainer import TrainConfig
 from tubeaug.sim.disturbances import Domain
 from tubeaug.vision.camera.photometric import Photometric
@@ -36,7 +37,7 @@ def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) ->
             Condition("holes 30%", "holes", 0.3, augment="degraded",
                       degrade=Degradation(holes=0.3, max_edge_m=1.0), input_blur_px=1.5,
                       photometric=PhotometricJitter(p=1.0), lr_schedule="cosine",
-                      method="vsa-3+bc"),
+                      method="vsa-3+bc", tube_scale=1.5),
             Condition("dark camera", "camera gain", 0.5, deploy_camera=Photometric(gain=0.5),
                       trained_as="true room"),
         ))
@@ -81,6 +82,11 @@ def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) ->
     assert holes_run is not None and plain_run is not None
     assert holes_run.method == "vsa-3+bc" and plain_run.method == "vsa-2+bc"
     assert 2 * holes_run.samples == 3 * plain_run.samples > 0
+    # its sampling box (1.5 x the tube) reaches its dataset; the study's stays the tube's
+    scales = {slug: dataset_info(tmp_path / "study" / slug / "seed_0" / "round_00"
+                                 / "data.h5").config.get("tube_scale")
+              for slug in ("holes-30", "true-room")}
+    assert scales == {"holes-30": 1.5, "true-room": None}
     for r in records.values():
         assert r.evaluation[Domain.NOISE].policy.episodes == 2
     report = make_study_report(tmp_path / "study")
@@ -100,7 +106,8 @@ def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) ->
 
 
 @pytest.mark.parametrize("remedy", [{"input_blur_px": 1.0}, {"lr_schedule": "cosine"},
-                                    {"method": "vsa-3+bc"}], ids=lambda r: next(iter(r)))
+                                    {"method": "vsa-3+bc"}, {"tube_scale": 1.5}],
+                         ids=lambda r: next(iter(r)))
 def test_an_evaluation_only_condition_cannot_carry_remedies(remedy: dict[str, Any]) -> None:
     with pytest.raises(ConfigError, match="evaluation-only condition trains nothing"):
         Condition("dark", "camera gain", 0.5, deploy_camera=Photometric(gain=0.5),

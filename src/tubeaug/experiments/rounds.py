@@ -73,6 +73,8 @@ class RunConfig:
             not under-trained compared with an augmented one; 0 keeps ``train.epochs``.
         fill_unseen: fill the tube samples' pixels without a surface with random texture
             (:func:`tubeaug.learning.augment.fill_unseen`), for meshes with holes.
+        tube_scale: VSA/SA sample a box of the sampling tube's section scaled by this factor
+            about x_bar (None: the tube itself; see ``AugmentConfig.tube_scale``).
         tensorboard: write per-round scalars (success, expert gap, MSE, times; step: the
             demonstrations so far) as TensorBoard events into the run's ``tensorboard/``.
     """
@@ -87,6 +89,7 @@ class RunConfig:
     min_train_samples: int = 0
     fill_unseen: bool = False
     tensorboard: bool = True
+    tube_scale: float | None = None
 
     def __post_init__(self) -> None:
         require(self.rounds >= 1, "run.rounds", f"must be >= 1, got {self.rounds}")
@@ -96,6 +99,8 @@ class RunConfig:
                 f"must be >= 1, got {self.eval_episodes}")
         require(self.steps_per_block >= 1, "run.steps_per_block", "must be >= 1")
         require(self.min_train_samples >= 0, "run.min_train_samples", "must be >= 0")
+        require(self.tube_scale is None or self.tube_scale > 0, "run.tube_scale",
+                f"must be a positive factor (or null), got {self.tube_scale}")
 
 
 @dataclass(frozen=True)
@@ -268,13 +273,16 @@ def _augment_and_store(spec: MethodSpec, seed: int, m: int, task: Task, cfg: Run
     dataset, written whole or not at all. Returns the number of augmented samples."""
     law = TubeLaw.of_design(task.design)
     aug = AugmentConfig(samples_per_step=max(spec.samples_per_step, 1), seed=seed * 1000 + m,
-                        steps_per_block=cfg.steps_per_block, fill_unseen=cfg.fill_unseen)
+                        steps_per_block=cfg.steps_per_block, fill_unseen=cfg.fill_unseen,
+                        tube_scale=1.0 if cfg.tube_scale is None else cfg.tube_scale)
     partial = path.with_name("partial-" + path.name)
     partial.unlink(missing_ok=True)
     n_samples = 0
     config = {"method": spec.name, "seed": seed, "round": m,
               "trajectory": to_jsonable(task.config.trajectory),
               "samples_per_step": spec.samples_per_step, "tube_z": task.design.tube.z.upper}
+    if cfg.tube_scale is not None:
+        config["tube_scale"] = cfg.tube_scale
     with DatasetWriter(partial, config=config,
                        seeds=collection_seeds(seed, m, cfg.demos_per_round)) as w:
         for d in demos:

@@ -102,6 +102,8 @@ class Condition:
         epochs: training epochs of this condition (None: the study's ``run.train.epochs``).
         lr_schedule: the learning-rate schedule of this condition (None: the study's
             ``run.train.lr_schedule``), so a baseline can keep the schedule it was designed with.
+        tube_scale: the factor of this condition's sampling box about x_bar (None: the
+            study's ``run.tube_scale``; see ``RunConfig.tube_scale``).
         augment_views: with ``augment = "reconstruction"``: the tube samples' images from the
             GL renderer of its baked texture (``"mesh"``) or from the demonstration's own
             frames warped through its depth (``"frames"``, image-based rendering).
@@ -124,6 +126,7 @@ class Condition:
     epochs: int | None = None
     lr_schedule: str | None = None
     augment_views: Literal["mesh", "frames"] = "mesh"
+    tube_scale: float | None = None
 
     def __post_init__(self) -> None:
         require(self.augment_views == "mesh" or (self.augment == "reconstruction"
@@ -145,11 +148,14 @@ class Condition:
         require(self.lr_schedule is None or self.lr_schedule in LR_SCHEDULES,
                 f"condition {self.name}.lr_schedule",
                 f"must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
+        require(self.tube_scale is None or self.tube_scale > 0, f"condition {self.name}.tube_scale",
+                f"must be a positive factor, got {self.tube_scale}")
         require(self.trained_as is None or (not self.fill_unseen and self.input_blur_px == 0
                                             and self.photometric is None
                                             and self.policy is None and self.epochs is None
                                             and self.method is None
-                                            and self.lr_schedule is None),
+                                            and self.lr_schedule is None
+                                            and self.tube_scale is None),
                 f"condition {self.name}.trained_as",
                 "an evaluation-only condition trains nothing: its remedies are those of the "
                 "condition it evaluates")
@@ -286,7 +292,7 @@ def run_study_task(task: StudyTask) -> StudyRecord:
         if c.trains:
             policy = c.policy if c.policy is not None else cfg.run.policy
             run = dataclasses.replace(
-                cfg.run, fill_unseen=c.fill_unseen,
+                cfg.run, fill_unseen=c.fill_unseen, tube_scale=c.tube_scale or cfg.run.tube_scale,
                 policy=dataclasses.replace(policy, input_blur_px=c.input_blur_px
                                            or policy.input_blur_px),
                 train=dataclasses.replace(cfg.run.train, photometric=c.photometric,

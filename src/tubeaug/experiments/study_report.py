@@ -243,6 +243,8 @@ def archive_study(out: Path, dest: Path) -> Path:
 def _own_training(cfg: StudyConfig) -> str:
     """The trained conditions whose method or epochs are their own, as a clause ('' if none)."""
     own = [f"{c.name}: {c.method or cfg.method}, {c.epochs or cfg.run.train.epochs} epochs"
+           + (f", tube x{c.tube_scale:g}" if c.tube_scale is not None else "")
            for c in cfg.conditions
-           if c.trains and (c.method is not None or c.epochs is not None)]
+           if c.trains and (c.method is not None or c.epochs is not None
+                            or c.tube_scale is not None)]
     return f" (conditions of their own: {'; '.join(own)})" if own else ""

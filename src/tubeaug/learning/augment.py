@@ -37,18 +37,25 @@ class AugmentConfig:
             never photographed by the demonstration, for a reconstructed mesh) by smooth random
             texture of random brightness and contrast, so that the policy learns to ignore
             those regions instead of relying on white (see :func:`fill_unseen`).
+        tube_scale: the sampling box is the tube section Z scaled by this factor about x_bar
+            (1: Z itself). A factor > 1 covers states the closed-loop flights reach beyond Z
+            (the nonlinear plant's attitude, gusts at W's bound); the labels stay the
+            ancillary law's, clipped to U.
     """
 
     samples_per_step: int = 100
     seed: int = 0
     steps_per_block: int = 20
     fill_unseen: bool = False
+    tube_scale: float = 1.0
 
     def __post_init__(self) -> None:
         require(self.samples_per_step > 0, "augment.samples_per_step",
                 f"S must be a positive number of samples per step, got {self.samples_per_step}")
         require(self.seed >= 0, "augment.seed", "must be a non-negative integer")
         require(self.steps_per_block > 0, "augment.steps_per_block", "must be positive")
+        require(self.tube_scale > 0, "augment.tube_scale",
+                f"must be a positive factor, got {self.tube_scale}")
 
 
 @dataclass(frozen=True)
@@ -115,10 +122,13 @@ def fill_unseen(images: np.ndarray, rng: np.random.Generator, cells: int = 8) ->
     return out
 
 
-def sample_tube(x_bar: np.ndarray, law: TubeLaw, s: int, rng: np.random.Generator) -> np.ndarray:
-    """States (T, S, 8) drawn uniformly in x_bar_t + Z for each of the T rows of x_bar (T, 8)."""
+def sample_tube(x_bar: np.ndarray, law: TubeLaw, s: int, rng: np.random.Generator,
+                scale: float = 1.0) -> np.ndarray:
+    """States (T, S, 8) drawn uniformly in x_bar_t + scale Z for each of the T rows of x_bar
+    (T, 8)."""
     u01 = rng.random((x_bar.shape[0], s, NX))
-    return x_bar[:, None, :] + law.z_lower + u01 * (law.z_upper - law.z_lower)
+    lo, hi = scale * law.z_lower, scale * law.z_upper
+    return x_bar[:, None, :] + lo + u01 * (hi - lo)
 
 
 def iter_tube_samples(demo: Demonstration, law: TubeLaw, cfg: AugmentConfig,
@@ -138,7 +148,8 @@ def iter_tube_samples(demo: Demonstration, law: TubeLaw, cfg: AugmentConfig,
         t = np.arange(start, min(start + cfg.steps_per_block, len(demo)))
         # rounded to the float32 of the stored samples, so that labels and images are exactly
         # those of the stored states
-        x_plus = sample_tube(demo.x_bar[t], law, s, rng).astype(np.float32).astype(float)
+        x_plus = sample_tube(demo.x_bar[t], law, s, rng, cfg.tube_scale)
+        x_plus = x_plus.astype(np.float32).astype(float)
         u_plus = law.label(x_plus, demo.x_bar[t][:, None], demo.u_bar[t][:, None])
         flat = x_plus.reshape(-1, NX)
         image = None
