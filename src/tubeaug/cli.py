@@ -206,6 +206,49 @@ def _placed_world(world: str, up: Literal["z", "y"], scale: float,
                        matrix=None if matrix is None else as_matrix4(matrix, "world.matrix"))
 
 
+@app.command(name="sample-coverage")
+def sample_coverage_cmd(
+    wind: tuple[float, ...] = (0.0, 0.15, 0.20, 0.25),
+    scales: tuple[float, ...] = (1.0, 1.25, 1.5),
+    episodes: int = 20,
+    trajectory: str = "lemniscate",
+    out: Path | None = None,
+    json_: Annotated[bool, tyro.conf.arg(name="json")] = False,
+) -> None:
+    """How much of the states the expert's evaluation flights visit lie in the region VSA
+    samples around ONE demonstration (the tube section scaled by each factor, around the
+    demonstration's nominal states), per state component and wind level, with 95 %
+    Clopper-Pearson intervals.
+
+    Args:
+        wind: gust magnitudes [fraction of m g], every gust at the level (as the envelope's
+            wind family).
+        scales: factors of the sampling tube's section (``run.tube_scale``; 1: the tube).
+        episodes: evaluation flights per level (the shared evaluation seeds).
+        trajectory: lemniscate (the paper's figure-eight), circle, or a waypoint CSV file.
+        out: also write the record as JSON to this file.
+        json_: print the record as one JSON object instead of a table.
+    """
+    from tubeaug.envs.task import TaskConfig, build_task
+    from tubeaug.experiments.sample_coverage import (
+        markdown,
+        measure_sample_coverage,
+        summary_line,
+    )
+    from tubeaug.io import write_json
+    from tubeaug.trajectories.config import TrajectoryConfig
+
+    task = build_task(TaskConfig(trajectory=TrajectoryConfig().choose(trajectory)))
+    report = measure_sample_coverage(task, wind, scales, episodes=episodes)
+    if out is not None:
+        write_json(out, report)
+    if json_:
+        print(dumps(report, indent=None))
+        return
+    print(summary_line(report))
+    print(markdown(report), end="")
+
+
 @app.command(name="render")
 def render_cmd(
     out: Path,
