@@ -10,6 +10,7 @@ run:
   demos_per_round: 1
   eval_episodes: 20
   min_train_samples: 30000
+  tube_scale: 1.5
   train:
     epochs: 16
     lr_schedule: cosine

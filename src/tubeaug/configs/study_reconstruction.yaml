@@ -1,19 +1,19 @@
 # The reconstruction study (docs/results/reconstruction/): a policy from ONE demonstration per
 # seed, batch 32, 20 evaluation episodes per domain, 2 seeds; the chosen design (series
-# "chosen": VSA-300+BC, 300 tube samples per demonstration step, on the shipped network with its
-# 1 x 1 bottleneck to 16 channels, each image standardised by its own statistics, trained 10
-# epochs with a cosine learning rate and random cameras) beside the previous design (series
+# "chosen": VSA-300+BC, 300 tube samples per demonstration step in 1.5 x the tube's box, on the
+# shipped network with its 1 x 1 bottleneck to 16 channels, each image standardised by its own
+# statistics, trained 10 epochs with a cosine learning rate and random cameras) beside the previous design (series
 # "current": VSA-100+BC on the dataset-normalised 16-32-32 network of policy schema 1, no random
 # cameras, 10 epochs at a constant rate). Both networks are spelled out, so the study keeps its
 # meaning when the shipped default changes. Conditions: where the tube samples' images come from
 # (the seed's own reconstruction; the true room), the paper's setting (trained and deployed in
 # the reconstruction), and deployment cameras that differ photometrically (these re-evaluate
-# the reconstruction-trained policies in the true room). The true room with holes or a blurred
-# texture as the tube samples' world (`augment: degraded`) was measured with the previous
-# chosen design (2.5 % of the wind episodes each: docs/results/network-candidates/
-# wide-30ep-study/) and is not rerun here. About 60 minutes on 2 CPU cores (the chosen
-# design's 18 jobs about 45, the current design's 16 about 20). The candidates this design was
-# chosen from, each a study archive: docs/results/network-candidates/.
+# the reconstruction-trained policies in the true room), and an imperfect augmentation world
+# (the true room with holes or a blurred texture, `augment: degraded`). The chosen design
+# samples a box of 1.5 x the tube's section (`tube_scale`: the closed-loop flights' states
+# leave the tube's own box around the demonstration, `tubeaug sample-coverage`). About 80
+# minutes on 2 CPU cores. The candidates this design was chosen from, each a study archive:
+# docs/results/network-candidates/.
 preset: reconstruction
 out: runs/study-reconstruction
 method: vsa-100+bc
@@ -30,16 +30,25 @@ conditions:
   # the chosen design
   - &chosen {name: reconstruction, family: reconstruction, augment: reconstruction,
               series: chosen, photometric: {p: 0.8}, method: vsa-300+bc, epochs: 10,
-              lr_schedule: cosine}
+              lr_schedule: cosine, tube_scale: 1.5}
   - {<<: *chosen, name: true room, family: reference, augment: "true"}
   - {<<: *chosen, name: "reconstruction, deployed in it", family: paper setting,
      augment: reconstruction, deploy_in_reconstruction: true}
+  # an imperfect augmentation world: the true room with holes, or with its texture blurred
+  - &holes {<<: *chosen, name: holes 30%, family: "holes [area fraction]", level: 0.3,
+            augment: degraded, degrade: {holes: 0.3, max_edge_m: 0.5}}
+  - &blur {<<: *chosen, name: texture blur 8 cm, family: "texture blur [m]", level: 0.08,
+           augment: degraded, degrade: {blur_m: 0.08, max_edge_m: 0.25}}
   # the previous design, as the baseline
   - &current {name: true room (current), family: reference, series: current,
               policy: {conv_channels: [16, 32, 32], conv_kernels: [5, 3, 3],
                        conv_strides: [2, 2, 2], encoder: dense, image_norm: dataset}}
   - {<<: *current, name: reconstruction (current), family: reconstruction,
      augment: reconstruction}
+  - {<<: *current, name: holes 30% (current), family: "holes [area fraction]", level: 0.3,
+     augment: degraded, degrade: {holes: 0.3, max_edge_m: 0.5}}
+  - {<<: *current, name: texture blur 8 cm (current), family: "texture blur [m]", level: 0.08,
+     augment: degraded, degrade: {blur_m: 0.08, max_edge_m: 0.25}}
   # deployment cameras: the reconstruction-trained policies, flown in the true room
   - &cam {name: camera gain 0.6, family: camera gain, level: 0.6, series: chosen,
           deploy_camera: {gain: 0.6}, trained_as: reconstruction}
