@@ -33,6 +33,7 @@ from tubeaug.eval.tube_coverage import (
     component_coverage,
     markdown,
     measure_tube_coverage,
+    summary_line,
 )
 from tubeaug.io import dumps, read_json, write_json
 from tubeaug.learning.augment import TubeLaw
@@ -182,3 +183,12 @@ def test_cli_tube_coverage_json(capsys) -> None:
     assert rec["episodes"] == 1 and [d["domain"] for d in rec["domains"]] == ["noise"]
     assert {(t["tube"], t["error"]) for t in rec["domains"][0]["tubes"]} == {
         (t, e) for t in ("monte_carlo", "support", "empirical") for e in ("true", "estimate")}
+
+
+def test_cli_tube_coverage_writes_the_record_it_prints(tmp_path, capsys) -> None:
+    path = tmp_path / "coverage.json"
+    code = main(["tube-coverage", "--episodes", "1", "--domain", "noise",
+                 "--calibration-episodes", "1", "--out", str(path)])
+    out, _ = capsys.readouterr()
+    report = read_json(path, CoverageReport)
+    assert code == 0 and out == f"{summary_line(report)}\n{markdown(report)}"

@@ -53,6 +53,20 @@ def _emit(result: dict[str, Any], as_json: bool, title: str) -> None:
         print(f"  {k:<{width}}  {shown}")
 
 
+def _emit_record(report: Any, out: Path | None, as_json: bool, summary: str, table: str) -> None:
+    """Write a typed record to ``out`` (if given), then print it as one JSON line or as its
+    summary line and markdown table."""
+    from tubeaug.io import write_json
+
+    if out is not None:
+        write_json(out, report)
+    if as_json:
+        print(dumps(report, indent=None))
+        return
+    print(summary)
+    print(table, end="")
+
+
 @app.command(name="expert")
 def expert_cmd(
     domain: Domain = "noise",
@@ -122,7 +136,6 @@ def tube_coverage_cmd(
 
     from tubeaug.envs.task import TaskConfig, build_task
     from tubeaug.eval.tube_coverage import markdown, measure_tube_coverage, summary_line
-    from tubeaug.io import write_json
     from tubeaug.trajectories.config import TrajectoryConfig
 
     expert = dataclasses.replace(TaskConfig().expert, tube_method=tube,
@@ -131,13 +144,7 @@ def tube_coverage_cmd(
                                  expert=expert))
     domains = ["noise", "noise+wind"] if domain == "both" else [domain]
     report = measure_tube_coverage(task, episodes=episodes, seed=seed, domains=domains)
-    if out is not None:
-        write_json(out, report)
-    if json_:
-        print(dumps(report, indent=None))
-        return
-    print(summary_line(report))
-    print(markdown(report), end="")
+    _emit_record(report, out, json_, summary_line(report), markdown(report))
 
 
 @bench.command(name="expert")
@@ -235,18 +242,11 @@ def sample_coverage_cmd(
         measure_sample_coverage,
         summary_line,
     )
-    from tubeaug.io import write_json
     from tubeaug.trajectories.config import TrajectoryConfig
 
     task = build_task(TaskConfig(trajectory=TrajectoryConfig().choose(trajectory)))
     report = measure_sample_coverage(task, wind, scales, episodes=episodes)
-    if out is not None:
-        write_json(out, report)
-    if json_:
-        print(dumps(report, indent=None))
-        return
-    print(summary_line(report))
-    print(markdown(report), end="")
+    _emit_record(report, out, json_, summary_line(report), markdown(report))
 
 
 @app.command(name="render")
