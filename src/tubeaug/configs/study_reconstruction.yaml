@@ -11,8 +11,10 @@
 # the reconstruction-trained policies in the true room), and an imperfect augmentation world
 # (the true room with holes or a blurred texture, `augment: degraded`). The chosen design
 # samples a box of 1.5 x the tube's section (`tube_scale`: the closed-loop flights' states
-# leave the tube's own box around the demonstration, `tubeaug sample-coverage`). About 80
-# minutes on 2 CPU cores. The candidates this design was chosen from, each a study archive:
+# leave the tube's own box around the demonstration, `tubeaug sample-coverage`). Measured: the
+# chosen design's 22 jobs and the current design's holes / texture-blur jobs in 2,005 s on 2
+# cores of an Intel Xeon with AMX-BF16 (bf16 training); the current design's other 16 jobs
+# about as long again without bf16. The candidates this design was chosen from, each a study archive:
 # docs/results/network-candidates/.
 preset: reconstruction
 out: runs/study-reconstruction
