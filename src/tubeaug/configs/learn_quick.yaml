@@ -1,7 +1,10 @@
 # The default main job, the paper's whole chain: the expert flies ONE demonstration in the true
 # room (noise domain) -> the room is reconstructed from that flight's own camera images
 # (320x240, the expert's estimated poses; SfM, stereo, TSDF, a 300-triangle textured mesh) ->
-# VSA-100+BC whose tube samples are rendered from the reconstruction -> plain BC on the same
+# VSA-100+BC whose tube samples (in 1.5x the tube's section) are rendered from the
+# reconstruction, the pixels where it has no surface (what no demonstration frame saw) filled
+# with random texture (fill_unseen: left white, they teach the policy that seeing more floor
+# than the demonstration means flying lower, docs/results.md) -> plain BC on the same
 # demonstration beside it -> both evaluated in the TRUE room on 20 seeded episodes per domain.
 # The shipped network (per-image standardisation, three conv layers and a 1x1 bottleneck to 16
 # channels, the dense layer over the last 8x8 map) trained with random cameras
@@ -24,6 +27,7 @@ run:
   eval_episodes: 20
   min_train_samples: 30000
   tube_scale: 1.5
+  fill_unseen: true
   train:
     epochs: 16
     lr_schedule: cosine

@@ -11,6 +11,7 @@ run:
   eval_episodes: 20
   min_train_samples: 30000
   tube_scale: 1.5
+  fill_unseen: true
   train:
     epochs: 16
     lr_schedule: cosine

@@ -1,21 +1,24 @@
 # The reconstruction study (docs/results/reconstruction/): a policy from ONE demonstration per
 # seed, batch 32, 20 evaluation episodes per domain, 2 seeds; the chosen design (series
-# "chosen": VSA-300+BC, 300 tube samples per demonstration step in 1.5 x the tube's box, on the
-# shipped network with its 1 x 1 bottleneck to 16 channels, each image standardised by its own
-# statistics, trained 10 epochs with a cosine learning rate and random cameras) beside the previous design (series
-# "current": VSA-100+BC on the dataset-normalised 16-32-32 network of policy schema 1, no random
-# cameras, 10 epochs at a constant rate). Both networks are spelled out, so the study keeps its
-# meaning when the shipped default changes. Conditions: where the tube samples' images come from
-# (the seed's own reconstruction; the true room), the paper's setting (trained and deployed in
-# the reconstruction), and deployment cameras that differ photometrically (these re-evaluate
-# the reconstruction-trained policies in the true room), and an imperfect augmentation world
-# (the true room with holes or a blurred texture, `augment: degraded`). The chosen design
-# samples a box of 1.5 x the tube's section (`tube_scale`: the closed-loop flights' states
-# leave the tube's own box around the demonstration, `tubeaug sample-coverage`). Measured: the
-# chosen design's 22 jobs and the current design's holes / texture-blur jobs in 2,005 s on 2
-# cores of an Intel Xeon with AMX-BF16 (bf16 training); the current design's other 16 jobs
-# about as long again without bf16. The candidates this design was chosen from, each a study archive:
-# docs/results/network-candidates/.
+# "chosen": VSA-300+BC, 300 tube samples per demonstration step in 1.5 x the tube's box, the
+# pixels where the augmentation world has no surface filled with random texture, on the shipped
+# network with its 1 x 1 bottleneck to 16 channels, each image standardised by its own
+# statistics, trained 10 epochs with a cosine learning rate and random cameras) beside the
+# previous design (series "current": VSA-100+BC on the dataset-normalised 16-32-32 network of
+# policy schema 1, no random cameras, 10 epochs at a constant rate). Both networks are spelled
+# out, so the study keeps its meaning when the shipped default changes. Conditions: where the
+# tube samples' images come from (the seed's own reconstruction; the true room), the paper's
+# setting (trained and deployed in the reconstruction), deployment cameras that differ
+# photometrically (these re-evaluate the reconstruction-trained policies in the true room),
+# and an imperfect augmentation world (the true room with holes or a blurred texture,
+# `augment: degraded`). Why 1.5 x the tube (`tube_scale`): the closed-loop flights leave the
+# tube's own box around the demonstration (`tubeaug sample-coverage`); why the fill
+# (`fill_unseen`): left white, what no demonstration frame saw teaches the policy that seeing
+# more floor than the demonstration means flying lower (docs/results.md). Measured: the chosen
+# design's 22 jobs about 30 minutes on 2 cores of an Intel Xeon with AMX-BF16 (bf16 training);
+# the current design's 20 jobs about as long again without bf16. The candidates this design
+# was chosen from, each a study archive: docs/results/network-candidates/ (the same design
+# with the unseen pixels left white: tube-1.5-white/).
 preset: reconstruction
 out: runs/study-reconstruction
 method: vsa-100+bc
@@ -30,17 +33,18 @@ run:
            conv_strides: [2, 2, 2, 1]}
 conditions:
   # the chosen design
-  - &chosen {name: reconstruction, family: reconstruction, augment: reconstruction,
-              series: chosen, photometric: {p: 0.8}, method: vsa-300+bc, epochs: 10,
-              lr_schedule: cosine, tube_scale: 1.5}
-  - {<<: *chosen, name: true room, family: reference, augment: "true"}
-  - {<<: *chosen, name: "reconstruction, deployed in it", family: paper setting,
+  - &chosen {name: "reconstruction, unseen filled", family: reconstruction,
+              augment: reconstruction, series: chosen, photometric: {p: 0.8},
+              method: vsa-300+bc, epochs: 10, lr_schedule: cosine, tube_scale: 1.5,
+              fill_unseen: true}
+  - {<<: *chosen, name: "true room, unseen filled", family: reference, augment: "true"}
+  - {<<: *chosen, name: "reconstruction, deployed in it, unseen filled", family: paper setting,
      augment: reconstruction, deploy_in_reconstruction: true}
   # an imperfect augmentation world: the true room with holes, or with its texture blurred
-  - &holes {<<: *chosen, name: holes 30%, family: "holes [area fraction]", level: 0.3,
-            augment: degraded, degrade: {holes: 0.3, max_edge_m: 0.5}}
-  - &blur {<<: *chosen, name: texture blur 8 cm, family: "texture blur [m]", level: 0.08,
-           augment: degraded, degrade: {blur_m: 0.08, max_edge_m: 0.25}}
+  - {<<: *chosen, name: "holes 30%, unseen filled", family: "holes [area fraction]", level: 0.3,
+     augment: degraded, degrade: {holes: 0.3, max_edge_m: 0.5}}
+  - {<<: *chosen, name: "texture blur 8 cm, unseen filled", family: "texture blur [m]",
+     level: 0.08, augment: degraded, degrade: {blur_m: 0.08, max_edge_m: 0.25}}
   # the previous design, as the baseline
   - &current {name: true room (current), family: reference, series: current,
               policy: {conv_channels: [16, 32, 32], conv_kernels: [5, 3, 3],
@@ -52,17 +56,17 @@ conditions:
   - {<<: *current, name: texture blur 8 cm (current), family: "texture blur [m]", level: 0.08,
      augment: degraded, degrade: {blur_m: 0.08, max_edge_m: 0.25}}
   # deployment cameras: the reconstruction-trained policies, flown in the true room
-  - &cam {name: camera gain 0.6, family: camera gain, level: 0.6, series: chosen,
-          deploy_camera: {gain: 0.6}, trained_as: reconstruction}
-  - {<<: *cam, name: camera gain 1.4, level: 1.4, deploy_camera: {gain: 1.4}}
-  - {<<: *cam, name: camera gamma 0.7, family: camera gamma, level: 0.7,
+  - &cam {name: "camera gain 0.6, unseen filled", family: camera gain, level: 0.6,
+          series: chosen, deploy_camera: {gain: 0.6}, trained_as: "reconstruction, unseen filled"}
+  - {<<: *cam, name: "camera gain 1.4, unseen filled", level: 1.4, deploy_camera: {gain: 1.4}}
+  - {<<: *cam, name: "camera gamma 0.7, unseen filled", family: camera gamma, level: 0.7,
      deploy_camera: {gamma: 0.7}}
-  - {<<: *cam, name: camera gamma 1.4, family: camera gamma, level: 1.4,
+  - {<<: *cam, name: "camera gamma 1.4, unseen filled", family: camera gamma, level: 1.4,
      deploy_camera: {gamma: 1.4}}
-  - {<<: *cam, name: camera blur 1.5 px, family: "camera blur [px]", level: 1.5,
+  - {<<: *cam, name: "camera blur 1.5 px, unseen filled", family: "camera blur [px]", level: 1.5,
      deploy_camera: {blur_px: 1.5}}
-  - {<<: *cam, name: camera noise 8, family: "camera noise [grey levels]", level: 8,
-     deploy_camera: {noise: 8.0}}
+  - {<<: *cam, name: "camera noise 8, unseen filled", family: "camera noise [grey levels]",
+     level: 8, deploy_camera: {noise: 8.0}}
   - &camc {name: camera gain 0.6 (current), family: camera gain, level: 0.6, series: current,
            deploy_camera: {gain: 0.6}, trained_as: reconstruction (current)}
   - {<<: *camc, name: camera gain 1.4 (current), level: 1.4, deploy_camera: {gain: 1.4}}
