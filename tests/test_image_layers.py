@@ -22,7 +22,7 @@ from tubeaug.learning.policy import (
 )
 
 torch.set_num_threads(1)
-BASE = dict(image_size=32, conv_channels=(4, 8, 8, 4), hidden=(32, 16))
+BASE = dict(image_size=32, conv_channels=(4, 8, 8), hidden=(32, 16))
 VARIANTS = {
     "dense, per image": PolicyConfig(**BASE, image_norm="per_image", encoder="dense"),
     "pooled, per image": PolicyConfig(**BASE, image_norm="per_image", encoder="pooled",

@@ -6,8 +6,8 @@
 # with random texture (fill_unseen: left white, they teach the policy that seeing more floor
 # than the demonstration means flying lower, docs/results.md) -> plain BC on the same
 # demonstration beside it -> both evaluated in the TRUE room on 20 seeded episodes per domain.
-# The shipped network (per-image standardisation, three conv layers and a 1x1 bottleneck to 16
-# channels, the dense layer over the last 8x8 map) trained with random cameras
+# The shipped network (per-image standardisation, three narrow conv layers 8-16-16, the dense
+# layer over the last 8x8 map) trained with random cameras
 # (train.photometric) and a cosine learning rate. Reduced relative to the paper's VSA protocol:
 # 16 epochs instead of 50 (the study's chosen design, docs/results/reconstruction/, trains
 # VSA-300 for 10 epochs, about twice these gradient steps; 16 epochs of VSA-100 is what fits

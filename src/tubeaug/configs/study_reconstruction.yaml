@@ -1,9 +1,10 @@
 # The reconstruction study (docs/results/reconstruction/): a policy from ONE demonstration per
 # seed, batch 32, 20 evaluation episodes per domain, 2 seeds; the chosen design (series
 # "chosen": VSA-300+BC, 300 tube samples per demonstration step in 1.5 x the tube's box, the
-# pixels where the augmentation world has no surface filled with random texture, on the shipped
-# network with its 1 x 1 bottleneck to 16 channels, each image standardised by its own
-# statistics, trained 10 epochs with a cosine learning rate and random cameras) beside the
+# pixels where the augmentation world has no surface filled with random texture, on the
+# 16-32-32 network with a 1 x 1 bottleneck to 16 channels (shipped until the narrow 8-16-16
+# network, which flies the same cells: docs/results/network-candidates/narrow-unseen-filled/),
+# each image standardised by its own statistics, trained 10 epochs with a cosine learning rate and random cameras) beside the
 # previous design (series "current": VSA-100+BC on the dataset-normalised 16-32-32 network of
 # policy schema 1, no random cameras, 10 epochs at a constant rate). Both networks are spelled
 # out, so the study keeps its meaning when the shipped default changes. Conditions: where the

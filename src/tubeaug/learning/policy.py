@@ -62,9 +62,10 @@ class PolicyConfig:
 
     Attributes:
         image_size: side of the square grayscale image [px].
-        conv_channels: output channels of each conv layer (the paper uses three layers; the
-            default adds a fourth, 1 x 1 at stride 1, that maps 32 channels to 16 before the
-            dense layer: ``docs/learning.md``, "Speed").
+        conv_channels: output channels of each conv layer (three layers, as the paper's; the
+            default 8-16-16 is narrower than the earlier 16-32-32 (+ a 1 x 1 bottleneck to
+            16): faster than the expert at batch 1 and, with the tube samples' unseen pixels
+            filled, as robust, ``docs/learning.md``, "Speed").
         conv_kernels: square kernel size of each conv layer (padding keeps "same" centring).
         conv_strides: stride of each conv layer.
         hidden: widths of the fully connected layers after the concatenation.
@@ -96,9 +97,9 @@ class PolicyConfig:
     """
 
     image_size: int = 64
-    conv_channels: tuple[int, ...] = (16, 32, 32, 16)
-    conv_kernels: tuple[int, ...] = (5, 3, 3, 1)
-    conv_strides: tuple[int, ...] = (2, 2, 2, 1)
+    conv_channels: tuple[int, ...] = (8, 16, 16)
+    conv_kernels: tuple[int, ...] = (5, 3, 3)
+    conv_strides: tuple[int, ...] = (2, 2, 2)
     hidden: tuple[int, ...] = (192, 128)
     window: int = 31
     u_lower: tuple[float, ...] = field(default_factory=lambda: _U_LOWER)
