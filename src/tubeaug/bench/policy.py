@@ -148,9 +148,10 @@ def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples:
     return out
 
 
-#: The previously shipped visuomotor network (each image standardised by its own statistics,
-#: conv channels 16-32-32 without the 1 x 1 bottleneck, the whole 32 x 8 x 8 map flattened into
-#: the first dense layer), benchmarked beside the shipped default in every run.
+#: The reference network of the comparison (each image standardised by its own statistics, conv
+#: channels 16-32-32 without a 1 x 1 bottleneck, the whole 32 x 8 x 8 map flattened into the
+#: first dense layer: the network shipped before the bottleneck and the narrow 8-16-16 convs),
+#: benchmarked beside the shipped default in every run.
 PREVIOUS_NETWORK = PolicyConfig(conv_channels=(16, 32, 32), conv_kernels=(5, 3, 3),
                                 conv_strides=(2, 2, 2), encoder="dense", image_norm="per_image")
 
