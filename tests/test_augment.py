@@ -10,6 +10,7 @@ from helpers import short_task
 
 from tubeaug.agent import Observation
 from tubeaug.errors import ConfigError
+from tubeaug.experiments.rounds import RunConfig
 from tubeaug.learning.augment import AugmentConfig, TubeLaw, iter_tube_samples, tube_augment
 from tubeaug.learning.collect import collect
 from tubeaug.vision.render.renderer import Renderer
@@ -93,8 +94,6 @@ def test_zero_samples_is_rejected() -> None:
 
 @pytest.mark.parametrize("scale", [0.0, -1.0])
 def test_a_tube_scale_that_is_not_positive_is_rejected(scale) -> None:
-    from tubeaug.experiments.rounds import RunConfig
-
     with pytest.raises(ConfigError, match="augment.tube_scale"):
         AugmentConfig(tube_scale=scale)
     with pytest.raises(ConfigError, match="run.tube_scale"):

@@ -7,6 +7,7 @@ one line naming the field and the reason, with a non-zero exit status and no tra
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
@@ -53,9 +54,10 @@ def _emit(result: dict[str, Any], as_json: bool, title: str) -> None:
         print(f"  {k:<{width}}  {shown}")
 
 
-def _emit_record(report: Any, out: Path | None, as_json: bool, summary: str, table: str) -> None:
+def _emit_record(report: Any, out: Path | None, as_json: bool,
+                 summary: Callable[[Any], str], table: Callable[[Any], str]) -> None:
     """Write a typed record to ``out`` (if given), then print it as one JSON line or as its
-    summary line and markdown table."""
+    ``summary`` line and markdown ``table`` (each formatted only when printed)."""
     from tubeaug.io import write_json
 
     if out is not None:
@@ -63,8 +65,8 @@ def _emit_record(report: Any, out: Path | None, as_json: bool, summary: str, tab
     if as_json:
         print(dumps(report, indent=None))
         return
-    print(summary)
-    print(table, end="")
+    print(summary(report))
+    print(table(report), end="")
 
 
 @app.command(name="expert")
@@ -144,7 +146,7 @@ def tube_coverage_cmd(
                                  expert=expert))
     domains = ["noise", "noise+wind"] if domain == "both" else [domain]
     report = measure_tube_coverage(task, episodes=episodes, seed=seed, domains=domains)
-    _emit_record(report, out, json_, summary_line(report), markdown(report))
+    _emit_record(report, out, json_, summary_line, markdown)
 
 
 @bench.command(name="expert")
@@ -246,7 +248,7 @@ def sample_coverage_cmd(
 
     task = build_task(TaskConfig(trajectory=TrajectoryConfig().choose(trajectory)))
     report = measure_sample_coverage(task, wind, scales, episodes=episodes)
-    _emit_record(report, out, json_, summary_line(report), markdown(report))
+    _emit_record(report, out, json_, summary_line, markdown)
 
 
 @app.command(name="render")
