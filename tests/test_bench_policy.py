@@ -23,9 +23,10 @@ def test_network_comparison_reports_both_networks() -> None:
                        image=rng.integers(0, 256, (1, 64, 64), dtype=np.uint8),
                        state=rng.normal(size=8)) for i in range(4)]
     out = _networks(shipped, 64, obs, threads=1, seed=0, repeats=1, calls=5)
-    # the reference: the 16-32-32 layers shipped before the narrow 8-16-16 convs
+    # the reference: the 16-32-32 layers shipped before the narrow convs
     assert PREVIOUS_NETWORK.conv_channels == (16, 32, 32)
-    assert shipped.config.conv_channels == (8, 16, 16)
+    assert shipped.config.conv_channels == (8, 16, 16, 8)
+    assert shipped.config.conv_strides == (4, 2, 1, 1)
     assert PREVIOUS_NETWORK.image_norm == shipped.config.image_norm == "per_image"
     for name in ("default", "previous"):
         assert out[f"network_{name}_train_samples_per_s"] > 0

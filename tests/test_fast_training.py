@@ -31,7 +31,7 @@ from tubeaug.learning.trainer import (
 from tubeaug.machine import native_bf16
 
 torch.set_num_threads(1)
-TINY = PolicyConfig(image_size=16, conv_channels=(4, 8, 8), hidden=(64, 32))
+TINY = PolicyConfig(image_size=16, conv_channels=(4, 8, 8, 4), hidden=(64, 32))
 # today's path before the fast one: fp32, batch 32, contiguous layout, default Adam, no tuning
 LEGACY = {"precision": "fp32", "channels_last": False, "fused_optimizer": False,
           "tune_runtime": False}

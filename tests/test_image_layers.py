@@ -22,7 +22,7 @@ from tubeaug.learning.policy import (
 )
 
 torch.set_num_threads(1)
-BASE = dict(image_size=32, conv_channels=(4, 8, 8), hidden=(32, 16))
+BASE = dict(image_size=32, conv_channels=(4, 8, 8, 4), hidden=(32, 16))
 VARIANTS = {
     "dense, per image": PolicyConfig(**BASE, image_norm="per_image", encoder="dense"),
     "pooled, per image": PolicyConfig(**BASE, image_norm="per_image", encoder="pooled",
@@ -120,9 +120,9 @@ def test_pooled_and_keypoint_encoders_shrink_the_first_layer() -> None:
     keypoints = VisuomotorPolicy(PolicyConfig(encoder="keypoints"))
     first = {name: next(m for m in p.mlp if isinstance(m, torch.nn.Linear)).in_features
              for name, p in (("dense", dense), ("pooled", pooled), ("kp", keypoints))}
-    # the default's last (1 x 1) conv layer leaves 16 channels of an 8 x 8 map
-    assert first == {"dense": 16 * 8 * 8 + 5 + 31 * 8, "pooled": 16 * 4 * 4 + 5 + 31 * 8,
-                     "kp": 2 * 16 + 5 + 31 * 8}
+    # the default's last (1 x 1) conv layer leaves 8 channels of an 8 x 8 map
+    assert first == {"dense": 8 * 8 * 8 + 5 + 31 * 8, "pooled": 8 * 4 * 4 + 5 + 31 * 8,
+                     "kp": 2 * 8 + 5 + 31 * 8}
 
 
 def test_schema_1_file_loads_as_the_dense_dataset_policy(tmp_path: Path) -> None:

@@ -28,7 +28,7 @@ from tubeaug.learning.normalization import NormStats
 from tubeaug.learning.policy import PolicyConfig, PolicyNet, StatePolicy, VisuomotorPolicy
 
 torch.set_num_threads(1)
-SMALL = PolicyConfig(image_size=32, conv_channels=(4, 8, 8), hidden=(32, 16))
+SMALL = PolicyConfig(image_size=32, conv_channels=(4, 8, 8, 4), hidden=(32, 16))
 CONFIGS = [(VisuomotorPolicy, PolicyConfig()), (VisuomotorPolicy, SMALL), (StatePolicy, SMALL)]
 
 
@@ -167,7 +167,7 @@ def test_default_runner_rejects_bad_inputs(cls: type[PolicyNet], tmp_path: Path)
 
 @pytest.mark.parametrize("fold", [True, False])
 def test_exported_metadata_round_trips(fold: bool, tmp_path: Path) -> None:
-    config = PolicyConfig(image_size=32, conv_channels=(4, 8, 8), hidden=(32, 16),
+    config = PolicyConfig(image_size=32, conv_channels=(4, 8, 8, 4), hidden=(32, 16),
                           u_lower=(-0.5, -0.4, -3.0), u_upper=(0.5, 0.6, 7.0))
     p = _policy(VisuomotorPolicy, config)
     runner = OnnxPolicy(export_onnx(p, tmp_path / "p.onnx", fold_normalization=fold))

@@ -22,7 +22,7 @@ from tubeaug.learning.policy import (
 )
 
 torch.set_num_threads(1)
-SMALL = PolicyConfig(image_size=32, conv_channels=(4, 8, 8), hidden=(32, 16))
+SMALL = PolicyConfig(image_size=32, conv_channels=(4, 8, 8, 4), hidden=(32, 16))
 
 
 def _stats(scale: float = 1.0) -> NormStats:
@@ -66,7 +66,7 @@ def test_output_shapes(cls: type[PolicyNet]) -> None:
 
 def test_default_architecture_size() -> None:
     p = VisuomotorPolicy()
-    assert p.num_parameters() == 275_195  # documented in docs/learning.md
+    assert p.num_parameters() == 177_027  # documented in docs/learning.md
     assert p.config.feature_side() == 8
     u, x = p(*_inputs(p, 2))
     assert u.shape == (2, 3)

@@ -31,7 +31,7 @@ from tubeaug.learning.trainer import (
 )
 
 torch.set_num_threads(1)
-TINY = PolicyConfig(image_size=16, conv_channels=(4, 8, 8), hidden=(64, 32))
+TINY = PolicyConfig(image_size=16, conv_channels=(4, 8, 8, 4), hidden=(64, 32))
 QUICK = TrainConfig(epochs=3, batch_size=32, progress=False, seed=5)
 
 

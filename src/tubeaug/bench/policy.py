@@ -2,7 +2,7 @@
 III), and training throughput at batch 32, measured in one process.
 
 - ``inference``: :func:`tubeaug.bench.inference.measure` of the trained default visuomotor
-  policy (~0.29 M parameters, 64x64 images): every candidate runner's latency (median, p99, ...)
+  policy (~0.18 M parameters, 64x64 images): every candidate runner's latency (median, p99, ...)
   and max action error against torch, timed interleaved with the expert replaying a recorded
   flight; the flight's rendered observations are the timed inputs, and with synthetic samples
   the inputs of the error check;

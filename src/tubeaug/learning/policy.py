@@ -2,10 +2,10 @@
 
 :class:`VisuomotorPolicy`: image (1, 64, 64) -> each image standardised by its own mean and
 std (invariant to the camera's gain and offset; schema-1 files hold the dataset normalisation)
--> three strided conv layers (16, 32, 32 channels) and a 1 x 1 conv layer down to 16 channels
-(a bottleneck: the first dense layer's weights halve, every cell of the map kept) -> the
-last 8 x 8 map flattened (or
-average-pooled to a coarser grid, ``encoder="pooled"``, or spatial-softmax keypoints),
+-> strided conv layers (8 channels 5 x 5 stride 4, then 16 stride 2, 16 stride 1) and a 1 x 1
+conv layer down to 8 channels (a bottleneck: the first dense layer's weights halve, every cell
+of the map kept) -> the last 8 x 8 map flattened (or average-pooled to a coarser grid,
+``encoder="pooled"``, or spatial-softmax keypoints),
 concatenated with the reference window X_des_t (N+1, 8, world frame, absolute: the policy never
 sees its position, so the window cannot be made relative to it) and o_other (5) -> fully
 connected layers -> two heads: u (3) and an auxiliary state estimate (8) used only in the loss.
@@ -62,10 +62,11 @@ class PolicyConfig:
 
     Attributes:
         image_size: side of the square grayscale image [px].
-        conv_channels: output channels of each conv layer (three layers, as the paper's; the
-            default 8-16-16 is narrower than the earlier 16-32-32 (+ a 1 x 1 bottleneck to
-            16): faster than the expert at batch 1 and, with the tube samples' unseen pixels
-            filled, as robust, ``docs/learning.md``, "Speed").
+        conv_channels: output channels of each conv layer (the paper's three, then a 1 x 1
+            bottleneck; the default 8-16-16-8 with a stride-4 first layer does a fifth of the
+            multiply-adds of the earlier 16-32-32 (+ a 1 x 1 bottleneck to 16): faster than
+            the expert at batch 1 and, with the tube samples' unseen pixels filled, as robust,
+            ``docs/learning.md``, "Speed").
         conv_kernels: square kernel size of each conv layer (padding keeps "same" centring).
         conv_strides: stride of each conv layer.
         hidden: widths of the fully connected layers after the concatenation.
@@ -97,9 +98,9 @@ class PolicyConfig:
     """
 
     image_size: int = 64
-    conv_channels: tuple[int, ...] = (8, 16, 16)
-    conv_kernels: tuple[int, ...] = (5, 3, 3)
-    conv_strides: tuple[int, ...] = (2, 2, 2)
+    conv_channels: tuple[int, ...] = (8, 16, 16, 8)
+    conv_kernels: tuple[int, ...] = (5, 3, 3, 1)
+    conv_strides: tuple[int, ...] = (4, 2, 1, 1)
     hidden: tuple[int, ...] = (192, 128)
     window: int = 31
     u_lower: tuple[float, ...] = field(default_factory=lambda: _U_LOWER)
