@@ -2,9 +2,10 @@
 # seed, batch 32, 20 evaluation episodes per domain, 2 seeds; the chosen design (series
 # "chosen": VSA-300+BC, 300 tube samples per demonstration step in 1.5 x the tube's box, the
 # pixels where the augmentation world has no surface filled with random texture, on the
-# 16-32-32 network with a 1 x 1 bottleneck to 16 channels (shipped until the narrow 8-16-16
-# network, which flies the same cells: docs/results/network-candidates/narrow-unseen-filled/),
-# each image standardised by its own statistics, trained 10 epochs with a cosine learning rate and random cameras) beside the
+# shipped network (8-16-16 convs, the first at stride 4, and a 1 x 1 bottleneck to 8 channels;
+# the 16-32-32 network with a bottleneck to 16 channels before it flew the same cells:
+# docs/results/network-candidates/bottleneck-16-unseen-filled/), each image standardised by
+# its own statistics, trained 10 epochs with a cosine learning rate and random cameras) beside the
 # previous design (series "current": VSA-100+BC on the dataset-normalised 16-32-32 network of
 # policy schema 1, no random cameras, 10 epochs at a constant rate). Both networks are spelled
 # out, so the study keeps its meaning when the shipped default changes. Conditions: where the
@@ -16,7 +17,7 @@
 # tube's own box around the demonstration (`tubeaug sample-coverage`); why the fill
 # (`fill_unseen`): left white, what no demonstration frame saw teaches the policy that seeing
 # more floor than the demonstration means flying lower (docs/results.md). Measured: the chosen
-# design's 22 jobs about 30 minutes on 2 cores of an Intel Xeon with AMX-BF16 (bf16 training);
+# design's 22 jobs 1,531 s on 2 cores of an Intel Xeon with AMX-BF16 (bf16 training);
 # the current design's 20 jobs about as long again without bf16. The candidates this design
 # was chosen from, each a study archive: docs/results/network-candidates/ (the same design
 # with the unseen pixels left white: tube-1.5-white/).
@@ -30,8 +31,8 @@ run:
   demos_per_round: 1
   eval_episodes: 20
   train: {epochs: 10, batch_size: 32, threads: 1}
-  policy: {conv_channels: [16, 32, 32, 16], conv_kernels: [5, 3, 3, 1],
-           conv_strides: [2, 2, 2, 1]}
+  policy: {conv_channels: [8, 16, 16, 8], conv_kernels: [5, 3, 3, 1],
+           conv_strides: [4, 2, 1, 1]}
 conditions:
   # the chosen design
   - &chosen {name: "reconstruction, unseen filled", family: reconstruction,
