@@ -36,3 +36,11 @@ def test_tube_like_samples_and_learning_quality() -> None:
                                      samples=300)
     assert len(recs) == 1 and recs[0]["batch_size"] == 32
     assert np.isfinite(recs[0]["val_loss"]) and len(recs[0]["val_curve"]) == 2
+
+
+def test_every_extra_configuration_is_a_valid_train_config() -> None:
+    configs = training._configs(128, 2, 1, tuple(training.EXTRA))
+    assert set(configs) == {"fast", "fp32_b32", *training.EXTRA}
+    # the main job's batch in fp32, beside the default (bf16 where the CPU has it)
+    assert configs["fast_fp32_b32"] == {"batch_size": 32, "threads": 2, "precision": "fp32"}
+    assert configs["fast_fp32"]["precision"] == "fp32" and configs["fast_fp32"]["batch_size"] == 128

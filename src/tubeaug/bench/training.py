@@ -17,7 +17,8 @@ neighbour's load shifts every configuration alike. Results:
   each repetition, less sensitive to load that drifts during the run);
 - optional ``train_samples_per_s_<name>`` for the extra configurations of :data:`EXTRA`
   (``fast_b<B>``: the fast path at batch B, ``fast_2threads``, ``fast_lazy``: chunk-cached
-  HDF5 reads instead of in-memory tensors, ``fast_bf16``: bf16 forced; ``no_tune``,
+  HDF5 reads instead of in-memory tensors, ``fast_bf16``: bf16 forced, ``fast_fp32`` and
+  ``fast_fp32_b32``: fp32 forced (at batch 32: the main job's); ``no_tune``,
   ``no_channels_last``, ``no_fused``: the fast path without that part);
 - ``*_cpu_share``: CPU seconds per wall second of a block (< 1: the core was shared);
 - ``profile_*``: where a fast-path step's time goes (data gather, forward, backward, optimiser
@@ -87,6 +88,8 @@ EXTRA: dict[str, Overrides] = {
     "fast_2threads": {"threads": 2},
     "fast_lazy": {"in_memory": False},
     "fast_bf16": {"precision": "bf16"},  # forced: emulated (slow) on CPUs without native bf16
+    "fast_fp32": {"precision": "fp32"},  # beside the default on a CPU with native bf16
+    "fast_fp32_b32": {"precision": "fp32", "batch_size": 32},  # the main job's batch in fp32
     # the fast path without one of its parts (an ablation)
     "no_tune": {"tune_runtime": False},
     "no_channels_last": {"channels_last": False},

@@ -6,8 +6,9 @@
 # with random texture (fill_unseen: left white, they teach the policy that seeing more floor
 # than the demonstration means flying lower, docs/results.md) -> plain BC on the same
 # demonstration beside it -> both evaluated in the TRUE room on 20 seeded episodes per domain.
-# The shipped network (per-image standardisation, three narrow conv layers 8-16-16, the dense
-# layer over the last 8x8 map) trained with random cameras
+# The shipped network (per-image standardisation, conv 8-16-16 with a stride-4 first layer and
+# a 1x1 bottleneck to 8 channels, the dense layer over the last 8x8 map) trained with random
+# cameras
 # (train.photometric) and a cosine learning rate. Reduced relative to the paper's VSA protocol:
 # 16 epochs instead of 50 (the study's chosen design, docs/results/reconstruction/, trains
 # VSA-300 for 10 epochs, about twice these gradient steps; 16 epochs of VSA-100 is what fits
@@ -34,4 +35,9 @@ run:
     batch_size: 32
     lr: 0.001
     threads: 2
+    # fp32 on every CPU: for this small network bf16 autocast no longer pays where the CPU has
+    # it (AMX Xeon, batch 32, 2 threads, interleaved: 10,291 fp32 vs 9,043 bf16 samples/s,
+    # docs/learning.md), and one precision everywhere keeps the job's result from depending on
+    # the CPU's ISA
+    precision: fp32
     photometric: {p: 0.8}
