@@ -18,9 +18,6 @@ run:
     batch_size: 32
     lr: 0.001
     threads: 2
-    # fp32 on every CPU: for this small network bf16 autocast no longer pays where the CPU has
-    # it (AMX Xeon, batch 32, 2 threads, interleaved: 10,291 fp32 vs 9,043 bf16 samples/s,
-    # docs/learning.md), and one precision everywhere keeps the job's result from depending on
-    # the CPU's ISA
+    # fp32 on every CPU, as the quick preset (why: learn_quick.yaml)
     precision: fp32
     photometric: {p: 0.8}
