@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from tubeaug.learning.store import write_dataset
-from tubeaug.learning.synthetic import fake_demonstration, fake_samples
+from tubeaug.learning.data.store import write_dataset
+from tubeaug.learning.data.synthetic import fake_demonstration, fake_samples
 
 CONFIG = {"method": "vsa-3+bc", "expert": {"dt": 0.1}}
 SEEDS = [11, 12, 5, 6]

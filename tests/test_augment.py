@@ -11,8 +11,13 @@ from helpers import short_task
 from tubeaug.agent import Observation
 from tubeaug.errors import ConfigError
 from tubeaug.experiments.rounds import RunConfig
-from tubeaug.learning.augment import AugmentConfig, TubeLaw, iter_tube_samples, tube_augment
-from tubeaug.learning.collect import collect
+from tubeaug.learning.imitation.augment import (
+    AugmentConfig,
+    TubeLaw,
+    iter_tube_samples,
+    tube_augment,
+)
+from tubeaug.learning.imitation.collect import collect
 from tubeaug.vision.render.renderer import Renderer
 
 
@@ -137,7 +142,7 @@ def test_collection_in_the_dr_domain_applies_wind(setup) -> None:
 
 
 def test_unseen_pixels_are_filled_and_the_seen_ones_kept() -> None:
-    from tubeaug.learning.augment import UNSEEN, fill_unseen
+    from tubeaug.learning.imitation.augment import UNSEEN, fill_unseen
 
     rng = np.random.default_rng(0)
     img = rng.integers(0, 240, (6, 1, 64, 64), dtype=np.uint8)

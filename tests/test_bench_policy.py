@@ -8,8 +8,8 @@ import torch
 
 from tubeaug.agent import Observation
 from tubeaug.bench.policy import PREVIOUS_NETWORK, _networks
-from tubeaug.learning.normalization import NormStats
-from tubeaug.learning.policy import PolicyConfig, VisuomotorPolicy
+from tubeaug.learning.data.normalization import NormStats
+from tubeaug.learning.networks.policy import PolicyConfig, VisuomotorPolicy
 
 
 def test_network_comparison_reports_both_networks() -> None:

@@ -10,11 +10,11 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 from tubeaug.eval.evaluate import ExpertBaseline
 from tubeaug.experiments.rounds import RunConfig, run_method
-from tubeaug.learning.methods import MethodSpec
-from tubeaug.learning.policy import PolicyConfig, StatePolicy
-from tubeaug.learning.store import write_dataset
-from tubeaug.learning.synthetic import regression_samples
-from tubeaug.learning.trainer import TrainConfig, train
+from tubeaug.learning.data.store import write_dataset
+from tubeaug.learning.data.synthetic import regression_samples
+from tubeaug.learning.imitation.methods import MethodSpec
+from tubeaug.learning.networks.policy import PolicyConfig, StatePolicy
+from tubeaug.learning.training.trainer import TrainConfig, train
 
 
 def _scalars(folder: Path) -> dict[str, list[tuple[int, float]]]:

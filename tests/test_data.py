@@ -15,9 +15,9 @@ import torch
 from torch.utils.data import DataLoader
 
 from tubeaug.errors import ConfigError
-from tubeaug.learning.dataset import PolicyDataset
-from tubeaug.learning.records import AugmentedSamples, Demonstration
-from tubeaug.learning.store import (
+from tubeaug.learning.data.dataset import PolicyDataset
+from tubeaug.learning.data.records import AugmentedSamples, Demonstration
+from tubeaug.learning.data.store import (
     DEMO_FIELDS,
     SAMPLE_FIELDS,
     DatasetWriter,
@@ -27,7 +27,7 @@ from tubeaug.learning.store import (
     read_samples,
     write_dataset,
 )
-from tubeaug.learning.synthetic import fake_demonstration, fake_samples
+from tubeaug.learning.data.synthetic import fake_demonstration, fake_samples
 
 torch.set_num_threads(1)
 
@@ -110,8 +110,8 @@ def test_append_keeps_earlier_groups_and_failed_write_changes_nothing(stored: Pa
 _KILLED_WRITER = """
 import sys, time
 from pathlib import Path
-from tubeaug.learning.store import DatasetWriter
-from tubeaug.learning.synthetic import fake_demonstration
+from tubeaug.learning.data.store import DatasetWriter
+from tubeaug.learning.data.synthetic import fake_demonstration
 with DatasetWriter(sys.argv[1]) as w:
     w.add_demonstration(fake_demonstration(50, seed=8, image_size=16))
     w._file.flush()

@@ -25,7 +25,7 @@ from tubeaug.experiments.envelope import (
     run_envelope,
 )
 from tubeaug.experiments.envelope_report import make_envelope_report
-from tubeaug.learning.policy import PolicyConfig, StatePolicy, save_policy
+from tubeaug.learning.networks.policy import PolicyConfig, StatePolicy, save_policy
 
 TASK = short(2.0)  # 20 control steps
 

@@ -15,7 +15,7 @@ from tubeaug.cli import main
 from tubeaug.errors import ConfigError
 from tubeaug.export.actions import box_of, to_command
 from tubeaug.export.write import export_dataset
-from tubeaug.learning.store import read_demonstrations, read_samples
+from tubeaug.learning.data.store import read_demonstrations, read_samples
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ from export_data import CONFIG, SEEDS, make_dataset
 
 from tubeaug.export.actions import box_of
 from tubeaug.export.write import export_dataset
-from tubeaug.learning.store import read_demonstrations, read_samples
+from tubeaug.learning.data.store import read_demonstrations, read_samples
 
 KEY = "observation.image"
 DEFAULT_FEATURES = {"timestamp": "float32", "frame_index": "int64", "episode_index": "int64",

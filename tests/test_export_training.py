@@ -29,16 +29,16 @@ from tubeaug.cli import main
 from tubeaug.errors import ConfigError
 from tubeaug.export.actions import box_of, read_metadata, to_command
 from tubeaug.export.write import export_dataset
-from tubeaug.learning.dataset import PolicyDataset
-from tubeaug.learning.records import Demonstration
-from tubeaug.learning.store import (
+from tubeaug.learning.data.dataset import PolicyDataset
+from tubeaug.learning.data.records import Demonstration
+from tubeaug.learning.data.store import (
     DEMO_FIELDS,
     UnverifiedDatasetWarning,
     read_demonstrations,
     read_samples,
     write_dataset,
 )
-from tubeaug.learning.synthetic import fake_demonstration, fake_samples
+from tubeaug.learning.data.synthetic import fake_demonstration, fake_samples
 
 KEY = "observation.image"
 DOCS = Path(__file__).resolve().parents[1] / "docs"

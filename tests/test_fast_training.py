@@ -14,12 +14,17 @@ import torch
 
 from tubeaug import machine
 from tubeaug.errors import ConfigError
-from tubeaug.learning import train_step
-from tubeaug.learning.dataset import PolicyDataset
-from tubeaug.learning.policy import PolicyConfig, StatePolicy, VisuomotorPolicy, policies_equal
-from tubeaug.learning.store import StorageConfig, write_dataset
-from tubeaug.learning.synthetic import regression_samples
-from tubeaug.learning.trainer import (
+from tubeaug.learning.data.dataset import PolicyDataset
+from tubeaug.learning.data.store import StorageConfig, write_dataset
+from tubeaug.learning.data.synthetic import regression_samples
+from tubeaug.learning.networks.policy import (
+    PolicyConfig,
+    StatePolicy,
+    VisuomotorPolicy,
+    policies_equal,
+)
+from tubeaug.learning.training import step as train_step
+from tubeaug.learning.training.trainer import (
     EpochRecord,
     StepEngine,
     TrainConfig,

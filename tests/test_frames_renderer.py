@@ -1,4 +1,4 @@
-"""Views rendered from the demonstration's own frames (tubeaug.reconstruction.frames_renderer).
+"""Views rendered from the demonstration's own frames (tubeaug.reconstruction.frames.renderer).
 
 Facts checked: with the true room as the "reconstruction" and frames rendered from it at known
 poses, warped views reproduce the true room's own renders of nearby poses (a small grey-level
@@ -20,8 +20,8 @@ import pytest
 from PIL import Image
 
 from tubeaug.errors import ConfigError
-from tubeaug.reconstruction.frames_folder import colmap_intrinsics, load_frame_renderer, read_frames
-from tubeaug.reconstruction.frames_renderer import FrameRenderConfig, FrameRenderer, FrameSet
+from tubeaug.reconstruction.frames.folder import colmap_intrinsics, load_frame_renderer, read_frames
+from tubeaug.reconstruction.frames.renderer import FrameRenderConfig, FrameRenderer, FrameSet
 from tubeaug.vision.camera.pinhole import CameraConfig, camera_poses
 from tubeaug.vision.render.renderer import Renderer
 from tubeaug.vision.worlds.loader import build_world

@@ -36,7 +36,7 @@ from tubeaug.experiments.grid import (
 from tubeaug.experiments.rounds import RunConfig
 from tubeaug.experiments.study import STUDY_FILE, Condition, StudyConfig, StudyGrid
 from tubeaug.io import read_json, write_json
-from tubeaug.learning.trainer import TrainConfig
+from tubeaug.learning.training.trainer import TrainConfig
 from tubeaug.vision.camera.photometric import Photometric
 
 PROTOCOL_FILE = "fake.json"

@@ -10,10 +10,10 @@ import pytest
 import torch
 
 from tubeaug.errors import ConfigError
-from tubeaug.learning.image_layers import ImageStandardize, SpatialSoftmax
-from tubeaug.learning.inference import OnnxPolicy, export_onnx, folded_policy
-from tubeaug.learning.normalization import NormStats
-from tubeaug.learning.policy import (
+from tubeaug.learning.data.normalization import NormStats
+from tubeaug.learning.deployment.inference import OnnxPolicy, export_onnx, folded_policy
+from tubeaug.learning.networks.image_layers import ImageStandardize, SpatialSoftmax
+from tubeaug.learning.networks.policy import (
     PolicyConfig,
     VisuomotorPolicy,
     atomic_torch_save,

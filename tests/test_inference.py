@@ -16,16 +16,16 @@ from tubeaug.agent import Observation
 from tubeaug.bench.inference import ERROR_BOUND
 from tubeaug.dynamics.state import OTHER_INDEX
 from tubeaug.errors import ConfigError
-from tubeaug.learning.agents import PolicyAgent
-from tubeaug.learning.inference import (
+from tubeaug.learning.data.normalization import NormStats
+from tubeaug.learning.deployment.agents import PolicyAgent
+from tubeaug.learning.deployment.inference import (
     FoldedPolicy,
     OnnxPolicy,
     TorchPolicy,
     export_onnx,
     folded_policy,
 )
-from tubeaug.learning.normalization import NormStats
-from tubeaug.learning.policy import PolicyConfig, PolicyNet, StatePolicy, VisuomotorPolicy
+from tubeaug.learning.networks.policy import PolicyConfig, PolicyNet, StatePolicy, VisuomotorPolicy
 
 torch.set_num_threads(1)
 SMALL = PolicyConfig(image_size=32, conv_channels=(4, 8, 8, 4), hidden=(32, 16))

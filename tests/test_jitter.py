@@ -12,11 +12,11 @@ import pytest
 import torch
 
 from tubeaug.errors import ConfigError
-from tubeaug.learning.jitter import PhotometricJitter, RegionGain
-from tubeaug.learning.policy import PolicyConfig, VisuomotorPolicy
-from tubeaug.learning.store import write_dataset
-from tubeaug.learning.synthetic import regression_samples
-from tubeaug.learning.trainer import TrainConfig, train
+from tubeaug.learning.data.store import write_dataset
+from tubeaug.learning.data.synthetic import regression_samples
+from tubeaug.learning.networks.policy import PolicyConfig, VisuomotorPolicy
+from tubeaug.learning.training.jitter import PhotometricJitter, RegionGain
+from tubeaug.learning.training.trainer import TrainConfig, train
 from tubeaug.vision.camera.photometric import Photometric
 
 IMAGES = torch.from_numpy(np.tile(np.arange(0, 256, 4, dtype=np.uint8), (64, 64, 1))[:, None])

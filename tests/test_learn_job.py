@@ -11,7 +11,7 @@ from helpers import short
 from tubeaug.experiments.learn import LearnConfig, LearnResult, run_learn
 from tubeaug.experiments.rounds import ROUND_FILE, RunConfig, round_dir
 from tubeaug.io import read_json, to_jsonable
-from tubeaug.learning.trainer import TrainConfig
+from tubeaug.learning.training.trainer import TrainConfig
 from tubeaug.sim.disturbances import Domain
 from tubeaug.vision.worlds.world import Degradation, WorldConfig
 

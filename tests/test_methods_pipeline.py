@@ -14,8 +14,8 @@ from tubeaug.errors import ConfigError
 from tubeaug.eval.evaluate import ExpertBaseline
 from tubeaug.experiments.rounds import RunConfig, run_method
 from tubeaug.io import dumps
-from tubeaug.learning.methods import MethodSpec
-from tubeaug.learning.trainer import TrainConfig
+from tubeaug.learning.imitation.methods import MethodSpec
+from tubeaug.learning.training.trainer import TrainConfig
 from tubeaug.sim.disturbances import Domain
 
 

@@ -9,9 +9,9 @@ import pytest
 import torch
 
 from tubeaug.errors import ConfigError
-from tubeaug.learning.inference import OnnxPolicy, TorchPolicy, export_onnx
-from tubeaug.learning.normalization import NormStats
-from tubeaug.learning.policy import (
+from tubeaug.learning.data.normalization import NormStats
+from tubeaug.learning.deployment.inference import OnnxPolicy, TorchPolicy, export_onnx
+from tubeaug.learning.networks.policy import (
     PolicyConfig,
     PolicyNet,
     StatePolicy,

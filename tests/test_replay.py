@@ -11,11 +11,11 @@ from helpers import short_task
 
 from tubeaug.cli import main
 from tubeaug.experiments.replay import replay
-from tubeaug.learning.inference import export_onnx
-from tubeaug.learning.policy import PolicyConfig, VisuomotorPolicy
-from tubeaug.learning.store import write_dataset
-from tubeaug.learning.synthetic import regression_samples
-from tubeaug.learning.trainer import TrainConfig, train
+from tubeaug.learning.data.store import write_dataset
+from tubeaug.learning.data.synthetic import regression_samples
+from tubeaug.learning.deployment.inference import export_onnx
+from tubeaug.learning.networks.policy import PolicyConfig, VisuomotorPolicy
+from tubeaug.learning.training.trainer import TrainConfig, train
 from tubeaug.vision.render.renderer import Renderer
 
 

@@ -19,10 +19,10 @@ from tubeaug.experiments.rounds import ROUND_FILE, RunConfig, round_dir
 from tubeaug.experiments.study import Condition, StudyConfig, read_records, run_study
 from tubeaug.experiments.study_report import archive_study, make_study_report
 from tubeaug.io import read_json
-from tubeaug.learning.jitter import PhotometricJitter
-from tubeaug.learning.policy import load_policy
-from tubeaug.learning.store import dataset_info
-from tubeaug.learning.trainer import TrainConfig
+from tubeaug.learning.data.store import dataset_info
+from tubeaug.learning.networks.policy import load_policy
+from tubeaug.learning.training.jitter import PhotometricJitter
+from tubeaug.learning.training.trainer import TrainConfig
 from tubeaug.sim.disturbances import Domain
 from tubeaug.vision.camera.photometric import Photometric
 from tubeaug.vision.worlds.world import Degradation

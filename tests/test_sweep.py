@@ -25,7 +25,7 @@ from tubeaug.experiments.report import make_report
 from tubeaug.experiments.rounds import RunConfig
 from tubeaug.experiments.sweep import claim_results_folder, run_sweep
 from tubeaug.experiments.sweep_config import RoundSchedule, SweepConfig
-from tubeaug.learning.trainer import TrainConfig
+from tubeaug.learning.training.trainer import TrainConfig
 
 TINY_YAML = """\
 preset: tiny

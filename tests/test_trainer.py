@@ -11,17 +11,17 @@ import pytest
 import torch
 
 from tubeaug.errors import ConfigError
-from tubeaug.learning.dataset import PolicyDataset
-from tubeaug.learning.policy import (
+from tubeaug.learning.data.dataset import PolicyDataset
+from tubeaug.learning.data.store import write_dataset
+from tubeaug.learning.data.synthetic import regression_samples
+from tubeaug.learning.networks.policy import (
     PolicyConfig,
     StatePolicy,
     VisuomotorPolicy,
     load_policy,
     policies_equal,
 )
-from tubeaug.learning.store import write_dataset
-from tubeaug.learning.synthetic import regression_samples
-from tubeaug.learning.trainer import (
+from tubeaug.learning.training.trainer import (
     EpochRecord,
     TrainConfig,
     epoch_batches,
@@ -161,7 +161,7 @@ def test_cuda_training_matches_cpu_closely(tmp_path: Path) -> None:
 
 
 def test_cosine_schedule_decays_from_lr_to_zero() -> None:
-    from tubeaug.learning.trainer import learning_rate
+    from tubeaug.learning.training.trainer import learning_rate
 
     cfg = TrainConfig(lr=2e-3, epochs=4, lr_schedule="cosine", progress=False)
     assert learning_rate(cfg, 0, 0, 10) == pytest.approx(2e-3)

@@ -36,7 +36,7 @@ from tubeaug.eval.tube_coverage import (
     summary_line,
 )
 from tubeaug.io import dumps, read_json, write_json
-from tubeaug.learning.augment import TubeLaw
+from tubeaug.learning.imitation.augment import TubeLaw
 from tubeaug.trajectories.base import reference_windows
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,8 +1,8 @@
 """The agent contract: one observation type and one ``act(obs)`` for every controller.
 
 Every controller of the project — the RTMPC expert (:mod:`tubeaug.control.expert`), the learned
-policies and DAgger's labelling agent (:mod:`tubeaug.learning.agents`) — is an :class:`Agent`
-that receives one :class:`Observation` per control step::
+policies and DAgger's labelling agent (:mod:`tubeaug.learning.deployment.agents`) — is an
+:class:`Agent` that receives one :class:`Observation` per control step::
 
     agent.reset(obs0)
     u = agent.act(obs)          # (3,) [roll_cmd, pitch_cmd, thrust_cmd]

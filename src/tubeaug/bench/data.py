@@ -3,7 +3,7 @@
 Images are rendered from the default world along the figure-eight with tube-sized perturbations
 (what augmentation stores); if no EGL device is available, 64x64 crops of scikit-image's
 photographs stand in (``rendered`` = 0). For each filter (none, LZF, gzip 1 and 4), chunked by
-256 images as :class:`~tubeaug.learning.store.DatasetWriter` does:
+256 images as :class:`~tubeaug.learning.data.store.DatasetWriter` does:
 
 - ``<f>_ratio``: uncompressed / stored bytes;
 - ``<f>_write_mb_s``: writing the whole stack [MB/s of raw images];

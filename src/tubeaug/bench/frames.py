@@ -1,11 +1,11 @@
 """Benchmark: views rendered from the demonstration's own frames against the baked texture.
 
 On a finished reconstruction folder (mesh, SfM poses and images; see
-:mod:`tubeaug.reconstruction.frames_folder`), policy views (64 x 64) are rendered at two sets of
+:mod:`tubeaug.reconstruction.frames.folder`), policy views (64 x 64) are rendered at two sets of
 states of the default demonstration's reference (the expert's noise-domain episode, seed 0):
 ``near`` (each reference state moved uniformly by up to ``near_m`` in position and ``near_rad``
 in roll and pitch) and ``tube`` (uniform in the expert's tube box, as the reconstruction report's
-tube views). Each set is rendered by :class:`~tubeaug.reconstruction.frames_renderer.FrameRenderer`
+tube views). Each set is rendered by :class:`~tubeaug.reconstruction.frames.renderer.FrameRenderer`
 (``frames``), by the GL renderer of the reconstruction's baked texture (``baked``) and by the GL
 renderer of the true room (``truth``); the grey-level mean absolute errors against the truth,
 the sharpness ratio (mean absolute horizontal grey difference, against the truth's) and where
@@ -27,8 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from tubeaug.experiments.demo_flight import DemoConfig, fly_demonstration
-from tubeaug.reconstruction.frames_folder import load_frame_renderer, reconstruction_mesh
-from tubeaug.reconstruction.frames_renderer import FrameRenderConfig
+from tubeaug.reconstruction.frames.folder import load_frame_renderer, reconstruction_mesh
+from tubeaug.reconstruction.frames.renderer import FrameRenderConfig
 from tubeaug.vision.camera.pinhole import CameraConfig, camera_poses
 from tubeaug.vision.render.renderer import Renderer
 from tubeaug.vision.worlds.loader import build_world

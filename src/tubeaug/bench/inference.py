@@ -33,8 +33,8 @@ import torch
 
 from tubeaug.agent import Observation
 from tubeaug.control.expert import RTMPCExpert
-from tubeaug.learning.agents import PolicyAgent
-from tubeaug.learning.inference import (
+from tubeaug.learning.deployment.agents import PolicyAgent
+from tubeaug.learning.deployment.inference import (
     OnnxPolicy,
     TorchPolicy,
     _Inputs,
@@ -42,7 +42,7 @@ from tubeaug.learning.inference import (
     folded_policy,
     onnx_session_options,
 )
-from tubeaug.learning.policy import PolicyNet
+from tubeaug.learning.networks.policy import PolicyNet
 
 DEFAULT = "ort_folded_iobinding"
 """The deployment default: :func:`export_onnx`'s folded graph in :class:`OnnxPolicy`."""

@@ -22,8 +22,8 @@ III), and training throughput at batch 32, measured in one process.
   uint8 batches, bf16 where the CPU has it, ``train_threads`` threads),
   ``train_samples_per_s_fp32_b32`` (the previous path: fp32, batch 32, one thread) and their
   ratio ``train_speedup``: :func:`tubeaug.bench.training.run` through the real data path (an
-  HDF5 file read by :func:`tubeaug.learning.trainer.train`'s loader), interleaved in one run
-  (``train_*`` keys: all of its numbers, the phase profile included);
+  HDF5 file read by :func:`tubeaug.learning.training.trainer.train`'s loader), interleaved in one
+  run (``train_*`` keys: all of its numbers, the phase profile included);
 - ``network_{default,previous}_train_samples_per_s`` and
   ``network_{default,previous}_onnx_ms_median``: the shipped network against the previously
   shipped one (:data:`PREVIOUS_NETWORK`) in the same run, interleaved (training at batch 32 on
@@ -51,14 +51,14 @@ from tubeaug.agent import Observation
 from tubeaug.bench import inference, training
 from tubeaug.dynamics.state import OTHER_INDEX
 from tubeaug.envs.task import Task, TaskConfig, build_task
-from tubeaug.learning.augment import AugmentConfig, TubeLaw, tube_augment
-from tubeaug.learning.collect import collect
-from tubeaug.learning.inference import OnnxPolicy, export_onnx
-from tubeaug.learning.policy import PolicyConfig, PolicyNet, VisuomotorPolicy
-from tubeaug.learning.records import Demonstration
-from tubeaug.learning.store import write_dataset
-from tubeaug.learning.synthetic import regression_samples
-from tubeaug.learning.trainer import TrainConfig, train
+from tubeaug.learning.data.records import Demonstration
+from tubeaug.learning.data.store import write_dataset
+from tubeaug.learning.data.synthetic import regression_samples
+from tubeaug.learning.deployment.inference import OnnxPolicy, export_onnx
+from tubeaug.learning.imitation.augment import AugmentConfig, TubeLaw, tube_augment
+from tubeaug.learning.imitation.collect import collect
+from tubeaug.learning.networks.policy import PolicyConfig, PolicyNet, VisuomotorPolicy
+from tubeaug.learning.training.trainer import TrainConfig, train
 from tubeaug.trajectories.config import LemniscateParams, TrajectoryConfig
 from tubeaug.vision.render.renderer import Renderer
 

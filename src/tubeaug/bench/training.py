@@ -1,8 +1,8 @@
 """Training throughput: the fast path against the previous one (fp32, batch 32), in one run.
 
 Every configuration trains the default visuomotor policy (~0.29 M parameters, 64x64 images)
-through :func:`tubeaug.learning.trainer.train` on the same HDF5 file (written with
-:func:`tubeaug.learning.store.write_dataset` from :func:`~tubeaug.learning.synthetic.
+through :func:`tubeaug.learning.training.trainer.train` on the same HDF5 file (written with
+:func:`tubeaug.learning.data.store.write_dataset` from :func:`~tubeaug.learning.data.synthetic.
 regression_samples`), one epoch per timed block, so the numbers include the real data path.
 Each configuration runs in its own worker process (the CPU tuning of the fast path changes
 process-wide state that the baseline must not inherit); the parent lets one worker at a time
@@ -47,11 +47,11 @@ from typing import Any, TypedDict
 import numpy as np
 
 from tubeaug.errors import require
-from tubeaug.learning.policy import PolicyConfig, VisuomotorPolicy
-from tubeaug.learning.records import AugmentedSamples
-from tubeaug.learning.store import write_dataset
-from tubeaug.learning.synthetic import fake_demonstration, regression_samples, spot_images
-from tubeaug.learning.trainer import (
+from tubeaug.learning.data.records import AugmentedSamples
+from tubeaug.learning.data.store import write_dataset
+from tubeaug.learning.data.synthetic import fake_demonstration, regression_samples, spot_images
+from tubeaug.learning.networks.policy import PolicyConfig, VisuomotorPolicy
+from tubeaug.learning.training.trainer import (
     StepEngine,
     TrainConfig,
     epoch_batches,

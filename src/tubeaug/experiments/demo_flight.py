@@ -2,7 +2,7 @@
 
 A workflow step above the library: it flies the expert's demonstration of the task (``domain``,
 episode ``seed``; :mod:`tubeaug.eval`) — or takes one stored in a dataset
-(:mod:`tubeaug.learning.store`) — renders the images from the TRUE world at the TRUE states
+(:mod:`tubeaug.learning.data.store`) — renders the images from the TRUE world at the TRUE states
 (what the camera saw), and gives :func:`tubeaug.reconstruction.pipeline.reconstruct`, which takes
 plain arrays, the ESTIMATED camera poses: observer position x_hat[t, 0:3] and measured roll and
 pitch o[t, 6:8] (never the true state).
@@ -27,7 +27,7 @@ import numpy as np
 from tubeaug.envs.task import TaskConfig, build_task
 from tubeaug.errors import require
 from tubeaug.eval.expert import fly_expert
-from tubeaug.learning.store import read_demonstrations
+from tubeaug.learning.data.store import read_demonstrations
 from tubeaug.reconstruction.config import Imaging, ReconstructionSetup
 from tubeaug.reconstruction.pipeline import reconstruct
 from tubeaug.reconstruction.records import EvaluationInputs, FlightImages
@@ -80,7 +80,7 @@ class DemoConfig:
 @dataclass(frozen=True, eq=False)
 class DemoStates:
     """A demonstration's states at the steps its camera imaged (see :func:`fly_demonstration`;
-    not :class:`tubeaug.learning.records.Demonstration`, the stored training record).
+    not :class:`tubeaug.learning.data.records.Demonstration`, the stored training record).
 
     Attributes:
         x: (T, 8) true states at the imaged steps (world frame [p m, v m/s, roll, pitch rad]),

@@ -60,7 +60,7 @@ from tubeaug.experiments.grid import Job, RecordFileGrid, run_grid
 from tubeaug.experiments.replay import policy_runner
 from tubeaug.experiments.rounds import round_dir
 from tubeaug.io import read_json, to_jsonable, write_json
-from tubeaug.learning.agents import PolicyAgent
+from tubeaug.learning.deployment.agents import PolicyAgent
 from tubeaug.machine import MachineInfo, available_cores
 from tubeaug.sim.disturbances import Domain, check_domain
 from tubeaug.sim.flight import FlightConfig

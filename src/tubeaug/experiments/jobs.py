@@ -35,7 +35,7 @@ from tubeaug.experiments.rounds import (
 )
 from tubeaug.experiments.sweep_config import JobTask, SweepConfig
 from tubeaug.io import atomic_write_bytes, read_json, write_json
-from tubeaug.learning.methods import MethodSpec
+from tubeaug.learning.imitation.methods import MethodSpec
 from tubeaug.machine import MachineInfo
 from tubeaug.vision.camera.pinhole import CameraConfig
 from tubeaug.vision.render.renderer import Renderer

@@ -33,10 +33,10 @@ from tubeaug.experiments.rounds import (
     run_method,
 )
 from tubeaug.io import atomic_write_text, dumps, write_json
-from tubeaug.learning.methods import MethodSpec
+from tubeaug.learning.imitation.methods import MethodSpec
 from tubeaug.machine import MachineInfo
 from tubeaug.reconstruction.config import ReconstructionSetup
-from tubeaug.reconstruction.frames_folder import load_frame_renderer
+from tubeaug.reconstruction.frames.folder import load_frame_renderer
 from tubeaug.reconstruction.report import ReconstructionReport
 from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS, Domain
 from tubeaug.vision.camera.pinhole import CameraConfig
@@ -55,7 +55,7 @@ class LearnConfig:
     Attributes:
         preset: name of the preset these values came from (recorded in the results).
         methods: methods to train, each from its own demonstration(s) (see
-            :mod:`tubeaug.learning.methods`); the first one's policy is the job's policy.
+            :mod:`tubeaug.learning.imitation.methods`); the first one's policy is the job's policy.
         seed: method seed (collection, initialisation, sample order).
         out: output folder.
         run: rounds, demonstrations, evaluation episodes, training and architecture.
@@ -73,7 +73,7 @@ class LearnConfig:
         augment_views: how the tube samples' images are made from the reconstruction:
             ``"mesh"`` (the GL renderer of its baked texture) or ``"frames"`` (image-based
             rendering: every pixel from the nearest demonstration frames that see it, through
-            the mesh's depth; :mod:`tubeaug.reconstruction.frames_renderer`).
+            the mesh's depth; :mod:`tubeaug.reconstruction.frames.renderer`).
         compare_true_room: with an augmentation world, also train the first method augmented
             from the deployment world, and put it beside in the table.
     """

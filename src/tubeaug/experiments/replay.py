@@ -16,9 +16,9 @@ from tubeaug.envs.task import Task
 from tubeaug.errors import require
 from tubeaug.eval.video import write_episode_video
 from tubeaug.eval.video_frames import episode_frames
-from tubeaug.learning.agents import LabellingAgent, PolicyAgent
-from tubeaug.learning.inference import OnnxPolicy, PolicyRunner, TorchPolicy
-from tubeaug.learning.policy import load_policy
+from tubeaug.learning.deployment.agents import LabellingAgent, PolicyAgent
+from tubeaug.learning.deployment.inference import OnnxPolicy, PolicyRunner, TorchPolicy
+from tubeaug.learning.networks.policy import load_policy
 from tubeaug.sim.disturbances import Domain
 from tubeaug.sim.loop import EpisodeResult
 from tubeaug.vision.render.base import ViewRenderer

@@ -14,7 +14,7 @@ from tubeaug.eval.metrics import confidence_interval
 from tubeaug.eval.records import DomainMetrics
 from tubeaug.experiments.records import JOB_FILE, JobRecord, SweepRecord, read_job, read_sweep
 from tubeaug.experiments.rounds import RoundRecord
-from tubeaug.learning.methods import MethodSpec
+from tubeaug.learning.imitation.methods import MethodSpec
 from tubeaug.sim.disturbances import Domain
 
 #: (column key, domain) of the two deployment domains in tables and CSV headers.

@@ -31,22 +31,22 @@ from tubeaug.eval.evaluate import ExpertBaseline, evaluate_policy
 from tubeaug.eval.pair import EpisodePair
 from tubeaug.eval.records import PolicyEvaluation
 from tubeaug.io import read_json, to_jsonable, write_json
-from tubeaug.learning.agents import PolicyAgent
-from tubeaug.learning.augment import AugmentConfig, TubeLaw, iter_tube_samples
-from tubeaug.learning.board import Board
-from tubeaug.learning.collect import collect
-from tubeaug.learning.inference import OnnxPolicy, TorchPolicy, export_onnx
-from tubeaug.learning.methods import MethodSpec
-from tubeaug.learning.policy import (
+from tubeaug.learning.data.records import Demonstration
+from tubeaug.learning.data.store import DatasetWriter
+from tubeaug.learning.deployment.agents import PolicyAgent
+from tubeaug.learning.deployment.inference import OnnxPolicy, TorchPolicy, export_onnx
+from tubeaug.learning.imitation.augment import AugmentConfig, TubeLaw, iter_tube_samples
+from tubeaug.learning.imitation.collect import collect
+from tubeaug.learning.imitation.methods import MethodSpec
+from tubeaug.learning.networks.policy import (
     PolicyConfig,
     PolicyNet,
     StatePolicy,
     VisuomotorPolicy,
     load_policy,
 )
-from tubeaug.learning.records import Demonstration
-from tubeaug.learning.store import DatasetWriter
-from tubeaug.learning.trainer import TrainConfig, TrainResult, train
+from tubeaug.learning.training.board import Board
+from tubeaug.learning.training.trainer import TrainConfig, TrainResult, train
 from tubeaug.sim.disturbances import Domain
 from tubeaug.vision.camera.pinhole import ImageSource
 
@@ -72,7 +72,7 @@ class RunConfig:
             it), so that a method with little data (plain BC: 300 rows per demonstration) is
             not under-trained compared with an augmented one; 0 keeps ``train.epochs``.
         fill_unseen: fill the tube samples' pixels without a surface with random texture
-            (:func:`tubeaug.learning.augment.fill_unseen`), for meshes with holes.
+            (:func:`tubeaug.learning.imitation.augment.fill_unseen`), for meshes with holes.
         tube_scale: VSA/SA sample a box of the sampling tube's section scaled by this factor
             about x_bar (None: the tube itself; see ``AugmentConfig.tube_scale``).
         tensorboard: write per-round scalars (success, expert gap, MSE, times; step: the

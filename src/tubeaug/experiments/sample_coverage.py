@@ -36,7 +36,7 @@ from tubeaug.eval.tube_coverage import (
 )
 from tubeaug.experiments.envelope import check_level, perturbed_task
 from tubeaug.experiments.rounds import collection_seeds
-from tubeaug.learning.augment import TubeLaw
+from tubeaug.learning.imitation.augment import TubeLaw
 from tubeaug.sim.disturbances import Domain
 
 DEMONSTRATION_SEED = collection_seeds(0, 0, 1)[0]  # the learn job's demonstration (seed 0)

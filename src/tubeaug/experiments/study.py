@@ -47,13 +47,13 @@ from tubeaug.experiments.rounds import (
     run_method,
 )
 from tubeaug.io import read_json, to_jsonable, write_json
-from tubeaug.learning.jitter import PhotometricJitter
-from tubeaug.learning.methods import MethodSpec
-from tubeaug.learning.policy import PolicyConfig, load_policy
-from tubeaug.learning.train_config import LR_SCHEDULES
+from tubeaug.learning.imitation.methods import MethodSpec
+from tubeaug.learning.networks.policy import PolicyConfig, load_policy
+from tubeaug.learning.training.config import LR_SCHEDULES
+from tubeaug.learning.training.jitter import PhotometricJitter
 from tubeaug.machine import MachineInfo, available_cores
 from tubeaug.reconstruction.config import ReconstructionSetup
-from tubeaug.reconstruction.frames_folder import load_frame_renderer
+from tubeaug.reconstruction.frames.folder import load_frame_renderer
 from tubeaug.sim.disturbances import Domain
 from tubeaug.vision.camera.photometric import Photometric, photometric_source
 from tubeaug.vision.camera.pinhole import CameraConfig

@@ -10,7 +10,7 @@ from tubeaug.envs.task import TaskConfig
 from tubeaug.errors import require
 from tubeaug.experiments.rounds import RunConfig
 from tubeaug.io import to_jsonable
-from tubeaug.learning.methods import MethodSpec
+from tubeaug.learning.imitation.methods import MethodSpec
 from tubeaug.machine import available_cores
 from tubeaug.vision.camera.pinhole import CameraConfig
 from tubeaug.vision.worlds.world import WorldConfig
@@ -46,7 +46,8 @@ class SweepConfig:
 
     Attributes:
         preset: name of the preset these values came from (recorded in the results).
-        methods: method names (see :mod:`tubeaug.learning.methods`), e.g. bc, vsa-100+dagger.
+        methods: method names (see :mod:`tubeaug.learning.imitation.methods`), e.g. bc,
+            vsa-100+dagger.
         seeds: method seeds; each (method, seed) is one job.
         augmented: rounds of the tube-augmented methods (VSA-S, SA-S), trained incrementally.
         baselines: rounds of all other methods, trained from scratch on all data so far.

@@ -40,7 +40,7 @@ from tubeaug.errors import ConfigError, require
 from tubeaug.export.actions import MODES, box_of, check_fits
 
 # The one place that knows where the dataset store lives.
-from tubeaug.learning.store import dataset_info, read_demonstrations, read_samples
+from tubeaug.learning.data.store import dataset_info, read_demonstrations, read_samples
 
 CONTROL_PERIOD_S = 0.1  # the expert's and the policy's control period
 FPS = 10

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from tubeaug.reconstruction.fusion import SurfaceMesh
+from tubeaug.reconstruction.raycast import raycasting_scene
 from tubeaug.reconstruction.summaries import CentreErrors, GeometricErrors, ViewErrors
 from tubeaug.reconstruction.texture import pixel_rays
 from tubeaug.vision.camera.pinhole import invert_rigid
@@ -36,21 +37,6 @@ if TYPE_CHECKING:
     import open3d as o3d
 
 RAY_HEIGHT_M = 1.0
-
-
-def raycasting_scene(vertices: np.ndarray, faces: np.ndarray
-                     ) -> o3d.t.geometry.RaycastingScene:
-    """An Open3D RaycastingScene of one triangle mesh."""
-    import open3d as o3d
-    import open3d.core as o3c
-
-    cpu = o3c.Device("CPU:0")
-    tm = o3d.t.geometry.TriangleMesh()
-    tm.vertex.positions = o3c.Tensor(np.asarray(vertices, np.float32), o3c.float32, cpu)
-    tm.triangle.indices = o3c.Tensor(np.asarray(faces, np.int32), o3c.int32, cpu)
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(tm)
-    return scene
 
 
 def centre_errors(poses: np.ndarray, registered: np.ndarray, true_poses: np.ndarray

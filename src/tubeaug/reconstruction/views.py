@@ -9,10 +9,10 @@ import numpy as np
 from tubeaug.io import atomic_path
 from tubeaug.reconstruction.evaluate import (
     photometric_errors,
-    raycasting_scene,
     seen_by_images,
     tube_states,
 )
+from tubeaug.reconstruction.raycast import raycasting_scene
 from tubeaug.reconstruction.records import EvaluationInputs
 from tubeaug.reconstruction.summaries import ViewComparison
 from tubeaug.reconstruction.texture import pixel_rays

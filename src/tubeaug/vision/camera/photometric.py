@@ -19,8 +19,8 @@ the quantisation come from a :class:`CameraOps` of the array library. Two uses:
   :func:`photometric_source` wraps an :data:`~tubeaug.vision.camera.pinhole.ImageSource` (a
   renderer's ``render_states``) so that the policy sees through it. Blur: scipy's Gaussian
   filter (truncated at 4 sigma, edges repeated); noise: the camera's numpy Generator.
-* :class:`tubeaug.learning.jitter.PhotometricJitter`: a random camera per image of a training
-  batch (torch), the remedy trained for such deployment cameras. Blur: a 3-sigma separable
+* :class:`tubeaug.learning.training.jitter.PhotometricJitter`: a random camera per image of a
+  training batch (torch), the remedy trained for such deployment cameras. Blur: a 3-sigma separable
   kernel, edges repeated, on the images drawn for it; noise: the batch's torch Generator.
 """
 

@@ -65,14 +65,14 @@ from typing import Literal, TypeVar
 import numpy as np
 
 from tubeaug.errors import ConfigError, require
-from tubeaug.reconstruction.frames_warp import (
+from tubeaug.reconstruction.frames.warp import (
     FrameAtlas,
     cast_depth,
     pixel_directions,
     pixel_footprint,
-    raycasting_scene,
     warp_pixels,
 )
+from tubeaug.reconstruction.raycast import raycasting_scene
 from tubeaug.vision.camera.pinhole import CameraConfig, invert_rigid
 from tubeaug.vision.render.base import StateRendering, ViewRenderer, check_poses
 from tubeaug.vision.render.renderer import Renderer
@@ -299,7 +299,7 @@ class FrameRenderer(StateRendering):
             require(fill.camera == self.camera, "frames_render.fill",
                     "must render with the same camera as this renderer")
         self.mesh, self.frames = mesh, frames
-        self._scene = raycasting_scene(mesh)
+        self._scene = raycasting_scene(mesh.vertices, mesh.faces)
         w, h = frames.size
         gu, gv = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
         fu, fv = gu.ravel(), gv.ravel()

@@ -1,4 +1,4 @@
-"""The sampling primitives of :mod:`tubeaug.reconstruction.frames_renderer`: depths by ray
+"""The sampling primitives of :mod:`tubeaug.reconstruction.frames.renderer`: depths by ray
 casting, the warp of policy pixels into a frame, the footprint of a policy pixel in a frame and
 the frames' packed mip chains (see that module's docstring for the maths).
 
@@ -15,7 +15,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from tubeaug.errors import ConfigError
-from tubeaug.vision.worlds.world import World
 
 if TYPE_CHECKING:
     import open3d as o3d
@@ -118,18 +117,6 @@ class FrameAtlas:
                           cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
             out += wgt * np.asarray(g).reshape(u.shape)
         return out
-
-
-def raycasting_scene(world: World) -> o3d.t.geometry.RaycastingScene:
-    import open3d as o3d
-    import open3d.core as o3c
-
-    cpu = o3c.Device("CPU:0")
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3c.Tensor(np.ascontiguousarray(world.vertices, np.float32),
-                                   o3c.float32, cpu),
-                        o3c.Tensor(np.ascontiguousarray(world.faces, np.uint32), o3c.uint32, cpu))
-    return scene
 
 
 def pixel_directions(poses: np.ndarray, k: np.ndarray, u: np.ndarray, v: np.ndarray

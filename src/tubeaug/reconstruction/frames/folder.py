@@ -1,4 +1,4 @@
-"""A :class:`~tubeaug.reconstruction.frames_renderer.FrameRenderer` from a reconstruction folder.
+"""A :class:`~tubeaug.reconstruction.frames.renderer.FrameRenderer` from a reconstruction folder.
 
 The texture of a reconstruction is baked from the registered demonstration images at their SfM
 poses after the Sim3 alignment (world frame I, T_IC, OpenCV camera), with the flight's
@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from tubeaug.errors import ConfigError, require
-from tubeaug.reconstruction.frames_renderer import FrameRenderConfig, FrameRenderer, FrameSet
+from tubeaug.reconstruction.frames.renderer import FrameRenderConfig, FrameRenderer, FrameSet
 from tubeaug.vision.camera.pinhole import CameraConfig
 from tubeaug.vision.render.base import ViewRenderer
 from tubeaug.vision.worlds.meshfile import load_mesh_world

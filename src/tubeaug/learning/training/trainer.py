@@ -10,8 +10,8 @@ Sample order: in-memory datasets are shuffled uniformly; lazily read ones with a
 (random order of stored chunks, rows shuffled within windows of ``shuffle_window`` chunks), so
 each chunk is decoded about once per epoch.
 
-The hyperparameters are :class:`~tubeaug.learning.train_config.TrainConfig`; the pieces of a step
-and the fast path are in :mod:`tubeaug.learning.train_step` (both re-exported here).
+The hyperparameters are :class:`~tubeaug.learning.training.config.TrainConfig`; the pieces of a step
+and the fast path are in :mod:`tubeaug.learning.training.step` (both re-exported here).
 """
 
 from __future__ import annotations
@@ -33,9 +33,8 @@ from tqdm.auto import tqdm
 
 from tubeaug.errors import ConfigError, require
 from tubeaug.io import dumps, from_dict, write_json
-from tubeaug.learning.board import Board
-from tubeaug.learning.dataset import PolicyDataset
-from tubeaug.learning.policy import (
+from tubeaug.learning.data.dataset import PolicyDataset
+from tubeaug.learning.networks.policy import (
     PolicyNet,
     atomic_torch_save,
     load_policy,
@@ -44,8 +43,9 @@ from tubeaug.learning.policy import (
     save_policy,
     stored_config,
 )
-from tubeaug.learning.train_config import LR_SCHEDULES, PRECISIONS, TrainConfig
-from tubeaug.learning.train_step import StepEngine, evaluate_loss, resolve_precision, runtime
+from tubeaug.learning.training.board import Board
+from tubeaug.learning.training.config import LR_SCHEDULES, PRECISIONS, TrainConfig
+from tubeaug.learning.training.step import StepEngine, evaluate_loss, resolve_precision, runtime
 from tubeaug.machine import available_memory
 
 __all__ = ["CHECKPOINT_NAME", "HISTORY_NAME", "LR_SCHEDULES", "POLICY_NAME", "PRECISIONS",

@@ -20,7 +20,7 @@ import numpy as np
 from tubeaug.control.design import ExpertDesign
 from tubeaug.dynamics.state import NX, OTHER_INDEX
 from tubeaug.errors import require
-from tubeaug.learning.records import AugmentedSamples, Demonstration
+from tubeaug.learning.data.records import AugmentedSamples, Demonstration
 from tubeaug.vision.camera.pinhole import ImageSource
 
 

@@ -10,8 +10,8 @@ import numpy as np
 from tubeaug.agent import Agent
 from tubeaug.control.expert import ExpertRecord
 from tubeaug.envs.task import Task
-from tubeaug.learning.agents import LabellingAgent
-from tubeaug.learning.records import Demonstration
+from tubeaug.learning.data.records import Demonstration
+from tubeaug.learning.deployment.agents import LabellingAgent
 from tubeaug.sim.loop import EpisodeResult
 from tubeaug.vision.camera.pinhole import ImageSource
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import torch
 
 from tubeaug.errors import require
-from tubeaug.learning.jitter import PhotometricJitter
+from tubeaug.learning.training.jitter import PhotometricJitter
 
 LR_SCHEDULES = ("constant", "cosine")
 PRECISIONS = ("auto", "fp32", "bf16", "fp16")
@@ -51,7 +51,8 @@ class TrainConfig:
             ``lr`` to 0 along a half cosine over all the run's steps (computed from the epoch and
             the step, so a resumed run follows the same schedule).
         photometric: photometric augmentation of each batch's images (a remedy for deployment
-            cameras that differ from the renders; :mod:`tubeaug.learning.jitter`); None: off.
+            cameras that differ from the renders; :mod:`tubeaug.learning.training.jitter`); None:
+            off.
         tensorboard: write each epoch's losses, learning rate and samples/s as TensorBoard
             events into ``out_dir/tensorboard`` (``tensorboard --logdir`` on a parent folder).
     """

@@ -46,7 +46,7 @@ import numpy as np
 
 from tubeaug.errors import ConfigError, require
 from tubeaug.io import atomic_path, to_jsonable
-from tubeaug.learning.records import AugmentedSamples, Demonstration
+from tubeaug.learning.data.records import AugmentedSamples, Demonstration
 
 FORMAT = "tubeaug.dataset"
 SCHEMA_VERSION = 1

@@ -32,8 +32,8 @@ import torch
 from torch.utils.data import Dataset
 
 from tubeaug.errors import ConfigError, require
-from tubeaug.learning.normalization import NormStats
-from tubeaug.learning.store import group_arrays, guard, open_checked
+from tubeaug.learning.data.normalization import NormStats
+from tubeaug.learning.data.store import group_arrays, guard, open_checked
 
 KEYS = ("image", "other", "reference", "u", "state")
 

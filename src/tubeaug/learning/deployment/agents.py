@@ -18,7 +18,7 @@ from tubeaug.agent import Agent, Observation
 from tubeaug.control.expert import RTMPCExpert
 from tubeaug.control.observer import Observer
 from tubeaug.errors import ConfigError, require
-from tubeaug.learning.inference import PolicyRunner
+from tubeaug.learning.deployment.inference import PolicyRunner
 
 
 class PolicyAgent:

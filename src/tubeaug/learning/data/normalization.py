@@ -19,7 +19,7 @@ from torch import nn
 
 from tubeaug.dynamics.state import NU, NX
 from tubeaug.errors import require
-from tubeaug.learning.records import N_OTHER
+from tubeaug.learning.data.records import N_OTHER
 
 
 @dataclass(frozen=True, eq=False)

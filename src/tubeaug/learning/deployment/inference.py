@@ -3,7 +3,7 @@
 ``u = runner.predict(inputs)``: ``inputs`` maps the policy's input names (``image`` (1, H, W)
 uint8, ``other`` (5,), ``reference`` (N+1, 8), ``state`` (8,)) to arrays; ``u`` is a (3,) float64
 array [roll_cmd (rad), pitch_cmd (rad), thrust_cmd (m/s^2)] inside U. The agents that fly a
-policy in the loop (:mod:`tubeaug.learning.agents`) build these inputs from an
+policy in the loop (:mod:`tubeaug.learning.deployment.agents`) build these inputs from an
 :class:`~tubeaug.agent.Observation`.
 :class:`TorchPolicy` runs the torch module, :class:`OnnxPolicy` an ONNX Runtime session
 configured for batch-1 latency (one intra-op and one inter-op thread, sequential execution, all
@@ -37,8 +37,8 @@ from torch.nn.utils import skip_init
 
 from tubeaug.errors import ConfigError, require
 from tubeaug.io import atomic_path
-from tubeaug.learning.normalization import _Affine
-from tubeaug.learning.policy import PolicyNet, StatePolicy, VisuomotorPolicy
+from tubeaug.learning.data.normalization import _Affine
+from tubeaug.learning.networks.policy import PolicyNet, StatePolicy, VisuomotorPolicy
 
 
 class PolicyRunner(Protocol):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from tubeaug.dynamics.state import NU, NX
-from tubeaug.learning.records import N_OTHER, AugmentedSamples, Demonstration
+from tubeaug.learning.data.records import N_OTHER, AugmentedSamples, Demonstration
 
 
 def spot_images(centres: np.ndarray, size: int, width: float = 0.12) -> np.ndarray:

@@ -15,7 +15,7 @@ Why this design: ``docs/learning.md`` (the candidates, measured side by side).
 window -> fully connected layers -> the same two heads.
 
 Both normalise every input and output with statistics stored as buffers (see
-:mod:`tubeaug.learning.normalization`). u is clipped to U only at inference (:meth:`forward`);
+:mod:`tubeaug.learning.data.normalization`). u is clipped to U only at inference (:meth:`forward`);
 training uses the unclipped output (:meth:`forward_normalized`): a clamp has zero gradient outside
 U and a tanh squashing cannot reach labels saturated at the bound, while the MSE on labels inside
 U pulls the output into U anyway.
@@ -38,9 +38,9 @@ from tubeaug.dynamics.params import VehicleParams
 from tubeaug.dynamics.state import NU, NX
 from tubeaug.errors import ConfigError, require
 from tubeaug.io import atomic_path
-from tubeaug.learning.image_layers import GaussianBlur, ImageStandardize, SpatialSoftmax
-from tubeaug.learning.normalization import Normalizer, NormStats
-from tubeaug.learning.records import N_OTHER
+from tubeaug.learning.data.normalization import Normalizer, NormStats
+from tubeaug.learning.data.records import N_OTHER
+from tubeaug.learning.networks.image_layers import GaussianBlur, ImageStandardize, SpatialSoftmax
 from tubeaug.sim.outcome import InputConstraints
 
 # The environment's default input set U (the pipeline sets the task's own on every policy).

@@ -1,6 +1,7 @@
 """One training step's machinery: the precision a run computes in, the CPU runtime tuning of a run
 (:func:`runtime`), and :class:`StepEngine`, the pieces of one step (gather, forward, backward,
-optimiser step) used by :func:`tubeaug.learning.trainer.train` and by the training benchmark.
+optimiser step) used by :func:`tubeaug.learning.training.trainer.train` and by the training
+benchmark.
 
 Fast path (measured by ``tubeaug.bench.training``, described in ``docs/learning.md``): the
 training set is kept in memory as uint8/float32 tensors when it fits and a batch is gathered with
@@ -23,9 +24,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from tubeaug.learning.dataset import PolicyDataset
-from tubeaug.learning.policy import PolicyNet
-from tubeaug.learning.train_config import TrainConfig
+from tubeaug.learning.data.dataset import PolicyDataset
+from tubeaug.learning.networks.policy import PolicyNet
+from tubeaug.learning.training.config import TrainConfig
 from tubeaug.machine import native_bf16
 
 _DTYPES = {"bf16": torch.bfloat16, "fp16": torch.float16}
@@ -90,10 +91,10 @@ def runtime(cfg: TrainConfig) -> Iterator[None]:
 
 
 class StepEngine:
-    """The pieces of one training step, used by :func:`tubeaug.learning.trainer.train` and by the
-    training benchmark's profile: :meth:`gather` (a batch of rows on the device), :meth:`forward`
-    (the losses, under autocast), :meth:`backward` and :meth:`step` (Adam, through the gradient
-    scaler for fp16).
+    """The pieces of one training step, used by :func:`tubeaug.learning.training.trainer.train`
+    and by the training benchmark's profile: :meth:`gather` (a batch of rows on the device),
+    :meth:`forward` (the losses, under autocast), :meth:`backward` and :meth:`step` (Adam, through
+    the gradient scaler for fp16).
 
     Construction moves ``policy`` to the device (channels-last where configured) and, for an
     in-memory dataset, shares its arrays as tensors (on a CUDA device when they fit in a quarter

@@ -1,0 +1,2 @@
+"""The policy networks (visuomotor and state-input), their image layers and single-file
+checkpoints."""
