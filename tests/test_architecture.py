@@ -57,8 +57,10 @@ ALLOWED: dict[str, set[str]] = {
     "export": {"dynamics", "errors", "io", "learning", "media", "sim"},
     # images + poses + intrinsics in, a mesh and its report out
     "reconstruction": {"errors", "io", "vision"},
+    # the job grid and its backends: below the experiments, which define jobs on it
+    "runner": {"errors", "io", "machine"},
     "experiments": {"agent", "envs", "errors", "eval", "io", "learning", "machine",
-                    "reconstruction", "sim", "trajectories", "vision"},
+                    "reconstruction", "runner", "sim", "trajectories", "vision"},
     "bench": {"agent", "control", "dynamics", "envs", "errors", "experiments", "learning",
               "machine", "reconstruction", "sim", "trajectories", "vision"},
     "cli": {"bench", "configs", "envs", "errors", "eval", "experiments", "export", "io",

@@ -21,8 +21,12 @@ from typing import Any
 import pytest
 
 from tubeaug.errors import ConfigError
-from tubeaug.experiments.backends import LocalBackend
-from tubeaug.experiments.grid import (
+from tubeaug.experiments.rounds import RunConfig
+from tubeaug.experiments.study import STUDY_FILE, Condition, StudyConfig, StudyGrid
+from tubeaug.io import read_json, write_json
+from tubeaug.learning.training.trainer import TrainConfig
+from tubeaug.runner.backends import LocalBackend
+from tubeaug.runner.grid import (
     FAILURE_FILE,
     LOCK_FILE,
     GridDefinition,
@@ -33,10 +37,6 @@ from tubeaug.experiments.grid import (
     folder_lock,
     run_grid,
 )
-from tubeaug.experiments.rounds import RunConfig
-from tubeaug.experiments.study import STUDY_FILE, Condition, StudyConfig, StudyGrid
-from tubeaug.io import read_json, write_json
-from tubeaug.learning.training.trainer import TrainConfig
 from tubeaug.vision.camera.photometric import Photometric
 
 PROTOCOL_FILE = "fake.json"
@@ -186,7 +186,7 @@ def test_an_option_added_later_and_off_is_not_a_difference() -> None:
 HOLDER = """\
 import sys, time
 from pathlib import Path
-from tubeaug.experiments.grid import folder_lock
+from tubeaug.runner.grid import folder_lock
 with folder_lock(Path(sys.argv[1]), "fake"):
     print("locked", flush=True)
     time.sleep(600)

@@ -54,7 +54,7 @@ summary.write_bytes(pickle.dumps(run_sweep(pickle.loads(config.read_bytes()), pr
 # a driver that only joins the cluster
 JOIN = """\
 import sys
-from tubeaug.experiments.backends import RayBackend
+from tubeaug.runner.backends import RayBackend
 with RayBackend(sys.argv[1], 1, 1.0, 0.0):
     pass
 """

@@ -14,7 +14,6 @@ from helpers import short
 
 from tubeaug.cli import main
 from tubeaug.errors import ConfigError
-from tubeaug.experiments.grid import FAILURE_FILE, JobFailure
 from tubeaug.experiments.rounds import ROUND_FILE, RunConfig, round_dir
 from tubeaug.experiments.study import Condition, StudyConfig, read_records, run_study
 from tubeaug.experiments.study_report import archive_study, make_study_report
@@ -23,6 +22,7 @@ from tubeaug.learning.data.store import dataset_info
 from tubeaug.learning.networks.policy import load_policy
 from tubeaug.learning.training.jitter import PhotometricJitter
 from tubeaug.learning.training.trainer import TrainConfig
+from tubeaug.runner.grid import FAILURE_FILE, JobFailure
 from tubeaug.sim.disturbances import Domain
 from tubeaug.vision.camera.photometric import Photometric
 from tubeaug.vision.worlds.world import Degradation

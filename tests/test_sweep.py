@@ -19,13 +19,13 @@ from helpers import short
 from tubeaug.cli import main
 from tubeaug.configs import load_config
 from tubeaug.errors import ConfigError
-from tubeaug.experiments.grid import folder_lock
 from tubeaug.experiments.records import JOB_FILE, SWEEP_FILE, comparable, read_job
 from tubeaug.experiments.report import make_report
 from tubeaug.experiments.rounds import RunConfig
 from tubeaug.experiments.sweep import claim_results_folder, run_sweep
 from tubeaug.experiments.sweep_config import RoundSchedule, SweepConfig
 from tubeaug.learning.training.trainer import TrainConfig
+from tubeaug.runner.grid import folder_lock
 
 TINY_YAML = """\
 preset: tiny

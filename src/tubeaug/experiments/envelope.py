@@ -1,6 +1,6 @@
 """``tubeaug envelope``: the robustness envelope. Success rate and expert gap of the expert and of
 trained policies against the size of one perturbation of the deployment plant at a time, one job
-definition on the job grid (:mod:`tubeaug.experiments.grid`).
+definition on the job grid (:mod:`tubeaug.runner.grid`).
 
 A job is one (method, family, level), id ``<family>/<level>/<method>``: the method (the expert,
 or a policy file trained elsewhere and only flown here) flies ``eval_episodes`` seeded episodes
@@ -55,13 +55,13 @@ from tubeaug.errors import ConfigError, require
 from tubeaug.eval.evaluate import ExpertBaseline, evaluate_policy
 from tubeaug.eval.metrics import wilson_interval
 from tubeaug.eval.records import DomainMetrics
-from tubeaug.experiments.backends import LocalBackend
-from tubeaug.experiments.grid import Job, RecordFileGrid, run_grid
 from tubeaug.experiments.replay import policy_runner
 from tubeaug.experiments.rounds import round_dir
 from tubeaug.io import read_json, to_jsonable, write_json
 from tubeaug.learning.deployment.agents import PolicyAgent
 from tubeaug.machine import MachineInfo, available_cores
+from tubeaug.runner.backends import LocalBackend
+from tubeaug.runner.grid import Job, RecordFileGrid, run_grid
 from tubeaug.sim.disturbances import Domain, check_domain
 from tubeaug.sim.flight import FlightConfig
 from tubeaug.sim.loop import EpisodeResult

@@ -1,5 +1,5 @@
 """The job function of the sweeps: one (method, seed), run in a worker process or a Ray task
-(by :func:`tubeaug.experiments.grid.run_grid`).
+(by :func:`tubeaug.runner.grid.run_grid`).
 
 Each worker process builds, once, what all its jobs share (:class:`_Shared`): the task, the
 expert's episodes on the evaluation seeds and, for visuomotor methods, its own renderer (an EGL
@@ -23,7 +23,6 @@ import torch
 
 from tubeaug.envs.task import Task, build_task
 from tubeaug.eval.evaluate import ExpertBaseline
-from tubeaug.experiments.grid import JobError
 from tubeaug.experiments.records import JOB_FILE, TRAJECTORY_FILE, JobRecord
 from tubeaug.experiments.rounds import (
     PAIR_FILE,
@@ -37,6 +36,7 @@ from tubeaug.experiments.sweep_config import JobTask, SweepConfig
 from tubeaug.io import atomic_write_bytes, read_json, write_json
 from tubeaug.learning.imitation.methods import MethodSpec
 from tubeaug.machine import MachineInfo
+from tubeaug.runner.grid import JobError
 from tubeaug.vision.camera.pinhole import CameraConfig
 from tubeaug.vision.render.renderer import Renderer
 from tubeaug.vision.worlds.world import WorldConfig

@@ -1,6 +1,6 @@
 """The records a sweep leaves behind, typed: ``sweep.json`` (the configuration that decides the
 results) and one ``job.json`` per (method, seed) with its round records (or its error, a
-:class:`~tubeaug.experiments.grid.JobError`). JSON in and out through
+:class:`~tubeaug.runner.grid.JobError`). JSON in and out through
 :mod:`tubeaug.io`, which refuses unknown keys."""
 
 from __future__ import annotations
@@ -11,11 +11,11 @@ from pathlib import Path
 from typing import Any, Literal
 
 from tubeaug.errors import ConfigError
-from tubeaug.experiments.grid import JobError
 from tubeaug.experiments.rounds import RoundRecord
 from tubeaug.experiments.sweep_config import RoundSchedule, SweepConfig
 from tubeaug.io import read_json, to_jsonable
 from tubeaug.machine import MachineInfo
+from tubeaug.runner.grid import JobError
 
 SWEEP_FILE = "sweep.json"
 JOB_FILE = "job.json"

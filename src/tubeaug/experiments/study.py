@@ -11,13 +11,13 @@ the demonstration and every evaluation fly in the deployment world (the complete
 real robot) unless the condition deploys in the reconstruction (the paper's setting, where the
 simulator itself rendered from the reconstructed mesh).
 
-The study is one job definition on the job grid (:mod:`tubeaug.experiments.grid`): its
+The study is one job definition on the job grid (:mod:`tubeaug.runner.grid`): its
 protocol is ``study.json`` (the :class:`StudyConfig`; a rerun in the folder may add seeds and
 conditions and change ``workers``, anything else is refused), a job is one (condition, seed)
 with id ``<condition>/seed_<s>``, run by :func:`run_study_task` (trained conditions in a first
 stage, evaluation-only ones in a second), and leaves ``out/<condition>/seed_<s>/record.json``
 (a :class:`StudyRecord`; a rerun skips finished ones) or, when it fails, ``failure.json`` (a
-:class:`~tubeaug.experiments.grid.JobFailure`; a rerun retries it). Each seed's reconstruction
+:class:`~tubeaug.runner.grid.JobFailure`; a rerun retries it). Each seed's reconstruction
 is made once, before the jobs, in ``out/reconstructions/seed_<s>``.
 """
 
@@ -35,9 +35,7 @@ from tubeaug.envs.task import TaskConfig, build_task
 from tubeaug.errors import require
 from tubeaug.eval.evaluate import ExpertBaseline, evaluate_policy
 from tubeaug.eval.records import PolicyEvaluation
-from tubeaug.experiments.backends import LocalBackend
 from tubeaug.experiments.demo_flight import DemoConfig, reconstruct_demonstration
-from tubeaug.experiments.grid import Job, RecordFileGrid, run_grid
 from tubeaug.experiments.rounds import (
     RoundRecord,
     RunConfig,
@@ -54,6 +52,8 @@ from tubeaug.learning.training.jitter import PhotometricJitter
 from tubeaug.machine import MachineInfo, available_cores
 from tubeaug.reconstruction.config import ReconstructionSetup
 from tubeaug.reconstruction.frames.folder import load_frame_renderer
+from tubeaug.runner.backends import LocalBackend
+from tubeaug.runner.grid import Job, RecordFileGrid, run_grid
 from tubeaug.sim.disturbances import Domain
 from tubeaug.vision.camera.photometric import Photometric, photometric_source
 from tubeaug.vision.camera.pinhole import CameraConfig

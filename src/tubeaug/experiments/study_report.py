@@ -14,7 +14,6 @@ import numpy as np
 from tubeaug.eval.metrics import confidence_interval, wilson_interval
 from tubeaug.eval.plots import save_figure
 from tubeaug.eval.records import EpisodeStats
-from tubeaug.experiments.grid import FAILURE_FILE, JobFailure
 from tubeaug.experiments.study import (
     MESH_DIR,
     RECORD_FILE,
@@ -24,6 +23,7 @@ from tubeaug.experiments.study import (
     read_records,
 )
 from tubeaug.io import atomic_write_text, copy_records, read_json
+from tubeaug.runner.grid import FAILURE_FILE, JobFailure
 from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS, Domain
 
 FORMATS = ("png", "svg")

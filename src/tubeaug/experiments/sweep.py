@@ -1,5 +1,5 @@
 """``tubeaug sweep``: the paper's evaluation protocol (SV-C) over methods and seeds, one job
-definition on the job grid (:mod:`tubeaug.experiments.grid`).
+definition on the job grid (:mod:`tubeaug.runner.grid`).
 
 A job is one (method, seed), id ``<method>/seed_<s>``: M rounds of (collect K demonstrations,
 augment, train, evaluate in both deployment domains on the evaluation seeds shared with the
@@ -28,8 +28,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tubeaug.experiments.backends import LocalBackend, RayBackend, check_ray_address
-from tubeaug.experiments.grid import GridDefinition, Job, JobFailure, check_protocol, run_grid
 from tubeaug.experiments.jobs import JobOutput, finished_rounds, job_record, run_job, write_job
 from tubeaug.experiments.records import (
     JOB_FILE,
@@ -41,6 +39,8 @@ from tubeaug.experiments.records import (
 )
 from tubeaug.experiments.sweep_config import JobTask, SweepConfig, fingerprint
 from tubeaug.io import write_json
+from tubeaug.runner.backends import LocalBackend, RayBackend, check_ray_address
+from tubeaug.runner.grid import GridDefinition, Job, JobFailure, check_protocol, run_grid
 from tubeaug.sim.disturbances import Domain
 
 

@@ -1,4 +1,4 @@
-"""Execution backends of the job grid (:mod:`tubeaug.experiments.grid`): the same job function
+"""Execution backends of the job grid (:mod:`tubeaug.runner.grid`): the same job function
 on a process pool or on Ray.
 
 Contract (:class:`Backend`): a context manager whose ``imap_unordered(fn, tasks)`` yields

@@ -16,7 +16,7 @@ grid (:func:`run_grid`) does the rest, the same for every definition:
    mappings named in :attr:`GridDefinition.growable` may gain keys (more conditions) but not
    change the ones they have.
 3. **Finished jobs are skipped** (the definition reads its record); the others run on the
-   definition's backend (:mod:`tubeaug.experiments.backends`: a process pool or Ray), stage by
+   definition's backend (:mod:`tubeaug.runner.backends`: a process pool or Ray), stage by
    stage (a later stage may read what an earlier one wrote).
 4. **Failures are records.** A job function that raises, or a worker that dies, leaves a typed
    failure (:class:`JobError`: type, message, traceback) through
@@ -45,9 +45,9 @@ from pathlib import Path
 from typing import Any, ClassVar, Generic, TypeVar
 
 from tubeaug.errors import ConfigError
-from tubeaug.experiments.backends import Backend, LocalBackend
 from tubeaug.io import read_json, write_json
 from tubeaug.machine import MachineInfo, available_cores
+from tubeaug.runner.backends import Backend, LocalBackend
 
 T = TypeVar("T")
 LOCK_FILE = ".grid.lock"
