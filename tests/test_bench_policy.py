@@ -1,4 +1,4 @@
-"""The policy benchmark's comparison of the shipped network with the previous one runs and
+"""The policy benchmark's comparison of the shipped network with the 16-32-32 reference runs and
 reports every number it promises (a smoke run at tiny sizes; the numbers are in docs/)."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ import numpy as np
 import torch
 
 from tubeaug.agent import Observation
-from tubeaug.bench.policy import PREVIOUS_NETWORK, _networks
+from tubeaug.bench.policy import REFERENCE_16_32_32, _networks
 from tubeaug.learning.data.normalization import NormStats
 from tubeaug.learning.networks.policy import PolicyConfig, VisuomotorPolicy
 
@@ -23,13 +23,13 @@ def test_network_comparison_reports_both_networks() -> None:
                        image=rng.integers(0, 256, (1, 64, 64), dtype=np.uint8),
                        state=rng.normal(size=8)) for i in range(4)]
     out = _networks(shipped, 64, obs, threads=1, seed=0, repeats=1, calls=5)
-    # the reference: the 16-32-32 layers shipped before the narrow convs
-    assert PREVIOUS_NETWORK.conv_channels == (16, 32, 32)
+    # the reference: 16-32-32 convs without a bottleneck; the shipped net: stride 4 first
+    assert REFERENCE_16_32_32.conv_channels == (16, 32, 32)
     assert shipped.config.conv_channels == (8, 16, 16, 8)
     assert shipped.config.conv_strides == (4, 2, 1, 1)
-    assert PREVIOUS_NETWORK.image_norm == shipped.config.image_norm == "per_image"
-    for name in ("default", "previous"):
+    assert REFERENCE_16_32_32.image_norm == shipped.config.image_norm == "per_image"
+    for name in ("default", "16_32_32"):
         assert out[f"network_{name}_train_samples_per_s"] > 0
         assert out[f"network_{name}_onnx_ms_median"] > 0
-    assert out["network_train_speedup_vs_previous"] == (
-        out["network_default_train_samples_per_s"] / out["network_previous_train_samples_per_s"])
+    assert out["network_train_speedup_vs_16_32_32"] == (
+        out["network_default_train_samples_per_s"] / out["network_16_32_32_train_samples_per_s"])

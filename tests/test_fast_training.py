@@ -1,4 +1,4 @@
-"""The fast training path: it learns as well as the previous fp32 path, bf16 trains, precision
+"""The fast training path: it learns as well as the baseline fp32 path, bf16 trains, precision
 "auto" follows the CPU's capabilities, resume stays bit-identical, and the in-memory gather
 returns exactly what the lazy reader does."""
 

@@ -1,5 +1,5 @@
 """The appearance-robust image path: per-image and local normalisation, the pooled and keypoint
-encoders, their ONNX graphs, and policy files of the previous schema."""
+encoders, their ONNX graphs, and policy files of older schema versions."""
 
 from __future__ import annotations
 

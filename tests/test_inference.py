@@ -197,7 +197,7 @@ def test_per_image_standardisation_is_one_instance_norm_node(tmp_path: Path) -> 
                                rtol=1e-5, atol=1e-5)
 
 
-def test_previous_path_still_available_and_equal(tmp_path: Path) -> None:
+def test_explicit_path_still_available_and_equal(tmp_path: Path) -> None:
     p = _policy(VisuomotorPolicy, SMALL, seed=2)
     new = OnnxPolicy(export_onnx(p, tmp_path / "new.onnx"))
     old = OnnxPolicy(export_onnx(p, tmp_path / "old.onnx", fold_normalization=False),
@@ -224,7 +224,7 @@ def test_agent_flies_the_default_runner(tmp_path: Path) -> None:
 
 
 def test_bench_reports_every_candidate_with_its_error() -> None:
-    from tubeaug.bench.inference import DEFAULT, PREVIOUS, measure
+    from tubeaug.bench.inference import DEFAULT, EXPLICIT, measure
 
     p = _policy(VisuomotorPolicy, SMALL)
     xs = _observations(p, 12)
@@ -235,8 +235,8 @@ def test_bench_reports_every_candidate_with_its_error() -> None:
         obs.append(Observation(t_index=i, o=o, reference=x["reference"], image=x["image"]))
     out = measure(p, xs, obs, None, repeats=10, warmup=2, block=5, openvino=False)
     table = out["candidates"]
-    assert out["default"] == DEFAULT and out["previous"] == PREVIOUS
-    assert {DEFAULT, PREVIOUS, "torch_eager", "ort_int8_dynamic", "agent_default"} <= set(table)
+    assert out["default"] == DEFAULT and out["explicit"] == EXPLICIT
+    assert {DEFAULT, EXPLICIT, "torch_eager", "ort_int8_dynamic", "agent_default"} <= set(table)
     for name, row in table.items():
         assert row["median_ms"] > 0 and row["p99_ms"] >= row["median_ms"] >= row["min_ms"], name
     assert table[DEFAULT]["within_bound"] and table["torch_eager"]["max_abs_du"] == 0.0

@@ -46,8 +46,8 @@ from tubeaug.learning.networks.policy import PolicyNet
 
 DEFAULT = "ort_folded_iobinding"
 """The deployment default: :func:`export_onnx`'s folded graph in :class:`OnnxPolicy`."""
-PREVIOUS = "ort_explicit_run"
-"""The earlier default: explicit normalisation nodes, ``session.run`` with a feed dict."""
+EXPLICIT = "ort_explicit_run"
+"""The reference runner: explicit normalisation nodes, ``session.run`` with a feed dict."""
 ERROR_BOUND = 1e-4
 """Largest accepted |u - u_torch| of a deployment candidate, per component, as a fraction of
 that component's range of U (1e-4: 1.8e-4 rad in roll and pitch, 1.7e-3 m/s^2 in thrust for the
@@ -163,7 +163,7 @@ def candidates(policy: PolicyNet, workdir: Path, threads: int = 1, openvino: boo
                torch_compile: bool = False) -> list[Candidate]:
     """Every runner of ``policy`` to compare (the files they need are written to ``workdir``).
 
-    The ONNX Runtime variants change one thing at a time against :data:`PREVIOUS` (explicit
+    The ONNX Runtime variants change one thing at a time against :data:`EXPLICIT` (explicit
     normalisation, ``session.run``), then :data:`DEFAULT` combines the folded graph and the I/O
     binding. int8 dynamic quantisation is there as a reference only.
     """
@@ -180,8 +180,8 @@ def candidates(policy: PolicyNet, workdir: Path, threads: int = 1, openvino: boo
         return runner
 
     onnx(DEFAULT, folded)
-    previous = onnx(PREVIOUS, explicit, io_binding=False)
-    out.append(Candidate("ort_explicit_run_no_copy", _no_copy(previous, lower, upper)))
+    reference = onnx(EXPLICIT, explicit, io_binding=False)
+    out.append(Candidate("ort_explicit_run_no_copy", _no_copy(reference, lower, upper)))
     onnx("ort_explicit_iobinding", explicit)
     onnx("ort_folded_run", folded, io_binding=False)
     onnx("ort_explicit_extended", explicit, io_binding=False,
@@ -330,7 +330,7 @@ def measure(policy: PolicyNet, error_inputs: Sequence[Inputs], observations: Seq
         warmup: untimed calls per candidate first.
 
     Returns:
-        ``candidates`` {name: summary and errors}, ``default`` and ``previous`` (names),
+        ``candidates`` {name: summary and errors}, ``default`` and ``explicit`` (names),
         ``fastest_within_bound`` and ``fastest_single_thread_within_bound`` (names; the
         default runs one thread), ``error_bound``, ``reference_clipped_fraction`` (the
         fraction of the reference's commands at a bound of U, where differences cannot show),
@@ -369,13 +369,13 @@ def measure(policy: PolicyNet, error_inputs: Sequence[Inputs], observations: Seq
     ok = [n for n, v in table.items() if v.get("within_bound")]
     at_bound = (np.isclose(reference, lower) | np.isclose(reference, upper)).mean()
     out: dict[str, Any] = {
-        "candidates": table, "default": DEFAULT, "previous": PREVIOUS,
+        "candidates": table, "default": DEFAULT, "explicit": EXPLICIT,
         "fastest_within_bound": min(ok, key=lambda n: table[n]["median_ms"]),
         "fastest_single_thread_within_bound": min(
             (n for n in ok if "threads2" not in n), key=lambda n: table[n]["median_ms"]),
         "error_bound": ERROR_BOUND, "error_inputs": len(error_inputs),
         "reference_clipped_fraction": float(at_bound),
-        "default_speedup_vs_previous": (table[PREVIOUS]["median_ms"]
+        "default_speedup_vs_explicit": (table[EXPLICIT]["median_ms"]
                                         / table[DEFAULT]["median_ms"]),
         "agent_overhead_ms": table["agent_default"]["median_ms"] - table[DEFAULT]["median_ms"],
         "repeats": _timed_calls(repeats, block), "block": block, "threads": threads,

@@ -14,22 +14,23 @@ III), and training throughput at batch 32, measured in one process.
   ``policy_speedup_vs_expert_flight`` uses the expert's median in its own flight instead
   (``expert_ms_*``: measured earlier in the run, with the simulator between its steps, so under
   other load and colder caches than the policy's calls);
-- ``loop_{expert,default,previous}_ms_*``: time per step in the closed loop, the expert flying
-  three rendered episodes and agents with the default and the previous ONNX runner acting in
-  shadow on the same observations (:func:`tubeaug.bench.inference.in_loop`), and
+- ``loop_{expert,default,explicit}_ms_*``: time per step in the closed loop, the expert flying
+  three rendered episodes and agents with the default ONNX runner and the explicit one (explicit
+  normalisation nodes, ``session.run``) acting in shadow on the same observations
+  (:func:`tubeaug.bench.inference.in_loop`), and
   ``agent_speedup_vs_expert_loop``, the ratio of the expert's and the default agent's medians;
 - ``train_samples_per_s`` (the fast path: batch 128, channels-last, fused Adam, in-memory
   uint8 batches, bf16 where the CPU has it, ``train_threads`` threads),
-  ``train_samples_per_s_fp32_b32`` (the previous path: fp32, batch 32, one thread) and their
+  ``train_samples_per_s_fp32_b32`` (the baseline path: fp32, batch 32, one thread) and their
   ratio ``train_speedup``: :func:`tubeaug.bench.training.run` through the real data path (an
   HDF5 file read by :func:`tubeaug.learning.training.trainer.train`'s loader), interleaved in one
   run (``train_*`` keys: all of its numbers, the phase profile included);
-- ``network_{default,previous}_train_samples_per_s`` and
-  ``network_{default,previous}_onnx_ms_median``: the shipped network against the previously
-  shipped one (:data:`PREVIOUS_NETWORK`) in the same run, interleaved (training at batch 32 on
-  ``threads`` threads; batch-1 ONNX latency on the flight's observations), with
-  ``network_train_speedup_vs_previous`` and
-  ``network_latency_speedup_vs_previous``;
+- ``network_{default,16_32_32}_train_samples_per_s`` and
+  ``network_{default,16_32_32}_onnx_ms_median``: the shipped network against the reference
+  16-32-32 network (:data:`REFERENCE_16_32_32`) in the same run, interleaved (training at
+  batch 32 on ``threads`` threads; batch-1 ONNX latency on the flight's observations), with
+  ``network_train_speedup_vs_16_32_32`` and
+  ``network_latency_speedup_vs_16_32_32``;
 - context: ``threads`` (torch intra-op threads used everywhere here), ``load_avg_1min`` (the
   machine's load when the run started: on a shared machine the numbers depend on it).
 
@@ -85,7 +86,7 @@ def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples:
         error_samples: synthetic samples in the error check (besides the flight's steps).
         torch_compile: also measure ``torch.compile`` (about a minute of compilation).
         train_threads: torch threads of the fast training path (default: all cores); the
-            previous path keeps its one thread.
+            baseline path (fp32, batch 32) keeps its one thread.
         train_repeats: timed epochs per training configuration.
     """
     load = os.getloadavg()[0]
@@ -133,7 +134,7 @@ def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples:
     with tempfile.TemporaryDirectory(prefix="tubeaug-bench-") as tmp:
         runners = {
             "default": OnnxPolicy(export_onnx(result.policy, Path(tmp) / "folded.onnx")),
-            "previous": OnnxPolicy(export_onnx(result.policy, Path(tmp) / "explicit.onnx",
+            "explicit": OnnxPolicy(export_onnx(result.policy, Path(tmp) / "explicit.onnx",
                                                fold_normalization=False), io_binding=False)}
         with Renderer() as renderer:
             def fly(agents: list[Any], seeds: list[int]) -> None:
@@ -148,38 +149,39 @@ def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples:
     return out
 
 
-#: The reference network of the comparison (each image standardised by its own statistics, conv
-#: channels 16-32-32 without a 1 x 1 bottleneck, the whole 32 x 8 x 8 map flattened into the
-#: first dense layer: the network shipped before the bottleneck and the narrow 8-16-16 convs),
-#: benchmarked beside the shipped default in every run.
-PREVIOUS_NETWORK = PolicyConfig(conv_channels=(16, 32, 32), conv_kernels=(5, 3, 3),
+#: The reference network of the comparison: each image standardised by its own statistics, conv
+#: channels 16-32-32 (kernels 5-3-3, strides 2-2-2) without a 1 x 1 bottleneck, the whole
+#: 32 x 8 x 8 map flattened into the first dense layer; benchmarked beside the shipped default
+#: in every run (its place among the candidates: docs/results/network-candidates/README.md).
+REFERENCE_16_32_32 = PolicyConfig(conv_channels=(16, 32, 32), conv_kernels=(5, 3, 3),
                                 conv_strides=(2, 2, 2), encoder="dense", image_norm="per_image")
 
 
 def _networks(default: PolicyNet, samples: int, observations: list[Observation], threads: int,
               seed: int, repeats: int = 3, calls: int = 1000) -> dict[str, float]:
-    """The shipped network against :data:`PREVIOUS_NETWORK` in the same process, interleaved:
+    """The shipped network against :data:`REFERENCE_16_32_32` in the same process, interleaved:
     training samples/s (one epoch of the same data, batch 32, ``threads`` threads, ``repeats``
     times each; median) and the batch-1 ONNX latency on the flight's observations (median of
     ``repeats`` blocks of ``calls`` calls) [ms]; with their ratios. Training reads ``samples``
     synthetic rows from an HDF5 file, as the other training benchmarks do."""
     inputs = [inference._inputs_of(o) for o in observations]
-    rates: dict[str, list[float]] = {"default": [], "previous": []}
-    latency: dict[str, list[float]] = {"default": [], "previous": []}
+    rates: dict[str, list[float]] = {"default": [], "16_32_32": []}
+    latency: dict[str, list[float]] = {"default": [], "16_32_32": []}
     with tempfile.TemporaryDirectory(prefix="tubeaug-bench-") as tmp:
         root = Path(tmp)
         data = write_dataset(root / "train.h5", samples=[
             regression_samples(samples, seed, image_size=64)])
         torch.manual_seed(seed)
-        previous = VisuomotorPolicy(PREVIOUS_NETWORK)  # untrained: latency needs no weights
-        previous.normalizer.load_state_dict(default.normalizer.state_dict())
+        reference = VisuomotorPolicy(REFERENCE_16_32_32)  # untrained: latency needs no weights
+        reference.normalizer.load_state_dict(default.normalizer.state_dict())
         runners = {name: OnnxPolicy(export_onnx(p, root / f"{name}.onnx"))
-                   for name, p in (("default", default), ("previous", previous))}
+                   for name, p in (("default", default), ("16_32_32", reference))}
         old_threads = torch.get_num_threads()
         torch.set_num_threads(threads)
         try:
             for r in range(repeats):
-                for name, config in (("default", default.config), ("previous", PREVIOUS_NETWORK)):
+                for name, config in (("default", default.config),
+                                     ("16_32_32", REFERENCE_16_32_32)):
                     torch.manual_seed(seed)
                     cfg = TrainConfig(epochs=1, batch_size=32, val_fraction=0.0,
                                       threads=threads, progress=False, seed=seed,
@@ -198,9 +200,9 @@ def _networks(default: PolicyNet, samples: int, observations: list[Observation],
     out = {f"network_{k}_train_samples_per_s": float(np.median(v)) for k, v in rates.items()}
     out.update({f"network_{k}_onnx_ms_median": float(np.median(v))
                 for k, v in latency.items()})
-    out["network_train_speedup_vs_previous"] = (out["network_default_train_samples_per_s"]
-                                                / out["network_previous_train_samples_per_s"])
-    out["network_latency_speedup_vs_previous"] = (out["network_previous_onnx_ms_median"]
+    out["network_train_speedup_vs_16_32_32"] = (out["network_default_train_samples_per_s"]
+                                                / out["network_16_32_32_train_samples_per_s"])
+    out["network_latency_speedup_vs_16_32_32"] = (out["network_16_32_32_onnx_ms_median"]
                                                   / out["network_default_onnx_ms_median"])
     return out
 

@@ -1,4 +1,4 @@
-"""Training throughput: the fast path against the previous one (fp32, batch 32), in one run.
+"""Training throughput: the fast path against the baseline path (fp32, batch 32), in one run.
 
 Every configuration trains the default visuomotor policy (~0.29 M parameters, 64x64 images)
 through :func:`tubeaug.learning.training.trainer.train` on the same HDF5 file (written with
@@ -10,9 +10,9 @@ run a block, alternating the configurations ``repeats`` times, and reports media
 neighbour's load shifts every configuration alike. Results:
 
 - ``train_samples_per_s``: the fast path (``TrainConfig`` defaults, ``batch_size``);
-- ``train_samples_per_s_fp32_b32``: the previous path: fp32, batch 32, contiguous layout,
-  torch's default Adam, no runtime tuning (what ``train()`` did before the fast path; its batches
-  now come from the same in-memory gather, a small share of a step: ``docs/learning.md``);
+- ``train_samples_per_s_fp32_b32``: the baseline path: fp32, batch 32, contiguous layout,
+  torch's default Adam, no runtime tuning (a plain PyTorch loop; its batches come from the same
+  in-memory gather, a small share of a step: ``docs/learning.md``);
 - ``train_speedup``: their ratio (``train_speedup_paired``: the median of the ratios within
   each repetition, less sensitive to load that drifts during the run);
 - optional ``train_samples_per_s_<name>`` for the extra configurations of :data:`EXTRA`
@@ -258,7 +258,7 @@ def run(samples: int = 8192, repeats: int = 5, batch_size: int = DEFAULT_BATCH,
         threads: int = 1, extra: tuple[str, ...] = ("fast_b32", "fast_2threads"),
         profile: bool = True, profile_steps: int = 40, seed: int = 0,
         baseline_threads: int | None = None) -> dict[str, Any]:
-    """Measure the fast and the previous training path in one run; returns a flat dict.
+    """Measure the fast and the baseline training path in one run; returns a flat dict.
 
     Args:
         samples: rows of the synthetic HDF5 file (one epoch per timed block).
@@ -269,8 +269,8 @@ def run(samples: int = 8192, repeats: int = 5, batch_size: int = DEFAULT_BATCH,
         extra: more configurations to interleave, names of :data:`EXTRA`.
         profile: add the phase profile of the fast path (``profile_steps`` timed steps).
         seed: seeds the data and the initialisation.
-        baseline_threads: torch threads of the previous path (default ``threads``): 1 compares
-            a fast path that uses all cores with the previous single-threaded default.
+        baseline_threads: torch threads of the baseline path (default ``threads``): 1 compares
+            a fast path that uses all cores with a single-threaded baseline.
     """
     require(repeats >= 1, "bench.repeats", "must be >= 1")
     require(profile_steps >= 1, "bench.profile_steps", "must be >= 1")
@@ -294,7 +294,7 @@ def run(samples: int = 8192, repeats: int = 5, batch_size: int = DEFAULT_BATCH,
 
 def _configs(batch_size: int, threads: int, base_threads: int, extra: tuple[str, ...]
              ) -> dict[str, Overrides]:
-    """The configurations to measure, by name: "fast", "fp32_b32" (the previous path) and
+    """The configurations to measure, by name: "fast", "fp32_b32" (the baseline path) and
     ``extra``; each checked here (a bad value fails now, not inside a worker)."""
     fast: Overrides = {"batch_size": batch_size, "threads": threads}
     configs: dict[str, Overrides] = {"fast": fast,

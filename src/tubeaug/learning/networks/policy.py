@@ -64,7 +64,7 @@ class PolicyConfig:
         image_size: side of the square grayscale image [px].
         conv_channels: output channels of each conv layer (the paper's three, then a 1 x 1
             bottleneck; the default 8-16-16-8 with a stride-4 first layer does a fifth of the
-            multiply-adds of the earlier 16-32-32 (+ a 1 x 1 bottleneck to 16): faster than
+            multiply-adds of the 16-32-32 network with a 1 x 1 bottleneck to 16: faster than
             the expert at batch 1 and, with the tube samples' unseen pixels filled, as robust,
             ``docs/learning.md``, "Speed").
         conv_kernels: square kernel size of each conv layer (padding keeps "same" centring).
