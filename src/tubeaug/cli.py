@@ -575,10 +575,23 @@ def report_cmd(results_dir: tyro.conf.Positional[Path], archive: Path | None = N
         print(f"wrote {archive_records(results_dir, archive)}")
 
 
+def _export_formats() -> Any:
+    """``--format``'s choices: the registered export formats, read when ``tubeaug export`` is
+    parsed (the annotation is evaluated then), so a format registered by an imported module
+    is offered too."""
+    from tubeaug.export import write  # noqa: F401  (registers the built-in formats)
+    from tubeaug.export.registry import names
+
+    return tyro.constructors.PrimitiveConstructorSpec(
+        nargs=1, metavar="{" + ",".join(names()) + "}", instance_from_str=lambda args: args[0],
+        is_instance=lambda value: isinstance(value, str), str_from_instance=lambda v: [v],
+        choices=names())
+
+
 @app.command(name="export")
 def export_cmd(
     dataset: Annotated[Path, tyro.conf.Positional, tyro.conf.arg(metavar="DATASET")],
-    format: Literal["lerobot", "robomimic"],
+    format: Annotated[str, _export_formats()],
     out: Path,
     overwrite: bool = False,
     camera: Literal["image", "video"] = "image",
@@ -592,11 +605,12 @@ def export_cmd(
 ) -> None:
     """Export a tubeaug dataset (demonstrations and tube-augmented samples) for other tools.
 
-    Formats: "lerobot" (a LeRobot v3.0 dataset folder) or "robomimic" (OUT/dataset.hdf5).
+    Formats: "lerobot" (a LeRobot v3.0 dataset folder), "robomimic" (OUT/dataset.hdf5) and
+    any other registered one (tubeaug.export.registry).
 
     Args:
         dataset: the tubeaug HDF5 dataset file.
-        format: "lerobot" or "robomimic".
+        format: a registered export format.
         out: folder to create, with missing parents (must not exist or be empty, unless
             --overwrite).
         overwrite: replace a non-empty OUT.

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from tubeaug.dynamics.state import INPUT_NAMES, OTHER_INDEX, STATE_NAMES
-from tubeaug.errors import ConfigError, require
+from tubeaug.errors import require
 from tubeaug.export.actions import MODES, box_of, check_fits
 
 # The one place that knows where the dataset store lives.
@@ -216,9 +216,3 @@ def check_out(out: Path, overwrite: bool) -> None:
         require(overwrite or not any(out.iterdir()), str(out),
                 "folder exists and is not empty (pass --overwrite to replace it)")
 
-
-def check_format(fmt: str, formats: tuple[str, ...]) -> None:
-    """Refuse an unknown export format with one ConfigError naming it."""
-    if fmt not in formats:
-        raise ConfigError("format", f"unknown export format {fmt!r}; choose one of "
-                                    f"{', '.join(formats)}")

@@ -63,6 +63,7 @@ from tubeaug.export.common import (
     with_channels,
 )
 from tubeaug.export.lerobot_stats import frame_stats, image_stats, merge_stats
+from tubeaug.export.registry import Exporter, register
 from tubeaug.io import write_json
 from tubeaug.media import VideoFormat, VideoWriter
 
@@ -463,3 +464,28 @@ def _write_json(path: Path, data: Any) -> None:
     """LeRobot's JSON layout (4-space indent, keys in insertion order), strict
     (:func:`tubeaug.io.write_json`)."""
     write_json(path, data, indent=4, sort_keys=False)
+
+
+@dataclass(frozen=True)
+class LeRobotOptions:
+    """The options of ``export_dataset(..., "lerobot")`` (see :func:`write`), checked on
+    construction."""
+
+    camera: str = "image"
+    video_crf: int = 0
+    channels: int = 3
+    reference: str = "environment_state"
+    video_pix_fmt: str = "yuv420p"
+
+    def __post_init__(self) -> None:
+        check_options(self.camera, self.video_crf, self.channels, self.reference,
+                      self.video_pix_fmt)
+
+
+def _export(source: Source, root: Path, options: LeRobotOptions) -> dict[str, Any]:
+    return write(source, root, camera=options.camera, video_crf=options.video_crf,
+                 channels=options.channels, reference=options.reference,
+                 video_pix_fmt=options.video_pix_fmt)
+
+
+register(Exporter("lerobot", _export, LeRobotOptions, "a LeRobot v3.0 dataset folder"))

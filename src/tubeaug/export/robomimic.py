@@ -41,6 +41,7 @@ A training config for robomimic's BC is shipped as ``docs/robomimic_bc.json``
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -49,6 +50,7 @@ import numpy as np
 
 from tubeaug.errors import require
 from tubeaug.export.common import DEMO, TUBE, Episode, Source, check_channels, with_channels
+from tubeaug.export.registry import Exporter, register
 from tubeaug.io import dumps
 
 FILE_NAME = "dataset.hdf5"
@@ -183,3 +185,25 @@ def write(source: Source, root: Path, valid_fraction: float = 0.1,
     return {"episodes": len(source.episodes), "frames": total, "file": FILE_NAME,
             "valid_demonstrations": len(valid_demos), "groups": k,
             "valid_groups": len(masks["valid"])}
+
+
+@dataclass(frozen=True)
+class RobomimicOptions:
+    """The options of ``export_dataset(..., "robomimic")`` (see :func:`write`), checked on
+    construction."""
+
+    valid_fraction: float = 0.1
+    channels: int = 3
+
+    def __post_init__(self) -> None:
+        require(0.0 <= self.valid_fraction < 1.0, "valid_fraction",
+                f"must be in [0, 1), got {self.valid_fraction}")
+        check_channels(self.channels)
+
+
+def _export(source: Source, root: Path, options: RobomimicOptions) -> dict[str, Any]:
+    return write(source, root, valid_fraction=options.valid_fraction, channels=options.channels)
+
+
+register(Exporter("robomimic", _export, RobomimicOptions, f"robomimic's HDF5 layout in "
+                                                         f"OUT/{FILE_NAME}"))
