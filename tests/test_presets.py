@@ -1,10 +1,17 @@
-"""Every shipped preset loads, and the presets keep the sizes the documentation promises."""
+"""Every shipped preset loads, the presets keep the sizes the documentation promises, and
+preset inheritance (``base:``) merges, overrides and refuses as the loader documents."""
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
+
 import pytest
 
-from tubeaug.configs import load_config, preset_names
+from tubeaug.cli import main
+from tubeaug.configs import PRESET_DIR, load_config, merge, preset_names
+from tubeaug.errors import ConfigError
+from tubeaug.experiments.envelope import EnvelopeConfig
 from tubeaug.experiments.learn import LearnConfig
 from tubeaug.experiments.study import StudyConfig
 from tubeaug.experiments.sweep_config import SweepConfig
@@ -42,4 +49,120 @@ def test_the_reconstruction_preset_runs_the_whole_chain() -> None:
     assert quick.reconstruct is not None and quick.run.train.photometric is not None
     true_room = load_config(LearnConfig, "learn", "true_room")
     assert true_room.reconstruct is None and true_room.augment_world is None
-    assert true_room.run == quick.run and true_room.methods == quick.methods
+
+
+def write(path: Path, text: str) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path
+
+
+def learn(path: Path) -> LearnConfig:
+    return load_config(LearnConfig, "learn", config=path)
+
+
+def test_the_true_room_preset_is_the_quick_one_without_the_reconstruction() -> None:
+    quick = load_config(LearnConfig, "learn", "quick")
+    true_room = load_config(LearnConfig, "learn", "true_room")
+    assert (PRESET_DIR / "learn_true_room.yaml").read_text().count("\nbase: quick\n") == 1
+    assert dataclasses.replace(true_room, preset="quick", out=quick.out,
+                               reconstruct=quick.reconstruct) == quick
+
+
+def test_an_override_of_a_nested_field_keeps_the_rest_of_its_section(tmp_path: Path) -> None:
+    write(tmp_path / "base.yaml", "methods: [bc, dagger]\nseed: 3\n"
+          "run: {rounds: 2, train: {epochs: 3, batch_size: 8, lr: 0.01}}\n")
+    cfg = learn(write(tmp_path / "child.yaml",
+                      "base: base.yaml\nmethods: [bc]\nrun: {train: {epochs: 5}}\n"))
+    assert (cfg.run.train.epochs, cfg.run.train.batch_size, cfg.run.train.lr) == (5, 8, 0.01)
+    assert cfg.run.rounds == 2 and cfg.seed == 3
+    assert cfg.methods == ("bc",)  # a list replaces, it does not extend
+
+
+def test_null_sets_a_field_to_none(tmp_path: Path) -> None:
+    write(tmp_path / "base.yaml", "reconstruct: {}\nrun: {tube_scale: 1.5}\n")
+    assert learn(tmp_path / "base.yaml").reconstruct is not None
+    cfg = learn(write(tmp_path / "child.yaml",
+                      "base: base.yaml\nreconstruct: null\nrun: {tube_scale: null}\n"))
+    assert cfg.reconstruct is None and cfg.run.tube_scale is None
+
+
+def test_a_chain_resolves_through_files_and_a_preset_name(tmp_path: Path) -> None:
+    write(tmp_path / "a.yaml", "base: quick\nseed: 7\n")
+    write(tmp_path / "sub" / "b.yaml", "base: ../a.yaml\nrun: {train: {epochs: 2}}\n")
+    cfg = learn(write(tmp_path / "sub" / "c.yaml", "base: b.yaml\nout: elsewhere\n"))
+    quick = load_config(LearnConfig, "learn", "quick")
+    expected = dataclasses.replace(
+        quick, seed=7, out=Path("elsewhere"),
+        run=dataclasses.replace(quick.run, train=dataclasses.replace(quick.run.train, epochs=2)))
+    assert cfg == expected
+
+
+def test_a_mapping_valued_field_replaces_instead_of_merging(tmp_path: Path) -> None:
+    child = write(tmp_path / "env.yaml", "base: standard\npolicies: {bc: runs/learn/bc}\n")
+    cfg = load_config(EnvelopeConfig, "envelope", config=child)
+    assert cfg.policies == {"bc": Path("runs/learn/bc")}
+    assert cfg.levels == load_config(EnvelopeConfig, "envelope", "standard").levels
+    assert merge({"a": {"x": 1, "y": 2}}, {"a": {"y": 3}}) == {"a": {"x": 1, "y": 3}}
+
+
+def one_line_error(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    return err
+
+
+def test_a_cycle_is_refused_naming_the_file(tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    write(tmp_path / "a.yaml", "base: b.yaml\n")
+    write(tmp_path / "b.yaml", "base: a.yaml\n")
+    err = one_line_error(["learn", "--config", str(tmp_path / "a.yaml")], capsys)
+    assert str(tmp_path / "a.yaml") in err and "base cycle: a.yaml -> b.yaml -> a.yaml" in err
+    write(tmp_path / "self.yaml", "base: ./self.yaml\n")
+    with pytest.raises(ConfigError, match="base cycle: self.yaml -> self.yaml"):
+        learn(tmp_path / "self.yaml")
+
+
+def test_an_unknown_key_in_an_override_is_refused_with_its_dotted_path(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    child = write(tmp_path / "child.yaml", "base: quick\nrun: {train: {epochz: 3}}\n")
+    with pytest.raises(ConfigError) as info:
+        learn(child)
+    assert info.value.field == "run.train.epochz" and "unknown field" in info.value.reason
+    err = one_line_error(["learn", "--config", str(child)], capsys)
+    assert "run.train.epochz: unknown field" in err and f"(in {child})" in err
+
+
+def test_a_missing_base_is_refused_naming_the_file(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    child = write(tmp_path / "child.yaml", "base: nope.yaml\n")
+    err = one_line_error(["learn", "--config", str(child)], capsys)
+    assert f"{child}: base 'nope.yaml': no such file" in err
+    named = write(tmp_path / "named.yaml", "base: nope\n")
+    with pytest.raises(ConfigError, match="base 'nope': unknown learn preset; available: "
+                                          "paper, quick"):
+        learn(named)
+
+
+def test_a_base_of_another_kind_is_refused(tmp_path: Path,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    shipped = write(tmp_path / "shipped.yaml", f"base: {PRESET_DIR / 'sweep_quick.yaml'}\n")
+    err = one_line_error(["learn", "--config", str(shipped)], capsys)
+    assert f"{shipped}: base sweep_quick.yaml is a sweep preset, not a learn one" in err
+    write(tmp_path / "sweepish.yaml", "seeds: [0, 1]\nbackend: local\n")
+    own = write(tmp_path / "own.yaml", "base: sweepish.yaml\n")
+    with pytest.raises(ConfigError, match="is not a learn config: backend, seeds not fields "
+                                          "of LearnConfig"):
+        learn(own)
+
+
+def test_a_malformed_yaml_file_is_one_line_with_its_position(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = write(tmp_path / "bad.yaml", "seed: 0\nrun: {rounds: 1\nout: x\n")
+    err = one_line_error(["learn", "--config", str(bad)], capsys)
+    assert f"{bad} is not valid YAML: line 3, column " in err
+    write(tmp_path / "list.yaml", "- 1\n- 2\n")
+    child = write(tmp_path / "child.yaml", "base: list.yaml\n")
+    err = one_line_error(["learn", "--config", str(child)], capsys)
+    assert "list.yaml: expected a mapping of fields, got list" in err

@@ -3,7 +3,16 @@ file, then dotted overrides of any field from the command line.
 
 A preset or config file is a nested mapping whose keys are the dataclass's field names; unknown
 keys are an error naming the key (:func:`tubeaug.io.from_dict`), so a typo never silently falls
-back to a default. :func:`config_cli` parses ``--preset NAME`` or ``--config FILE`` and ``--json``
+back to a default.
+
+Inheritance: a file may say ``base: NAME`` (a preset of the same kind, e.g. ``base: quick`` in a
+learn preset) or ``base: FILE.yaml`` (relative to the file that names it) and then only what
+differs. Config sections (mappings whose field is a dataclass) merge key by key, so overriding
+``run.train.epochs`` keeps the rest of ``run.train``; lists, scalars, ``null`` and mapping-valued
+fields (an envelope's ``policies``) replace. Chains resolve recursively; a cycle, a missing base or
+a base of another kind is a ConfigError naming the file.
+
+:func:`config_cli` parses ``--preset NAME`` or ``--config FILE`` and ``--json``
 with argparse, then every field of the dataclass as a dotted flag with tyro
 (``--run.train.epochs 5``, ``--task.flight.wind.max-ratio 0.25``), the loaded values being the
 defaults; ``tubeaug learn`` and ``tubeaug sweep`` both use it.
@@ -12,7 +21,10 @@ defaults; ``tubeaug learn`` and ``tubeaug sweep`` both use it.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable, Sequence
+import dataclasses
+import types
+import typing
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
@@ -25,6 +37,8 @@ from tubeaug.io import from_dict
 
 T = TypeVar("T")
 PRESET_DIR = Path(__file__).resolve().parent
+#: The key that names the file a preset or config file inherits from.
+BASE_KEY = "base"
 
 
 def preset_names(prefix: str) -> list[str]:
@@ -32,14 +46,160 @@ def preset_names(prefix: str) -> list[str]:
     return sorted(p.stem[len(prefix) + 1:] for p in PRESET_DIR.glob(f"{prefix}_*.yaml"))
 
 
-def load_yaml(cls: type[T], path: Path, field: str = "config") -> T:
-    """The YAML file ``path`` as a ``cls`` (ConfigError naming the file or the bad key)."""
+def yaml_error_text(err: yaml.YAMLError) -> str:
+    """A YAML parse error on one line: ``line L, column C: problem`` (without yaml's excerpt of
+    the file and its caret line)."""
+    if isinstance(err, yaml.MarkedYAMLError):
+        mark = err.problem_mark or err.context_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        problem = err.problem or err.context or "malformed"
+        context = ""
+        if err.context and err.problem:
+            cmark = err.context_mark
+            at = f" at line {cmark.line + 1}, column {cmark.column + 1}" if cmark else ""
+            context = f" ({err.context}{at})"
+        return f"{where}{problem}{context}"
+    return " ".join(str(err).split())
+
+
+def read_yaml_mapping(path: Path, field: str) -> dict[str, Any]:
+    """The YAML file ``path`` as a mapping (empty file: no keys); ConfigError naming the file
+    and, for a malformed one, the line, column and problem."""
     require(path.is_file(), field, f"no such file: {path}")
     try:
-        data = yaml.safe_load(path.read_text()) or {}
+        data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as err:
-        raise ConfigError(field, f"{path} is not valid YAML: {err}") from err
-    return from_dict(cls, data, "")
+        raise ConfigError(field, f"{path} is not valid YAML: {yaml_error_text(err)}") from err
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(field, f"{path}: expected a mapping of fields, got "
+                                 f"{type(data).__name__}")
+    return data
+
+
+def _section_type(hint: Any) -> Any:
+    """The dataclass a field of type ``hint`` holds (also inside ``X | None``), else None."""
+    if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
+        options = [a for a in typing.get_args(hint) if a is not type(None)]
+        hint = options[0] if len(options) == 1 else None
+    return hint if dataclasses.is_dataclass(hint) and isinstance(hint, type) else None
+
+
+def merge(base: Mapping[str, Any], override: Mapping[str, Any], cls: Any = None
+          ) -> dict[str, Any]:
+    """``override`` laid over ``base``: a nested config section (a mapping on both sides) merges
+    key by key, anything else (a list, a scalar, ``None``) replaces.
+
+    Args:
+        base: the inherited values.
+        override: the values that win.
+        cls: the dataclass both describe; a field of it whose type is not a dataclass (a
+            ``dict[str, ...]`` such as an envelope's policies) is one value and replaces as a
+            whole. None: every nested mapping merges.
+    """
+    hints = typing.get_type_hints(cls) if cls is not None else {}
+    out = dict(base)
+    for key, value in override.items():
+        old = out.get(key)
+        if isinstance(value, Mapping) and isinstance(old, Mapping):
+            section = _section_type(hints[key]) if key in hints else None
+            if cls is None or section is not None:
+                out[key] = merge(old, value, section)
+                continue
+        out[key] = value
+    return out
+
+
+def _base_path(base: Any, path: Path, prefix: str, field: str) -> Path:
+    """The file the ``base:`` value of the file ``path`` names: a preset of kind ``prefix``
+    (a bare name) or a YAML file relative to ``path``'s folder."""
+    if not isinstance(base, str) or not base:
+        raise ConfigError(field, f"{path}: base must be a preset name or a YAML file, "
+                                 f"got {base!r}")
+    if base.endswith((".yaml", ".yml")) or "/" in base or "\\" in base:
+        target = (path.parent / base).resolve()
+        require(target.is_file(), field, f"{path}: base {base!r}: no such file: {target}")
+        return target
+    target = PRESET_DIR / f"{prefix}_{base}.yaml"
+    require(target.is_file(), field, f"{path}: base {base!r}: unknown {prefix} preset; "
+                                     f"available: {', '.join(preset_names(prefix))}")
+    return target
+
+
+def _check_kind(cls: type, prefix: str, path: Path, data: Mapping[str, Any], named_by: Path,
+                field: str) -> None:
+    """Refuse a base file ``path`` (named by ``named_by``) that is not a ``prefix`` config: a
+    shipped preset of another kind, or top-level keys that are not fields of ``cls``."""
+    kinds = {p.stem.split("_", 1)[0] for p in PRESET_DIR.glob("*_*.yaml")}
+    kind = path.stem.split("_", 1)[0]
+    if path.parent == PRESET_DIR and kind in kinds and kind != prefix:
+        raise ConfigError(field, f"{named_by}: base {path.name} is a {kind} preset, not a "
+                                 f"{prefix} one")
+    names = {f.name for f in dataclasses.fields(cls)}
+    foreign = sorted(str(k) for k in data if k not in names and k != BASE_KEY)
+    require(not foreign, field, f"{named_by}: base {path} is not a {prefix} config: "
+                                f"{', '.join(foreign)} not fields of {cls.__name__}")
+
+
+def resolve_yaml(cls: type, prefix: str, path: Path, field: str = "config"
+                 ) -> list[tuple[Path, dict[str, Any]]]:
+    """The chain of ``path`` and the files it inherits from (``base:``), top first, each file's
+    own mapping without its ``base`` key; ConfigError on a missing base, a cycle or a base of
+    another kind, naming the file."""
+    chain: list[tuple[Path, dict[str, Any]]] = []
+    current = path
+    while True:
+        data = read_yaml_mapping(current, field)
+        if chain:
+            _check_kind(cls, prefix, current, data, chain[-1][0], field)
+        base = data.pop(BASE_KEY, None)
+        chain.append((current, data))
+        if base is None:
+            return chain
+        target = _base_path(base, current, prefix, field)
+        seen = [p.resolve() for p, _ in chain]
+        if target.resolve() in seen:
+            loop = " -> ".join(p.name for p, _ in chain[seen.index(target.resolve()):])
+            raise ConfigError(field, f"{path}: base cycle: {loop} -> {target.name}")
+        current = target
+
+
+def _origin(chain: Sequence[tuple[Path, Mapping[str, Any]]], dotted: str) -> Path:
+    """The first file of ``chain`` that sets the key ``dotted`` (a.b.c), else the top one."""
+    for path, data in chain:
+        node: Any = data
+        for key in dotted.split("."):
+            if not isinstance(node, Mapping) or key not in node:
+                break
+            node = node[key]
+        else:
+            return path
+    return chain[0][0]
+
+
+def load_yaml(cls: type[T], path: Path, field: str, prefix: str) -> T:
+    """The YAML file ``path``, with the files it inherits from, as a ``cls``.
+
+    Args:
+        cls: the config dataclass.
+        path: the file.
+        field: the name errors carry ("config" or "preset").
+        prefix: the kind of config (learn, sweep, study, envelope) whose presets a bare
+            ``base: NAME`` names.
+
+    Raises:
+        ConfigError: naming the file and the reason: missing, malformed, a bad base, or a key
+            that is not a field (its dotted path).
+    """
+    chain = resolve_yaml(cls, prefix, Path(path), field)
+    data: dict[str, Any] = {}
+    for _, own in reversed(chain):
+        data = merge(data, own, cls)
+    try:
+        return from_dict(cls, data, "")
+    except ConfigError as err:
+        raise ConfigError(err.field, f"{err.reason} (in {_origin(chain, err.field)})") from err
 
 
 def load_preset(cls: type[T], prefix: str, name: str) -> T:
@@ -48,7 +208,7 @@ def load_preset(cls: type[T], prefix: str, name: str) -> T:
     if not path.is_file():
         raise ConfigError("preset", f"unknown preset {name!r}; available: "
                                     f"{', '.join(preset_names(prefix))}")
-    return load_yaml(cls, path, "preset")
+    return load_yaml(cls, path, "preset", prefix)
 
 
 def load_config(cls: type[T], prefix: str, preset: str | None = None,
@@ -57,7 +217,7 @@ def load_config(cls: type[T], prefix: str, preset: str | None = None,
     require(preset is None or config is None, "config",
             "give a preset or a config file, not both")
     if config is not None:
-        return load_yaml(cls, Path(config))
+        return load_yaml(cls, Path(config), "config", prefix)
     return load_preset(cls, prefix, preset or default_preset)
 
 

@@ -1,6 +1,6 @@
 # The paper's VSA protocol (SV-C): S = 100 samples per step, 50 epochs, batch 32, Adam lr 1e-3,
 # M = 2 rounds of K = 1 demonstration, DAgger (beta = 1 then 0), 20 evaluation episodes per
-# domain. About 1.5 h on 2 CPU cores; use --run.train.device cuda on a GPU machine.
+# domain. Cost: docs/results.md; --run.train.device cuda trains on a GPU.
 preset: paper
 methods: [vsa-100+dagger, vsa-100+bc, bc]
 seed: 0

@@ -8,14 +8,12 @@
 # demonstration beside it -> both evaluated in the TRUE room on 20 seeded episodes per domain.
 # The shipped network (per-image standardisation, conv 8-16-16 with a stride-4 first layer and
 # a 1x1 bottleneck to 8 channels, the dense layer over the last 8x8 map) trained with random
-# cameras
-# (train.photometric) and a cosine learning rate. Reduced relative to the paper's VSA protocol:
-# 16 epochs instead of 50 (the study's chosen design, docs/results/reconstruction/, trains
-# VSA-300 for 10 epochs, about twice these gradient steps; 16 epochs of VSA-100 is what fits
-# the 5-minute budget), one round instead of 2, BC instead of DAgger; batch 32 as in the paper.
-# Training uses both cores (the jobs run one after the other). Plain BC sees at least 30k
-# samples. Cost on 2 CPU cores and results: docs/results.md. The same job augmented from the
-# true room instead: --preset true_room.
+# cameras (train.photometric) and a cosine learning rate. Reduced relative to the paper's VSA
+# protocol: 16 epochs instead of 50 (the study's chosen design, docs/results/reconstruction/,
+# trains VSA-300 for 10 epochs, about twice these gradient steps), one round instead of 2, BC
+# instead of DAgger; batch 32 as in the paper. Training uses two threads (the jobs run one
+# after the other). Plain BC sees at least 30k samples. Cost and results: docs/results.md.
+# The same job augmented from the true room instead: --preset true_room.
 preset: quick
 methods: [vsa-100+bc, bc]
 seed: 0
@@ -35,9 +33,7 @@ run:
     batch_size: 32
     lr: 0.001
     threads: 2
-    # fp32 on every CPU: for this small network bf16 autocast no longer pays where the CPU has
-    # it (AMX Xeon, batch 32, 2 threads, interleaved: 10,291 fp32 vs 9,043 bf16 samples/s,
-    # docs/learning.md), and one precision everywhere keeps the job's result from depending on
-    # the CPU's ISA
+    # fp32 on every CPU: one precision everywhere keeps the job's result from depending on the
+    # CPU's instruction set (bf16 autocast is used only where the CPU has it; docs/learning.md)
     precision: fp32
     photometric: {p: 0.8}

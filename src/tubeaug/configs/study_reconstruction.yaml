@@ -16,11 +16,10 @@
 # `augment: degraded`). Why 1.5 x the tube (`tube_scale`): the closed-loop flights leave the
 # tube's own box around the demonstration (`tubeaug sample-coverage`); why the fill
 # (`fill_unseen`): left white, what no demonstration frame saw teaches the policy that seeing
-# more floor than the demonstration means flying lower (docs/results.md). Measured: the chosen
-# design's 22 jobs 1,531 s on 2 cores of an Intel Xeon with AMX-BF16 (bf16 training);
-# the current design's 20 jobs about as long again without bf16. The candidates this design
-# was chosen from, each a study archive: docs/results/network-candidates/ (the same design
-# with the unseen pixels left white: tube-1.5-white/).
+# more floor than the demonstration means flying lower (docs/results.md). Cost:
+# docs/results.md. The candidates this design was chosen from, each a study archive:
+# docs/results/network-candidates/ (the same design with the unseen pixels left white:
+# tube-1.5-white/).
 preset: reconstruction
 out: runs/study-reconstruction
 method: vsa-100+bc

@@ -1,6 +1,6 @@
-# The previous reconstruction study, cut to about half an hour on 2 CPU cores (its run with the
-# previous network is committed in docs/results/reconstruction-previous/; run today it trains
-# the shipped network): ONE seed, VSA-100+BC from one demonstration, 10 epochs at batch 32, 20
+# The previous reconstruction study, cut down (its run with the previous network is committed
+# in docs/results/reconstruction-previous/; run today it trains the shipped network; cost:
+# docs/results.md): ONE seed, VSA-100+BC from one demonstration, 10 epochs at batch 32, 20
 # evaluation episodes per domain in the true room. The two-seed study of the shipped design
 # against the previous one: study_reconstruction.yaml.
 # Conditions: the augmentation world (true room, the seed's own reconstruction, the true room

@@ -2,11 +2,8 @@
 # variants, 10 seeds; VSA/SA: M = 2 rounds of K = 1 demonstration, trained incrementally;
 # the others: M = 15 rounds of K = 10 demonstrations, trained from scratch on all data so far;
 # 50 epochs, Adam lr 1e-3, batch 32; 20 evaluation episodes per deployment domain.
-# 180 jobs. Cost per job from the rates measured on 2 CPU cores (docs/evaluation.md): about
-# 2.8 core-hours for a visuomotor baseline (BC, DAgger, DR+*; 18 M sample-epochs each),
-# 0.24 / 0.47 / 0.94 for VSA-50 / 100 / 200; the whole preset is about 155 core-hours and
-# 35 GB of results: run it on a Ray cluster (--backend ray --ray-address HOST:PORT) or a GPU
-# machine (--device cuda).
+# 180 jobs; per-job costs: docs/evaluation.md and docs/results.md. Large enough to want a Ray
+# cluster (--backend ray --ray-address HOST:PORT) or a GPU (--device cuda).
 preset: paper
 methods: [bc, dagger, dr+bc, dr+dagger,
           vsa-50+bc, vsa-50+dagger, vsa-100+bc, vsa-100+dagger, vsa-200+bc, vsa-200+dagger,

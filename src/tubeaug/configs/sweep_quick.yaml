@@ -1,6 +1,5 @@
-# A reduced run of the paper's protocol that finishes in about a quarter of an hour on 2 CPU cores
-# (one worker per core); per-job costs in docs/evaluation.md. Reduced relative to the paper
-# (sweep_paper.yaml):
+# A reduced run of the paper's protocol (sweep_paper.yaml), one worker per core; costs:
+# docs/evaluation.md and docs/results.md. Reduced relative to the paper:
 #   - methods: 8 instead of 18: BC, DAgger, DR+BC, DR+DAgger, VSA-50+{BC,DAgger} (S = 50
 #     tube samples per step; not 100/200), SA-50+{BC,DAgger};
 #   - seeds: 2 instead of 10 (the 95 % intervals are correspondingly wide);
@@ -10,18 +9,12 @@
 #     per round (the early baseline rounds have 1,200 rows), on the fast path.
 # Unchanged: 20 evaluation episodes per domain on the shared seeds, lr 1e-3,
 # full 30 s episodes, the same expert, environment and networks.
+base: paper
 preset: quick
 methods: [bc, dagger, dr+bc, dr+dagger, vsa-50+bc, vsa-50+dagger, sa-50+bc, sa-50+dagger]
 seeds: [0, 1]
-augmented: {rounds: 2, demos_per_round: 1}
 baselines: {rounds: 5, demos_per_round: 4}
 out: runs/sweep-quick
-backend: local
 run:
-  eval_episodes: 20
-  evaluate_every_round: true
   min_train_samples: 60000
-  train:
-    epochs: 10
-    batch_size: 32
-    lr: 0.001
+  train: {epochs: 10}
