@@ -92,16 +92,11 @@ def expert_cmd(
             (exact) or empirical (calibrated on flights of the nonlinear simulator).
         json_: print one JSON object instead of a table.
     """
-    import dataclasses
-
-    from tubeaug.envs.task import TaskConfig, build_task
+    from tubeaug.envs.task import build_task, task_config
     from tubeaug.eval.expert import run_expert_episodes
     from tubeaug.io import to_jsonable
-    from tubeaug.trajectories.config import TrajectoryConfig
 
-    expert = dataclasses.replace(TaskConfig().expert, tube_method=tube)
-    task = build_task(TaskConfig(trajectory=TrajectoryConfig().choose(trajectory),
-                                 expert=expert))
+    task = build_task(task_config(trajectory, tube_method=tube))
     summary = run_expert_episodes(task, domain=domain, episodes=episodes, seed=seed, out=out,
                                   progress=not json_)
     _emit(to_jsonable(summary, strict=False), json_,
@@ -134,16 +129,11 @@ def tube_coverage_cmd(
         out: also write the record as JSON to this file.
         json_: print the record as one JSON object instead of tables.
     """
-    import dataclasses
-
-    from tubeaug.envs.task import TaskConfig, build_task
+    from tubeaug.envs.task import build_task, task_config
     from tubeaug.eval.tube_coverage import markdown, measure_tube_coverage, summary_line
-    from tubeaug.trajectories.config import TrajectoryConfig
 
-    expert = dataclasses.replace(TaskConfig().expert, tube_method=tube,
-                                 empirical_episodes=calibration_episodes)
-    task = build_task(TaskConfig(trajectory=TrajectoryConfig().choose(trajectory),
-                                 expert=expert))
+    task = build_task(task_config(trajectory, tube_method=tube,
+                                  empirical_episodes=calibration_episodes))
     domains = ["noise", "noise+wind"] if domain == "both" else [domain]
     report = measure_tube_coverage(task, episodes=episodes, seed=seed, domains=domains)
     _emit_record(report, out, json_, summary_line, markdown)
@@ -238,15 +228,14 @@ def sample_coverage_cmd(
         out: also write the record as JSON to this file.
         json_: print the record as one JSON object instead of a table.
     """
-    from tubeaug.envs.task import TaskConfig, build_task
+    from tubeaug.envs.task import build_task, task_config
     from tubeaug.experiments.sample_coverage import (
         markdown,
         measure_sample_coverage,
         summary_line,
     )
-    from tubeaug.trajectories.config import TrajectoryConfig
 
-    task = build_task(TaskConfig(trajectory=TrajectoryConfig().choose(trajectory)))
+    task = build_task(task_config(trajectory))
     report = measure_sample_coverage(task, wind, scales, episodes=episodes)
     _emit_record(report, out, json_, summary_line, markdown)
 
@@ -288,9 +277,8 @@ def render_cmd(
         trajectory: the reference of --along-reference: lemniscate, circle, or a waypoint CSV
             file (t,x,y,z [s, m]).
     """
+    from tubeaug.envs.task import task_config
     from tubeaug.experiments.sheets import along_reference_sheet
-    from tubeaug.sim.flight import FlightConfig
-    from tubeaug.trajectories.config import TrajectoryConfig
     from tubeaug.vision.camera.pinhole import CameraConfig
     from tubeaug.vision.sheets import render_single
     from tubeaug.vision.worlds.coverage import require_flight_area_coverage
@@ -302,7 +290,8 @@ def render_cmd(
     if not wcfg.is_default:
         require_flight_area_coverage(scene)
     if along_reference:
-        traj = TrajectoryConfig().choose(trajectory).build(FlightConfig().vehicle.gravity)
+        task = task_config(trajectory)
+        traj = task.trajectory.build(task.flight.vehicle.gravity)
         path = along_reference_sheet(out, scene, n=views, camera=cam, traj=traj)
     else:
         render_single(scene, state, camera=cam, out=out)
@@ -376,9 +365,7 @@ def _with_trajectory(cfg: Any, choice: str) -> Any:
     """``cfg`` (a LearnConfig or SweepConfig) flying the reference ``choice``."""
     import dataclasses
 
-    task = cfg.task
-    trajectory = task.trajectory.choose(choice)
-    return dataclasses.replace(cfg, task=dataclasses.replace(task, trajectory=trajectory))
+    return dataclasses.replace(cfg, task=cfg.task.with_trajectory(choice))
 
 
 def _with_augment_world(cfg: Any, path: str) -> Any:
@@ -469,13 +456,12 @@ def replay_cmd(
             (t,x,y,z [s, m]).
         world: "default" (the procedural room) or a mesh file.
     """
-    from tubeaug.envs.task import TaskConfig, build_task
+    from tubeaug.envs.task import build_task, task_config
     from tubeaug.experiments.replay import replay
-    from tubeaug.trajectories.config import TrajectoryConfig
     from tubeaug.vision.render.renderer import Renderer
     from tubeaug.vision.worlds.world import WorldConfig
 
-    task = build_task(TaskConfig(trajectory=TrajectoryConfig().choose(trajectory)))
+    task = build_task(task_config(trajectory))
     with Renderer(WorldConfig(source=world)) as renderer:
         path, episode = replay(task, renderer, out, domain, seed, policy)
     print(f"wrote {path} ({episode.n_steps} steps, {episode.outcome.name})")
@@ -521,12 +507,11 @@ def reconstruct_cmd(
         settings: the stages' settings.
         json_: print the report as one JSON object.
     """
-    from tubeaug.envs.task import TaskConfig
+    from tubeaug.envs.task import task_config
     from tubeaug.experiments.demo_flight import DemoConfig, reconstruct_demonstration
     from tubeaug.reconstruction.config import ReconstructionSetup
-    from tubeaug.trajectories.config import TrajectoryConfig
 
-    task = TaskConfig(trajectory=TrajectoryConfig().choose(trajectory))
+    task = task_config(trajectory)
     demo = DemoConfig(task=task, seed=seed,
                       world=_placed_world(world, up, scale, rotation_deg, translation, matrix))
     report = reconstruct_demonstration(ReconstructionSetup(imaging, settings), demo, out,

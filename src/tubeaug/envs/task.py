@@ -14,6 +14,7 @@ import dataclasses
 import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -24,6 +25,7 @@ from tubeaug.control.design import ExpertDesign
 from tubeaug.control.empirical import task_design
 from tubeaug.control.expert import RTMPCExpert
 from tubeaug.control.plant import Plant, plant_of
+from tubeaug.errors import require
 from tubeaug.sim.flight import FlightConfig
 from tubeaug.sim.loop import EpisodeResult, rollout
 from tubeaug.trajectories.base import Trajectory, check_reference_feasible, reference_windows
@@ -46,6 +48,29 @@ class TaskConfig:
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     flight: FlightConfig = field(default_factory=FlightConfig)
     expert: ExpertConfig = field(default_factory=ExpertConfig)
+
+    def with_trajectory(self, choice: str) -> TaskConfig:
+        """This task flying the reference ``choice`` (the ``--trajectory`` option):
+        "lemniscate", "circle" (with this task's parameters) or a waypoint CSV file, as
+        :meth:`TrajectoryConfig.choose` reads it."""
+        return dataclasses.replace(self, trajectory=self.trajectory.choose(choice))
+
+
+def task_config(trajectory: str = "lemniscate", **expert: Any) -> TaskConfig:
+    """The default task flying the reference ``trajectory`` (:meth:`TaskConfig.with_trajectory`)
+    with the expert's fields ``expert`` changed: how a command without a config file builds its
+    task, as ``--trajectory`` changes a loaded one.
+
+    Raises:
+        ConfigError: an unknown reference, or a name that is not a field of the expert's config.
+    """
+    names = {f.name for f in dataclasses.fields(ExpertConfig)}
+    for name in expert:
+        require(name in names, f"expert.{name}",
+                f"unknown field; valid fields: {', '.join(sorted(names))}")
+    base = TaskConfig()
+    return dataclasses.replace(base, expert=dataclasses.replace(base.expert, **expert)
+                               ).with_trajectory(trajectory)
 
 
 @dataclass(frozen=True, eq=False)
