@@ -24,3 +24,13 @@ def require(condition: bool, field: str, reason: str) -> None:
     """Raise :class:`ConfigError` for ``field`` with ``reason`` unless ``condition`` holds."""
     if not condition:
         raise ConfigError(field, reason)
+
+
+def one_line(exc: BaseException, limit: int = 200) -> str:
+    """A third-party exception's text as one line for a ConfigError's reason: its type, then its
+    message with every run of whitespace (newlines too) made one space, cut at ``limit``
+    characters; the type alone when the message is empty."""
+    text = " ".join(str(exc).split())
+    if len(text) > limit:
+        text = text[: limit - 3].rstrip() + "..."
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__

@@ -6,12 +6,13 @@ evaluation episode), read by the main job's plots and the sweep report, never re
 
 from __future__ import annotations
 
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from tubeaug.errors import ConfigError
+from tubeaug.errors import ConfigError, one_line
 from tubeaug.eval.plots import plot_trajectory
 from tubeaug.io import atomic_path
 from tubeaug.sim.loop import EpisodeResult
@@ -61,8 +62,9 @@ class EpisodePair:
                 return cls(int(d["seed"]), float(d["dt"]), str(d["outcome"]),
                            expert_outcome=str(d["expert_outcome"]),
                            **{k: d[k] for k in _ARRAYS})
-        except (OSError, KeyError, ValueError) as err:
-            raise ConfigError(str(path), f"is not an episode-pair file ({err})") from err
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:
+            raise ConfigError(str(path), f"is not an episode-pair file ({one_line(err)})"
+                              ) from err
 
     def plot(self, stem: Path, who: str, formats: tuple[str, ...] = ("png", "svg")) -> None:
         """``stem``.png/svg (the policy) and ``stem``_expert.png/svg (the expert)."""

@@ -35,7 +35,7 @@ import torch.nn.functional as F
 from torch import nn
 from torch.nn.utils import skip_init
 
-from tubeaug.errors import ConfigError, require
+from tubeaug.errors import ConfigError, one_line, require
 from tubeaug.io import atomic_path
 from tubeaug.learning.data.normalization import _Affine
 from tubeaug.learning.networks.policy import PolicyNet, StatePolicy, VisuomotorPolicy
@@ -372,7 +372,8 @@ class OnnxPolicy:
             self.session = ort.InferenceSession(str(path), options,
                                                 providers=["CPUExecutionProvider"])
         except Exception as exc:  # onnxruntime raises its own exception types
-            raise ConfigError(str(path), f"cannot load the ONNX model ({exc})") from exc
+            raise ConfigError(str(path), f"cannot load the ONNX model ({one_line(exc)})"
+                              ) from exc
         meta = self.session.get_modelmeta().custom_metadata_map
         self.metadata: dict[str, str] = dict(meta)
         self.architecture = meta.get("tubeaug.architecture", "unknown")

@@ -36,7 +36,7 @@ from torch import nn
 
 from tubeaug.dynamics.params import VehicleParams
 from tubeaug.dynamics.state import NU, NX
-from tubeaug.errors import ConfigError, require
+from tubeaug.errors import ConfigError, one_line, require
 from tubeaug.io import atomic_path
 from tubeaug.learning.data.normalization import Normalizer, NormStats
 from tubeaug.learning.data.records import N_OTHER
@@ -382,12 +382,71 @@ def policy_from_payload(blob: Any, source: str,
         raise ConfigError(source, f"policy schema version {version} with an unknown config "
                                   f"field ({exc})") from exc
     policy = ARCHITECTURES[name](config)
+    weights = blob.get("state_dict")
+    require(isinstance(weights, Mapping), source, "not a tubeaug policy checkpoint (no weights)")
+    mismatch = state_dict_mismatch(policy.state_dict(), weights)
+    require(not mismatch, source, f"weights do not fit a {name} with its stored config: "
+                                  f"{mismatch}")
     try:
-        policy.load_state_dict(blob["state_dict"], strict=True)
+        policy.load_state_dict(weights, strict=True)
     except RuntimeError as exc:
         raise ConfigError(source, f"weights do not fit a {name} with its stored config: "
-                                  f"{exc}") from exc
+                                  f"{one_line(exc)}") from exc
     return policy.eval()
+
+
+def _shape(value: Any) -> str:
+    shape = getattr(value, "shape", None)
+    return str(tuple(shape)) if shape is not None else type(value).__name__
+
+
+def _first(items: list[str], shown: int, sep: str = ", ") -> str:
+    more = f"{sep}and {len(items) - shown} more" if len(items) > shown else ""
+    return sep.join(items[:shown]) + more
+
+
+def state_dict_mismatch(expected: Mapping[str, Any], stored: Mapping[str, Any],
+                        shown: int = 3) -> str:
+    """How the weights ``stored`` (read from a file) differ from those a network ``expected``,
+    on one line: the tensors of other shapes (``conv.0.weight: (8, 1, 5, 5) in the file,
+    (16, 1, 5, 5) expected``), then the missing and the unexpected names, the first ``shown``
+    of each kind; empty when every name and shape agrees."""
+    shapes = [f"{k}: {_shape(stored[k])} in the file, {_shape(v)} expected"
+              for k, v in expected.items() if k in stored and _shape(stored[k]) != _shape(v)]
+    missing = [str(k) for k in expected if k not in stored]
+    unexpected = [str(k) for k in stored if k not in expected]
+    parts = [_first(shapes, shown, "; ")] if shapes else []
+    if missing:
+        parts.append(f"missing {_first(missing, shown)}")
+    if unexpected:
+        parts.append(f"unexpected {_first(unexpected, shown)}")
+    return "; ".join(parts)
+
+
+def torch_load(path: Path, what: str) -> Any:
+    """``torch.load`` of the file ``path`` (a ``what``: "policy file", "checkpoint") onto the
+    CPU, tensors and plain containers only.
+
+    Raises:
+        ConfigError: naming the file, with one line saying why it cannot be read (PyTorch's
+            own text spans several lines and explains its defaults).
+    """
+    require(path.stat().st_size > 0, str(path), f"the {what} is empty")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises several types for corrupt files
+        raise ConfigError(str(path), f"cannot read the {what}: {_torch_reason(exc)}") from exc
+
+
+def _torch_reason(exc: BaseException) -> str:
+    """PyTorch's load error in one sentence: the unpickler's own complaint without the advice
+    around it, else the message's first sentence."""
+    text = " ".join(str(exc).split())
+    if "WeightsUnpickler error:" in text:
+        text = text.split("WeightsUnpickler error:", 1)[1].split("Check the documentation")[0]
+        return f"not PyTorch weights ({text.strip().split('. ')[0].rstrip('.')})"
+    first = text.split(". ")[0].rstrip(".")
+    return one_line(exc) if not first else f"{type(exc).__name__}: {first[:200]}"
 
 
 def load_policy(path: str | Path, architecture: str | type[PolicyNet] | None = None) -> PolicyNet:
@@ -399,10 +458,7 @@ def load_policy(path: str | Path, architecture: str | type[PolicyNet] | None = N
     """
     path = Path(path)
     require(path.is_file(), str(path), "policy file does not exist")
-    try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises several types for corrupt files
-        raise ConfigError(str(path), f"cannot read the policy file ({exc})") from exc
+    blob = torch_load(path, "policy file")
     if isinstance(blob, dict) and "policy" in blob and "optimizer" in blob:
         blob = blob["policy"]
     return policy_from_payload(blob, str(path), architecture)

@@ -31,7 +31,7 @@ import torch
 from torch.utils.data import DataLoader
 from tqdm.auto import tqdm
 
-from tubeaug.errors import ConfigError, require
+from tubeaug.errors import require
 from tubeaug.io import dumps, from_dict, write_json
 from tubeaug.learning.data.dataset import PolicyDataset
 from tubeaug.learning.networks.policy import (
@@ -42,6 +42,7 @@ from tubeaug.learning.networks.policy import (
     policy_payload,
     save_policy,
     stored_config,
+    torch_load,
 )
 from tubeaug.learning.training.board import Board
 from tubeaug.learning.training.config import LR_SCHEDULES, PRECISIONS, TrainConfig
@@ -270,10 +271,9 @@ def _load_checkpoint(path: Path, resume: bool, fingerprint: dict[str, Any],
         return None
     require(resume, str(path), "a checkpoint exists: pass resume=True to continue it or "
                                "choose an empty output folder")
-    try:
-        state: dict[str, Any] = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:
-        raise ConfigError(str(path), f"cannot read the checkpoint ({exc})") from exc
+    state = torch_load(path, "checkpoint")
+    require(isinstance(state, dict) and {"fingerprint", "policy"} <= state.keys(), str(path),
+            "not a tubeaug training checkpoint")
     stored = json.loads(state["fingerprint"])
     stored["policy_config"] = json.loads(dumps(stored_config(
         stored["policy_config"], int(state["policy"].get("schema_version", 1))), indent=None))

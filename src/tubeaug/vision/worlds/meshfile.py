@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from tubeaug.errors import one_line
 from tubeaug.io import atomic_path, atomic_write_text
 from tubeaug.vision.textures.image_files import (
     TextureReadError,
@@ -319,7 +320,7 @@ def load_mesh_world(cfg: WorldConfig) -> World:
             scene = trimesh.load_scene(str(path), resolver=resolver)
         geometries = scene.dump()
     except Exception as e:  # trimesh raises many types for a non-mesh file
-        raise fail(path, f"could not be read as a mesh ({type(e).__name__}: {e})") from None
+        raise fail(path, f"could not be read as a mesh ({one_line(e)})") from None
     meshes = [g for g in geometries if isinstance(g, trimesh.Trimesh) and len(g.faces) > 0]
     if not meshes:
         if not geometries:
