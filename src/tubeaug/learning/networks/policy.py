@@ -384,14 +384,12 @@ def policy_from_payload(blob: Any, source: str,
     policy = ARCHITECTURES[name](config)
     weights = blob.get("state_dict")
     require(isinstance(weights, Mapping), source, "not a tubeaug policy checkpoint (no weights)")
-    mismatch = state_dict_mismatch(policy.state_dict(), weights)
-    require(not mismatch, source, f"weights do not fit a {name} with its stored config: "
-                                  f"{mismatch}")
     try:
         policy.load_state_dict(weights, strict=True)
-    except RuntimeError as exc:
+    except RuntimeError as exc:  # PyTorch lists every mismatch over many lines
+        why = state_dict_mismatch(policy.state_dict(), weights) or one_line(exc)
         raise ConfigError(source, f"weights do not fit a {name} with its stored config: "
-                                  f"{one_line(exc)}") from exc
+                                  f"{why}") from exc
     return policy.eval()
 
 
