@@ -12,7 +12,7 @@ from tubeaug.eval.evaluate import ExpertBaseline
 from tubeaug.experiments.rounds import RunConfig, run_method
 from tubeaug.learning.data.store import write_dataset
 from tubeaug.learning.data.synthetic import regression_samples
-from tubeaug.learning.imitation.methods import MethodSpec
+from tubeaug.learning.imitation.methods import Method
 from tubeaug.learning.networks.policy import PolicyConfig, StatePolicy
 from tubeaug.learning.training.trainer import TrainConfig, train
 
@@ -41,7 +41,7 @@ def test_training_writes_every_epochs_curves(tmp_path: Path) -> None:
 def test_rounds_write_their_success_at_the_demonstrations_so_far(tmp_path: Path) -> None:
     task = short_task(2.0)
     cfg = RunConfig(rounds=2, eval_episodes=2, train=TrainConfig(epochs=1, progress=False))
-    records = run_method(MethodSpec.parse("sa-2+bc"), 0, task, cfg, tmp_path,
+    records = run_method(Method.parse("sa-2+bc"), 0, task, cfg, tmp_path,
                          ExpertBaseline(task, 2), None, log=lambda _m: None)
     curves = _scalars(tmp_path / "tensorboard")
     assert [s for s, _ in curves["noise+wind/success_rate"]] == [1, 2]

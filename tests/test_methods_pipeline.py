@@ -14,23 +14,25 @@ from tubeaug.errors import ConfigError
 from tubeaug.eval.evaluate import ExpertBaseline
 from tubeaug.experiments.rounds import RunConfig, run_method
 from tubeaug.io import dumps
-from tubeaug.learning.imitation.methods import MethodSpec
+from tubeaug.learning.imitation.imitators import DAgger
+from tubeaug.learning.imitation.methods import Method
+from tubeaug.learning.imitation.robustifiers import VisualTubeAugmentation
 from tubeaug.learning.training.trainer import TrainConfig
 from tubeaug.sim.disturbances import Domain
 
 
 def test_method_names() -> None:
-    assert MethodSpec.parse("vsa-100+dagger") == MethodSpec("dagger", "vsa", 100)
-    assert MethodSpec.parse("DR+BC").collection_domain == "dr"
-    sa = MethodSpec.parse("sa-50+bc")
+    assert Method.parse("vsa-100+dagger") == Method(DAgger(), VisualTubeAugmentation(100))
+    assert Method.parse("DR+BC").collection_domain == "dr"
+    sa = Method.parse("sa-50+bc")
     assert not sa.uses_images and sa.incremental and sa.name == "sa-50+bc"
-    bc = MethodSpec.parse("bc")
+    bc = Method.parse("bc")
     assert bc.uses_images and not bc.augments and not bc.learner_flies(1)
-    assert MethodSpec.parse("dagger").learner_flies(1) and not MethodSpec.parse(
+    assert Method.parse("dagger").learner_flies(1) and not Method.parse(
         "dagger").learner_flies(0)
     for bad in ("vsa+bc", "vsa-0+bc", "dr+vsa-10+bc", "gail", "sa-10"):
         with pytest.raises(ConfigError, match="method"):
-            MethodSpec.parse(bad)
+            Method.parse(bad)
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +48,7 @@ def test_rounds_are_resumed_not_redone(short_setup, tmp_path: Path) -> None:
     cfg = RunConfig(rounds=2, eval_episodes=2,
                     train=TrainConfig(epochs=1, progress=False, val_fraction=0.0))
     base = ExpertBaseline(short_setup, 2)
-    spec = MethodSpec.parse("sa-3+bc")
+    spec = Method.parse("sa-3+bc")
     first = run_method(spec, 1, short_setup, cfg, tmp_path, base, None, log=_quiet)
     assert [r.round for r in first] == [0, 1]
     assert first[1].demonstrations == 2 and first[1].samples == 150 * 3
@@ -78,7 +80,7 @@ def test_sa_from_one_demonstration_beats_plain_bc_under_wind(short_setup, tmp_pa
     results = {}
     for name, epochs in (("sa-20+bc", 4), ("state+bc", 150)):
         cfg = RunConfig(eval_episodes=10, train=TrainConfig(epochs=epochs, progress=False))
-        rec = run_method(MethodSpec.parse(name), 0, short_setup, cfg, tmp_path / name, base,
+        rec = run_method(Method.parse(name), 0, short_setup, cfg, tmp_path / name, base,
                          None, log=_quiet)[-1]
         results[name] = rec
     sa = results["sa-20+bc"].evaluation[Domain.NOISE_WIND]

@@ -34,7 +34,7 @@ from tubeaug.experiments.rounds import (
 )
 from tubeaug.experiments.sweep_config import JobTask, SweepConfig
 from tubeaug.io import atomic_write_bytes, read_json, write_json
-from tubeaug.learning.imitation.methods import MethodSpec
+from tubeaug.learning.imitation.methods import Method
 from tubeaug.machine import MachineInfo
 from tubeaug.runner.grid import JobError
 from tubeaug.vision.camera.pinhole import CameraConfig
@@ -125,7 +125,7 @@ def run_job(task: JobTask) -> JobOutput:
     job_dir = cfg.job_dir(task.method, task.seed)
     job_dir.mkdir(parents=True, exist_ok=True)
     try:
-        spec = MethodSpec.parse(task.method)
+        spec = Method.parse(task.method)
         render = augment = None
         if spec.uses_images:
             render = _SHARED.renderer(cfg.world, cfg.camera).render_states

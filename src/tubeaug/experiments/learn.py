@@ -33,7 +33,7 @@ from tubeaug.experiments.rounds import (
     run_method,
 )
 from tubeaug.io import atomic_write_text, dumps, write_json
-from tubeaug.learning.imitation.methods import MethodSpec
+from tubeaug.learning.imitation.methods import Method
 from tubeaug.machine import MachineInfo
 from tubeaug.reconstruction.config import ReconstructionSetup
 from tubeaug.reconstruction.frames.folder import load_frame_renderer
@@ -103,7 +103,7 @@ class LearnConfig:
                 "only a reconstruction (reconstruct) provides")
         require(len(self.methods) > 0, "methods", "need at least one method")
         for name in self.methods:
-            MethodSpec.parse(name)
+            Method.parse(name)
         require(self.seed >= 0, "seed", "must be a non-negative integer")
         require(self.render_workers >= 1, "render_workers", "must be >= 1")
 
@@ -215,14 +215,14 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
     rounds: dict[str, RoundRecord] = {}
     try:
         for name in cfg.methods:
-            spec = MethodSpec.parse(name)
+            spec = Method.parse(name)
             rounds[spec.name] = run_method(
                 spec, cfg.seed, task, run_cfg, out / spec.name, baseline,
                 renderer.render_states, log=log,
                 augment_render=augment.render_states if augment is not None else None)[-1]
         first = next(iter(rounds))
         if augment is not None and cfg.compare_true_room:
-            spec = MethodSpec.parse(first)
+            spec = Method.parse(first)
             rounds[f"{first}, true room"] = run_method(
                 spec, cfg.seed, task, run_cfg, out / f"{first}-true-room", baseline,
                 renderer.render_states, log=log)[-1]

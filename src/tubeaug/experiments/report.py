@@ -103,7 +103,7 @@ def table_1(methods: list[MethodResults]) -> tuple[str, str]:
     md_rows: list[Sequence[object]] = []
     csv_rows: list[Sequence[object]] = []
     for mr in methods:
-        easy = "No" if mr.spec.robustifier == "dr" else "Yes"
+        easy = "Yes" if mr.method.easy else "No"
         if not mr.finished:
             md_rows.append([mr.name, easy, "-", "-"] + ["failed" if mr.failed else "-"] * 6
                            + [mr.jobs_cell()])
@@ -127,14 +127,14 @@ def table_1(methods: list[MethodResults]) -> tuple[str, str]:
 
 
 def best_method(methods: list[MethodResults]) -> MethodResults | None:
-    """The best finished VSA method (as the paper's Table II and Fig. 6 show a visuomotor
-    policy); SA if no VSA method finished, else the best of any."""
+    """The best finished method of the lowest showcase rank (VSA, as the paper's Table II and
+    Fig. 6 show a visuomotor policy; SA if no VSA method finished, else the best of any)."""
     done = [m for m in methods if m.finished]
-    for kinds in (("vsa",), ("sa",), None):
-        pool = [m for m in done if kinds is None or m.spec.robustifier in kinds]
-        if pool:
-            return min(pool, key=lambda m: (m.rank_key(), m.name))
-    return None
+    if not done:
+        return None
+    top = min(m.method.showcase_rank for m in done)
+    pool = [m for m in done if m.method.showcase_rank == top]
+    return min(pool, key=lambda m: (m.rank_key(), m.name))
 
 
 def table_2(methods: list[MethodResults]) -> tuple[str, str, str | None]:
@@ -190,7 +190,7 @@ def table_3(methods: list[MethodResults]) -> tuple[str, str]:
     # (who, setup, [mean, std, min, max])
     rows = [("expert", "RTMPC on DAQP (condensed QP) + observer", _pooled(done, "expert"))]
     for mr in done:
-        setup = "ONNX Runtime, 1 thread" + (" + observer" if not mr.spec.uses_images else "")
+        setup = "ONNX Runtime, 1 thread" + (" + observer" if not mr.method.uses_images else "")
         rows.append((f"policy {mr.name}", setup, _pooled([mr], "policy")))
     head = ["who", "setup", "mean", "std", "min", "max"]
     md = _table(["who", "setup", "mean [ms]", "std [ms]", "min [ms]", "max [ms]"],

@@ -12,6 +12,7 @@ from tubeaug.eval.pair import EpisodePair
 from tubeaug.eval.plots import save_figure
 from tubeaug.experiments.records import TRAJECTORY_FILE
 from tubeaug.experiments.results import MethodResults
+from tubeaug.learning.imitation.methods import Method
 
 FORMATS = ("png", "svg")
 PANELS = (("noise", "noise (sensing noise, model mismatch)"),
@@ -34,7 +35,7 @@ def figure_curves(rows: list[dict[str, Any]], x_key: str, x_label: str, path: Pa
             y = 100 * np.array([r[f"success_{key}"] for r in mine], dtype=float)
             lo = 100 * np.array([r[f"success_{key}_lo"] for r in mine], dtype=float)
             hi = 100 * np.array([r[f"success_{key}_hi"] for r in mine], dtype=float)
-            style = "-" if "vsa" in name or name.startswith("sa") else "--"
+            style = "-" if Method.parse(name).augments else "--"
             ax.plot(x, y, style, marker="o", ms=3, color=f"C{i % 10}", label=name)
             ax.fill_between(x, np.clip(lo, 0, 100), np.clip(hi, 0, 100), color=f"C{i % 10}",
                             alpha=0.15, lw=0)

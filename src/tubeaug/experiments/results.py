@@ -14,7 +14,7 @@ from tubeaug.eval.metrics import confidence_interval
 from tubeaug.eval.records import DomainMetrics
 from tubeaug.experiments.records import JOB_FILE, JobRecord, SweepRecord, read_job, read_sweep
 from tubeaug.experiments.rounds import RoundRecord
-from tubeaug.learning.imitation.methods import MethodSpec
+from tubeaug.learning.imitation.methods import Method
 from tubeaug.sim.disturbances import Domain
 
 #: (column key, domain) of the two deployment domains in tables and CSV headers.
@@ -49,8 +49,9 @@ class MethodResults:
     missing: tuple[int, ...]
 
     @property
-    def spec(self) -> MethodSpec:
-        return MethodSpec.parse(self.name)
+    def method(self) -> Method:
+        """The method these jobs ran."""
+        return Method.parse(self.name)
 
     def final(self, domain: Domain, metric: Metric) -> np.ndarray:
         """``metric`` in ``domain`` of each finished job's final round (NaN where absent)."""

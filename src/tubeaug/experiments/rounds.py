@@ -10,8 +10,10 @@ last finished epoch.
 
 Per round ``m`` of method seed ``s`` (paper Sec. V-C): the K collection seeds are
 :func:`collection_seeds`; augmentation, training and initialisation are seeded by
-``s * 1000 + m``; baselines train from scratch on all data so far, VSA/SA incrementally on the
-new round's data from the previous round's policy.
+``s * 1000 + m``. What differs between methods is asked of the method's hooks
+(:class:`~tubeaug.learning.imitation.methods.Method`): who flies, where, what the policy sees,
+which samples are added, and whether training is incremental (VSA/SA: on the new round's data
+from the previous round's policy) or from scratch on all data so far (baselines).
 """
 
 from __future__ import annotations
@@ -35,9 +37,9 @@ from tubeaug.learning.data.records import Demonstration
 from tubeaug.learning.data.store import DatasetWriter
 from tubeaug.learning.deployment.agents import PolicyAgent
 from tubeaug.learning.deployment.inference import OnnxPolicy, TorchPolicy, export_onnx
-from tubeaug.learning.imitation.augment import AugmentConfig, TubeLaw, iter_tube_samples
+from tubeaug.learning.imitation.augment import AugmentConfig, TubeLaw
 from tubeaug.learning.imitation.collect import collect
-from tubeaug.learning.imitation.methods import MethodSpec
+from tubeaug.learning.imitation.methods import Method
 from tubeaug.learning.networks.policy import (
     PolicyConfig,
     PolicyNet,
@@ -150,24 +152,24 @@ def round_dir(out: Path, round_index: int) -> Path:
     return Path(out) / f"round_{round_index:02d}"
 
 
-def make_agent_factory(spec: MethodSpec, policy: PolicyNet, task: Task, onnx_path: Path | None
+def make_agent_factory(method: Method, policy: PolicyNet, task: Task, onnx_path: Path | None
                        ) -> Callable[[], Agent]:
     """Agents flying ``policy`` (through ONNX Runtime when an exported file is given); the
     state-input policy gets its own observer of the task's expert design."""
     runner = OnnxPolicy(onnx_path) if onnx_path is not None else TorchPolicy(policy)
-    if spec.uses_images:
+    if method.uses_images:
         return lambda: PolicyAgent(runner)
     return lambda: PolicyAgent(runner, task.design.observer())
 
 
-def run_method(spec: MethodSpec, seed: int, task: Task, cfg: RunConfig, out: Path,
+def run_method(method: Method, seed: int, task: Task, cfg: RunConfig, out: Path,
                baseline: ExpertBaseline, render: ImageSource | None,
                log: Callable[[str], None] = print,
                augment_render: ImageSource | None = None) -> list[RoundRecord]:
     """Run (or resume) the rounds of one method and seed into ``out``; one record per round.
 
     Args:
-        spec: the method.
+        method: the method.
         seed: the method seed (collection seeds, network initialisation, sample order).
         task: the task (reference, environment, expert design).
         cfg: rounds, K, training and architecture.
@@ -180,9 +182,9 @@ def run_method(spec: MethodSpec, seed: int, task: Task, cfg: RunConfig, out: Pat
             mesh reconstructed from the demonstration's images.
     """
     out.mkdir(parents=True, exist_ok=True)
-    render = render if spec.uses_images else None
+    render = render if method.uses_images else None
     augment_render = (augment_render if augment_render is not None else render) \
-        if spec.uses_images else None
+        if method.uses_images else None
     records: list[RoundRecord] = []
     policy: PolicyNet | None = None
     for m in range(cfg.rounds):
@@ -190,28 +192,28 @@ def run_method(spec: MethodSpec, seed: int, task: Task, cfg: RunConfig, out: Pat
         if (rdir / ROUND_FILE).exists():
             records.append(read_json(rdir / ROUND_FILE, RoundRecord))
             policy = load_policy(rdir / "train" / "policy.pt")
-            log(f"[{spec.name} seed {seed}] round {m}: done earlier{_summary(records[-1])}")
+            log(f"[{method.name} seed {seed}] round {m}: done earlier{_summary(records[-1])}")
             continue
         rdir.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()
-        demos, violations = _collect(spec, seed, m, task, cfg, policy, render)
-        n_samples = _augment_and_store(spec, seed, m, task, cfg, demos, rdir / DATA_FILE,
+        demos, violations = _collect(method, seed, m, task, cfg, policy, render)
+        n_samples = _augment_and_store(method, seed, m, task, cfg, demos, rdir / DATA_FILE,
                                        augment_render)
         t_collect = time.perf_counter() - t0
         new_rows = n_samples + sum(len(d) for d in demos)
-        rows = new_rows if spec.incremental else new_rows + sum(r.new_rows for r in records)
-        log(f"[{spec.name} seed {seed}] round {m}: {len(demos)} demonstrations "
+        rows = new_rows if method.incremental else new_rows + sum(r.new_rows for r in records)
+        log(f"[{method.name} seed {seed}] round {m}: {len(demos)} demonstrations "
             f"({sum(len(d) for d in demos)} steps, {violations} with violations), "
             f"{n_samples} augmented samples, {t_collect:.1f} s")
         t1 = time.perf_counter()
-        result = _train(spec, seed, m, task, cfg, out, rows)
+        result = _train(method, seed, m, task, cfg, out, rows)
         policy, t_train = result.policy, time.perf_counter() - t1
         evaluation = None
         if cfg.evaluate_every_round or m == cfg.rounds - 1:
-            evaluation = _evaluate(spec, policy, task, baseline, render, rdir)
+            evaluation = _evaluate(method, policy, task, baseline, render, rdir)
         last = result.history[-1] if result.history else None
         record = RoundRecord(
-            method=spec.name, seed=seed, round=m,
+            method=method.name, seed=seed, round=m,
             demonstrations=(m + 1) * cfg.demos_per_round, samples=n_samples, new_rows=new_rows,
             train_rows=rows, epochs=_epochs(cfg, rows), collection_violations=violations,
             collect_time_s=t_collect, train_time_s=t_train, round_time_s=t_collect + t_train,
@@ -222,7 +224,7 @@ def run_method(spec: MethodSpec, seed: int, task: Task, cfg: RunConfig, out: Pat
         write_json(rdir / ROUND_FILE, record)
         records.append(record)
         _board_round(out, record, cfg.tensorboard)
-        log(f"[{spec.name} seed {seed}] round {m}:{_summary(record)}")
+        log(f"[{method.name} seed {seed}] round {m}:{_summary(record)}")
     return records
 
 
@@ -252,45 +254,45 @@ def _summary(record: RoundRecord) -> str:
             f"{wind.expert_gap:.1f} %")
 
 
-def _collect(spec: MethodSpec, seed: int, m: int, task: Task, cfg: RunConfig,
+def _collect(method: Method, seed: int, m: int, task: Task, cfg: RunConfig,
              policy: PolicyNet | None, render: ImageSource | None
              ) -> tuple[list[Demonstration], int]:
     """(i) K demonstrations in the source (or randomised) domain; DAgger's learner flies after
     the first round. Returns them and how many episodes left X."""
     seeds = collection_seeds(seed, m, cfg.demos_per_round)
     learners = None
-    if spec.learner_flies(m) and policy is not None:
-        factory = make_agent_factory(spec, policy, task, None)
+    if method.learner_flies(m) and policy is not None:
+        factory = make_agent_factory(method, policy, task, None)
         learners = [factory() for _ in seeds]
-    demos, episodes = collect(task, spec.collection_domain, seeds, learners, render)
+    demos, episodes = collect(task, method.collection_domain, seeds, learners, render)
     return demos, sum(not e.success for e in episodes)
 
 
-def _augment_and_store(spec: MethodSpec, seed: int, m: int, task: Task, cfg: RunConfig,
+def _augment_and_store(method: Method, seed: int, m: int, task: Task, cfg: RunConfig,
                        demos: Sequence[Demonstration], path: Path,
                        render: ImageSource | None) -> int:
-    """(ii) Tube-augment the demonstrations (VSA/SA) and store everything in the round's
-    dataset, written whole or not at all. Returns the number of augmented samples."""
+    """(ii) Augment the demonstrations as the robustifier does (tube samples for VSA/SA, none
+    for the others) and store everything in the round's dataset, written whole or not at all.
+    Returns the number of augmented samples."""
     law = TubeLaw.of_design(task.design)
-    aug = AugmentConfig(samples_per_step=max(spec.samples_per_step, 1), seed=seed * 1000 + m,
+    aug = AugmentConfig(samples_per_step=max(method.samples_per_step, 1), seed=seed * 1000 + m,
                         steps_per_block=cfg.steps_per_block, fill_unseen=cfg.fill_unseen,
                         tube_scale=1.0 if cfg.tube_scale is None else cfg.tube_scale)
     partial = path.with_name("partial-" + path.name)
     partial.unlink(missing_ok=True)
     n_samples = 0
-    config = {"method": spec.name, "seed": seed, "round": m,
+    config = {"method": method.name, "seed": seed, "round": m,
               "trajectory": to_jsonable(task.config.trajectory),
-              "samples_per_step": spec.samples_per_step, "tube_z": task.design.tube.z.upper}
+              "samples_per_step": method.samples_per_step, "tube_z": task.design.tube.z.upper}
     if cfg.tube_scale is not None:
         config["tube_scale"] = cfg.tube_scale
     with DatasetWriter(partial, config=config,
                        seeds=collection_seeds(seed, m, cfg.demos_per_round)) as w:
         for d in demos:
             gid = w.add_demonstration(d)
-            if spec.augments:
-                for block in iter_tube_samples(d, law, aug, render):
-                    w.add_samples(block, demo=gid)
-                    n_samples += len(block)
+            for block in method.robustifier.augment(d, law, aug, render):
+                w.add_samples(block, demo=gid)
+                n_samples += len(block)
     partial.replace(path)
     return n_samples
 
@@ -300,17 +302,17 @@ def _epochs(cfg: RunConfig, rows: int) -> int:
     return max(cfg.train.epochs, -(-cfg.min_train_samples // max(rows, 1)))
 
 
-def _train(spec: MethodSpec, seed: int, m: int, task: Task, cfg: RunConfig, out: Path,
+def _train(method: Method, seed: int, m: int, task: Task, cfg: RunConfig, out: Path,
            rows: int) -> TrainResult:
     """(iii) Train: from scratch on all data so far (baselines) or incrementally on the new
     round's data from the previous round's policy (VSA/SA)."""
     pcfg = dataclasses.replace(cfg.policy, u_lower=task.plant.input_lower,
                                u_upper=task.plant.input_upper, window=task.horizon + 1)
     torch.manual_seed(seed * 1000 + m)
-    fresh = VisuomotorPolicy(pcfg) if spec.uses_images else StatePolicy(pcfg)
+    fresh = VisuomotorPolicy(pcfg) if method.uses_images else StatePolicy(pcfg)
     data = [round_dir(out, k) / DATA_FILE for k in range(m + 1)]
     init = None
-    if spec.incremental:
+    if method.incremental:
         data = data[-1:]
         init = round_dir(out, m - 1) / "train" / "policy.pt" if m > 0 else None
     tcfg: TrainConfig = dataclasses.replace(cfg.train, seed=seed * 1000 + m,
@@ -318,12 +320,12 @@ def _train(spec: MethodSpec, seed: int, m: int, task: Task, cfg: RunConfig, out:
     return train(fresh, data, tcfg, round_dir(out, m) / "train", resume=True, init_from=init)
 
 
-def _evaluate(spec: MethodSpec, policy: PolicyNet, task: Task, baseline: ExpertBaseline,
+def _evaluate(method: Method, policy: PolicyNet, task: Task, baseline: ExpertBaseline,
               render: ImageSource | None, rdir: Path) -> PolicyEvaluation:
     """(iv) Export to ONNX, fly both deployment domains on the shared seeds, and keep the first
     noise+wind episode beside the expert's (Fig. 6)."""
     onnx = export_onnx(policy, rdir / "policy.onnx")
-    result = evaluate_policy(task, make_agent_factory(spec, policy, task, onnx), baseline,
+    result = evaluate_policy(task, make_agent_factory(method, policy, task, onnx), baseline,
                              render)
     lo, hi = task.flight.constraints.as_box()
     EpisodePair.of(result.episodes[Domain.NOISE_WIND][0],

@@ -45,7 +45,7 @@ from tubeaug.experiments.rounds import (
     run_method,
 )
 from tubeaug.io import read_json, to_jsonable, write_json
-from tubeaug.learning.imitation.methods import MethodSpec
+from tubeaug.learning.imitation.methods import Method
 from tubeaug.learning.networks.policy import PolicyConfig, load_policy
 from tubeaug.learning.training.config import LR_SCHEDULES
 from tubeaug.learning.training.jitter import PhotometricJitter
@@ -68,7 +68,7 @@ AUGMENT_SOURCES = ("true", "reconstruction", "degraded")
 
 
 def _require_augmented_visuomotor(method: str, where: str) -> None:
-    spec = MethodSpec.parse(method)
+    spec = Method.parse(method)
     require(spec.uses_images and spec.augments, where,
             f"must be a tube-augmented visuomotor method (vsa-S+...), got {method!r}")
 
@@ -284,7 +284,7 @@ def run_study_task(task: StudyTask) -> StudyRecord:
     tsk = build_task(cfg.task)
     baseline = ExpertBaseline(tsk, cfg.run.eval_episodes)
     source = cfg.condition(c.trained_as) if c.trained_as is not None else c
-    spec = MethodSpec.parse(source.method or cfg.method)
+    spec = Method.parse(source.method or cfg.method)
     deploy_world, augment_world = _worlds(cfg, source, task.reconstruction)
     run_dir = Path(cfg.out) / source.slug / f"seed_{task.seed}"
     with Renderer(deploy_world, cfg.camera) as deploy:

@@ -10,7 +10,7 @@ from tubeaug.envs.task import TaskConfig
 from tubeaug.errors import require
 from tubeaug.experiments.rounds import RunConfig
 from tubeaug.io import to_jsonable
-from tubeaug.learning.imitation.methods import MethodSpec
+from tubeaug.learning.imitation.methods import Method
 from tubeaug.machine import available_cores
 from tubeaug.vision.camera.pinhole import CameraConfig
 from tubeaug.vision.worlds.world import WorldConfig
@@ -92,7 +92,7 @@ class SweepConfig:
 
     def __post_init__(self) -> None:
         require(len(self.methods) > 0, "methods", "need at least one method")
-        names = tuple(MethodSpec.parse(m).name for m in self.methods)
+        names = tuple(Method.parse(m).name for m in self.methods)
         require(len(set(names)) == len(names), "methods", f"listed twice: {names}")
         object.__setattr__(self, "methods", names)
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
@@ -116,10 +116,10 @@ class SweepConfig:
 
     def schedule(self, method: str) -> RoundSchedule:
         """The rounds of ``method``'s family."""
-        return self.augmented if MethodSpec.parse(method).augments else self.baselines
+        return self.augmented if Method.parse(method).augments else self.baselines
 
     def job_dir(self, method: str, seed: int) -> Path:
-        return Path(self.out) / MethodSpec.parse(method).name / f"seed_{seed}"
+        return Path(self.out) / Method.parse(method).name / f"seed_{seed}"
 
     @property
     def n_workers(self) -> int:
