@@ -20,12 +20,13 @@ from tubeaug.experiments.envelope import (
     ENVELOPE_FILE,
     EnvelopeConfig,
     EnvelopeLevels,
+    EnvelopeRecord,
     perturbed_task,
-    read_records,
     run_envelope,
 )
 from tubeaug.experiments.envelope_report import make_envelope_report
 from tubeaug.learning.networks.policy import PolicyConfig, StatePolicy, save_policy
+from tubeaug.runner.grid import read_records
 
 TASK = short(2.0)  # 20 control steps
 
@@ -119,7 +120,7 @@ def test_a_tiny_envelope_runs_resumes_and_its_report_regenerates(tmp_path: Path)
     with pytest.raises(ConfigError, match="eval_episodes"):
         run_envelope(dataclasses.replace(grown, eval_episodes=3), say=lambda _m: None)
     stored = dataclasses.replace(grown, out=out)
-    assert len(read_records(stored)) == 6
+    assert len(read_records(stored.record_paths(), EnvelopeRecord)) == 6
     make_envelope_report(out)
     names = ["table.md", "table.csv", "report.md", "envelope_wind.png", "envelope_wind.svg",
              "envelope_mass.png", "envelope_mass.svg"]

@@ -15,14 +15,14 @@ from helpers import short
 from tubeaug.cli import main
 from tubeaug.errors import ConfigError
 from tubeaug.experiments.rounds import ROUND_FILE, RunConfig, round_dir
-from tubeaug.experiments.study import Condition, StudyConfig, read_records, run_study
+from tubeaug.experiments.study import Condition, StudyConfig, StudyRecord, run_study
 from tubeaug.experiments.study_report import archive_study, make_study_report
 from tubeaug.io import read_json
 from tubeaug.learning.data.store import dataset_info
 from tubeaug.learning.networks.policy import load_policy
 from tubeaug.learning.training.jitter import PhotometricJitter
 from tubeaug.learning.training.trainer import TrainConfig
-from tubeaug.runner.grid import FAILURE_FILE, JobFailure
+from tubeaug.runner.grid import FAILURE_FILE, JobFailure, read_records
 from tubeaug.sim.disturbances import Domain
 from tubeaug.vision.camera.photometric import Photometric
 from tubeaug.vision.worlds.world import Degradation
@@ -94,7 +94,7 @@ def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) ->
     assert len(table) == 4 and table[1].startswith("true room,reference")
     assert "dark camera" in report.read_text()
     assert (tmp_path / "study" / "figure.png").stat().st_size > 1000
-    assert len(read_records(cfg)) == 3
+    assert len(read_records(cfg.record_paths(), StudyRecord)) == 3
     # the archive holds the records only, and `tubeaug report` regenerates the same table
     archive_study(tmp_path / "study", tmp_path / "archive")
     kept = {p.suffix for p in (tmp_path / "archive").rglob("*") if p.is_file()}

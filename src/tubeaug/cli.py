@@ -19,6 +19,7 @@ from tubeaug.io import dumps
 from tubeaug.reconstruction.config import Imaging, ReconstructionConfig
 
 if TYPE_CHECKING:
+    from tubeaug.experiments.registry import Registration
     from tubeaug.vision.worlds.world import WorldConfig
 
 app = SubcommandApp()
@@ -311,52 +312,6 @@ def bench_sim(json_: Annotated[bool, tyro.conf.arg(name="json")] = False) -> Non
     _emit(bsim.run(), json_, "bench sim")
 
 
-CONFIG_COMMANDS = {
-    "learn": "The main job: one demonstration, tube-guided augmentation, training, evaluation "
-             "against the expert in both domains; rerun the same command to resume.",
-    "sweep": "The paper's evaluation protocol over methods and seeds (Tables I-III, Figures "
-             "4-6 with `tubeaug report`); `--backend ray [--ray-address HOST:PORT]` for a "
-             "cluster; rerun the same command to resume.",
-    "study": "The reconstruction study: a policy from one demonstration per seed, its tube "
-             "samples rendered from the true room, the seed's own reconstruction or a degraded "
-             "room, deployed with cameras that differ photometrically; table, figure and "
-             "report in the results folder; rerun the same command to resume.",
-    "envelope": "The robustness envelope: success and expert gap of the expert and of trained "
-                "policy files against wind magnitude and period, mass, drag, attitude-loop and "
-                "sensing-noise mismatch; table and one plot per family in the results folder; "
-                "rerun the same command to resume.",
-}
-
-
-@app.command(name="learn")
-def learn_cmd() -> None:
-    """The main job: one demonstration, tube-guided augmentation, training, evaluation against
-    the expert in both domains. Options: --preset NAME or --config FILE, --json, and any
-    config field (see `tubeaug learn --help`)."""
-    config_command("learn", [])  # pragma: no cover - `main` dispatches before tyro sees it
-
-
-@app.command(name="study")
-def study_cmd() -> None:
-    """The reconstruction study (mesh imperfections, deployment cameras, remedies). Options:
-    --preset NAME or --config FILE and any config field (see `tubeaug study --help`)."""
-    config_command("study", [])  # pragma: no cover - `main` dispatches before tyro sees it
-
-
-@app.command(name="envelope")
-def envelope_cmd() -> None:
-    """The robustness envelope of the expert and of policy files. Options: --preset NAME or
-    --config FILE and any config field (see `tubeaug envelope --help`)."""
-    config_command("envelope", [])  # pragma: no cover - `main` dispatches before tyro sees it
-
-
-@app.command(name="sweep")
-def sweep_cmd() -> None:
-    """The paper's evaluation protocol over methods and seeds. Options: --preset NAME or
-    --config FILE and any config field (see `tubeaug sweep --help`)."""
-    config_command("sweep", [])  # pragma: no cover - `main` dispatches before tyro sees it
-
-
 TRAJECTORY_HELP = ("the reference: lemniscate (the paper's figure-eight, the default), circle, "
                    "or a waypoint CSV file with columns t,x,y,z [s, m]")
 
@@ -387,10 +342,12 @@ def _without_tensorboard(cfg: Any, _: str) -> Any:
 
 
 def config_command(name: str, argv: list[str]) -> None:
-    """``tubeaug learn|sweep [--preset NAME | --config FILE] [--json] [--trajectory T]
-    [--any.field VALUE]``."""
+    """``tubeaug KIND [--preset NAME | --config FILE] [--json] [--trajectory T]
+    [--any.field VALUE]`` for the experiment kind ``name`` of the registry."""
     from tubeaug.configs import Shortcut, config_cli
+    from tubeaug.experiments.registry import experiment, registration
 
+    kind = experiment(name)
     shortcuts = [
         Shortcut("--trajectory", TRAJECTORY_HELP, _with_trajectory),
         Shortcut("--augment-world", "PATH: render the tube samples from this mesh (e.g. "
@@ -398,40 +355,15 @@ def config_command(name: str, argv: list[str]) -> None:
                  "world", _with_augment_world),
         Shortcut("--no-tensorboard", "write no TensorBoard event files", _without_tensorboard,
                  takes_value=False),
-    ]
-    if name == "learn":
-        from tubeaug.experiments.learn import LearnConfig, run_learn
-
-        cfg, as_json = config_cli(LearnConfig, "learn", argv, "tubeaug learn",
-                                  CONFIG_COMMANDS[name], shortcuts)
-        result = run_learn(cfg, progress=not as_json)
-        if as_json:
-            print(dumps(result, indent=None))
-        return
-    if name == "study":
-        from tubeaug.experiments.study import StudyConfig, run_study
-        from tubeaug.experiments.study_report import make_study_report
-
-        study, _ = config_cli(StudyConfig, "study", argv, "tubeaug study", CONFIG_COMMANDS[name],
-                              default_preset="reconstruction")
-        run_study(study)
-        print(f"wrote {make_study_report(study.out)}")
-        return
-    if name == "envelope":
-        from tubeaug.experiments.envelope import EnvelopeConfig, run_envelope
-        from tubeaug.experiments.envelope_report import make_envelope_report
-
-        envelope, _ = config_cli(EnvelopeConfig, "envelope", argv, "tubeaug envelope",
-                                 CONFIG_COMMANDS[name], default_preset="standard")
-        run_envelope(envelope)
-        print(f"wrote {make_envelope_report(envelope.out)}")
-        return
-    from tubeaug.experiments.sweep import run_sweep
-    from tubeaug.experiments.sweep_config import SweepConfig
-
-    sweep, _ = config_cli(SweepConfig, "sweep", argv, "tubeaug sweep", CONFIG_COMMANDS[name],
-                          shortcuts)
-    run_sweep(sweep)
+    ] if kind.cli_shortcuts else []
+    cfg, as_json = config_cli(kind.config_type, kind.preset_prefix, argv, f"tubeaug {name}",
+                              registration(name).summary, shortcuts,
+                              default_preset=kind.default_preset)
+    result = kind.run(cfg, progress=not as_json)
+    if kind.report_after_run:
+        print(f"wrote {kind.report(kind.folder(cfg))}")
+    elif as_json and result is not None:
+        print(dumps(result, indent=None))
 
 
 @app.command(name="replay")
@@ -526,38 +458,25 @@ def reconstruct_cmd(
 
 @app.command(name="report")
 def report_cmd(results_dir: tyro.conf.Positional[Path], archive: Path | None = None) -> None:
-    """Tables I-III and Figures 4-6 (Markdown, CSV, PNG, SVG) of a sweep's results folder, in
-    its report/ folder; for a study's folder (it holds study.json) or an envelope's
-    (envelope.json), its table and figures.
+    """The report of a results folder, from its records alone: a sweep's Tables I-III and
+    Figures 4-6 (Markdown, CSV, PNG, SVG) in its report/ folder, a study's or an envelope's
+    table and figures, the main job's report.md. The kind is read from the folder's
+    tubeaug.json (folders from before it: from sweep.json, study.json, envelope.json or
+    results.json).
 
     Args:
-        results_dir: the folder a `tubeaug sweep` (sweep.json) or `tubeaug study` (study.json)
-            wrote.
+        results_dir: the folder a `tubeaug learn`, `sweep`, `study` or `envelope` wrote.
         archive: also copy the records (sweep.json, every job.json and Fig. 6 file; a study's
             records and reconstruction reports; no datasets, checkpoints or meshes) into this
             folder and write the report there, so that `tubeaug report ARCHIVE` regenerates it
             from the records alone.
     """
-    from tubeaug.experiments.envelope import ENVELOPE_FILE
-    from tubeaug.experiments.report import archive_records, make_report
-    from tubeaug.experiments.study import STUDY_FILE
-    from tubeaug.experiments.study_report import archive_study, make_study_report
+    from tubeaug.experiments.registry import experiment, kind_of
 
-    if (Path(results_dir) / ENVELOPE_FILE).is_file():
-        from tubeaug.experiments.envelope_report import archive_envelope, make_envelope_report
-
-        print(f"wrote {make_envelope_report(results_dir)}")
-        if archive is not None:
-            print(f"wrote {archive_envelope(results_dir, archive)}")
-        return
-    if (Path(results_dir) / STUDY_FILE).is_file():
-        print(f"wrote {make_study_report(results_dir)}")
-        if archive is not None:
-            print(f"wrote {archive_study(results_dir, archive)}")
-        return
-    print(f"wrote {make_report(results_dir)}")
+    kind = experiment(kind_of(results_dir))
+    print(f"wrote {kind.report(results_dir)}")
     if archive is not None:
-        print(f"wrote {archive_records(results_dir, archive)}")
+        print(f"wrote {kind.archive_folder(results_dir, archive)}")
 
 
 def _export_formats() -> Any:
@@ -623,14 +542,30 @@ def export_cmd(
     _emit(result, json_, f"export {format}")
 
 
+def _experiments_help(kinds: list[Registration]) -> str:
+    """The experiment commands (dispatched by :func:`main` from the registry), for ``--help``."""
+    import textwrap
+
+    width = max((len(k.name) for k in kinds), default=0) + 4
+    lines = ["experiments: tubeaug KIND [--preset NAME | --config FILE] [--json]",
+             "             [--any.field VALUE]; tubeaug KIND --help for its fields"]
+    for k in kinds:
+        lines += textwrap.wrap(k.summary, 80, initial_indent=f"  {k.name:<{width - 2}}",
+                               subsequent_indent=" " * width, break_on_hyphens=False)
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``tubeaug`` command."""
+    from tubeaug.experiments.registry import registrations
+
     argv = list(sys.argv[1:] if argv is None else argv)
+    kinds = registrations()
     try:
-        if argv and argv[0] in CONFIG_COMMANDS:
+        if argv and argv[0] in {k.name for k in kinds}:
             config_command(argv[0], argv[1:])
             return 0
-        app.cli(prog="tubeaug", args=argv)
+        app.cli(prog="tubeaug", args=argv, description=_experiments_help(kinds))
     except ConfigError as err:
         print(f"tubeaug: error: {err}", file=sys.stderr)
         return 2

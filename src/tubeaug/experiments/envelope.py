@@ -57,11 +57,18 @@ from tubeaug.eval.metrics import wilson_interval
 from tubeaug.eval.records import DomainMetrics
 from tubeaug.experiments.replay import policy_runner
 from tubeaug.experiments.rounds import round_dir
-from tubeaug.io import read_json, to_jsonable, write_json
+from tubeaug.io import read_json, write_json
 from tubeaug.learning.deployment.agents import PolicyAgent
 from tubeaug.machine import MachineInfo, available_cores
 from tubeaug.runner.backends import LocalBackend
-from tubeaug.runner.grid import Job, RecordFileGrid, run_grid
+from tubeaug.runner.grid import (
+    RECORD_FILE,
+    Job,
+    RecordFileGrid,
+    protocol_of,
+    read_records,
+    run_grid,
+)
 from tubeaug.sim.disturbances import Domain, check_domain
 from tubeaug.sim.flight import FlightConfig
 from tubeaug.sim.loop import EpisodeResult
@@ -70,7 +77,6 @@ from tubeaug.vision.render.renderer import Renderer
 from tubeaug.vision.worlds.world import WorldConfig
 
 ENVELOPE_FILE = "envelope.json"
-RECORD_FILE = "record.json"
 EXPERT = "expert"
 FAMILIES = ("wind", "wind_period", "mass", "drag", "attitude_tau", "noise")
 WIND_FAMILIES = ("wind", "wind_period")
@@ -313,6 +319,11 @@ class EnvelopeConfig:
     def record_path(self, method: str, family: str, level: float) -> Path:
         return Path(self.out) / family / level_slug(level) / slug(method) / RECORD_FILE
 
+    def record_paths(self) -> list[Path]:
+        """Where each (family, level, method) record lies, in that order."""
+        return [self.record_path(m, f, level) for f in self.families
+                for level in self.levels.of(f) for m in self.methods]
+
 
 @dataclass(frozen=True)
 class EnvelopeRecord:
@@ -388,24 +399,11 @@ def run_envelope_task(job: EnvelopeTask) -> EnvelopeRecord:
                           metrics, success, time.perf_counter() - t0, MachineInfo.here())
 
 
-def read_records(cfg: EnvelopeConfig) -> list[EnvelopeRecord]:
-    """Every finished record of the envelope's folder, in (family, level, method) order."""
-    out = []
-    for f in cfg.families:
-        for level in cfg.levels.of(f):
-            for m in cfg.methods:
-                path = cfg.record_path(m, f, level)
-                if path.is_file():
-                    out.append(read_json(path, EnvelopeRecord))
-    return out
-
-
 def _protocol(cfg: EnvelopeConfig, hashes: dict[str, str]) -> dict[str, Any]:
     """What decides results: all but out and workers; policies by content (SHA-256), the
     families and levels keyed so that more may be added."""
-    data: dict[str, Any] = to_jsonable(cfg)
-    for key in ("out", "workers", "preset", "policies", "families", "levels"):
-        data.pop(key)
+    data = protocol_of(cfg, run_only=("out", "workers", "preset", "policies", "families",
+                                       "levels"))
     data["policies"] = dict(hashes)
     data["families"] = {f: {"domain": str(cfg.domain(f)),
                             "levels": {level_slug(v): v for v in cfg.levels.of(f)}}
@@ -510,4 +508,4 @@ def run_envelope(cfg: EnvelopeConfig, say: Callable[[str], None] = print
     """
     grid = EnvelopeGrid(cfg)
     run_grid(grid, say)
-    return read_records(grid.cfg)
+    return read_records(grid.cfg.record_paths(), EnvelopeRecord)

@@ -16,9 +16,9 @@ from tubeaug.experiments.envelope import (
     W_BOUND,
     EnvelopeProtocol,
     EnvelopeRecord,
-    read_records,
 )
 from tubeaug.io import atomic_path, atomic_write_text, copy_records, read_json
+from tubeaug.runner.grid import read_records
 
 FORMATS = ("png", "svg")
 
@@ -105,7 +105,7 @@ def make_envelope_report(out: Path) -> Path:
     out = Path(out)
     stored = read_json(out / ENVELOPE_FILE, EnvelopeProtocol)
     cfg = dataclasses.replace(stored.config, out=out)
-    records = read_records(cfg)
+    records = read_records(cfg.record_paths(), EnvelopeRecord)
     md, text = table(records)
     atomic_write_text(out / "table.md", md + "\n")
     atomic_write_text(out / "table.csv", text)
@@ -138,8 +138,6 @@ def archive_envelope(out: Path, dest: Path) -> Path:
     """
     out, dest = Path(out), Path(dest)
     cfg = dataclasses.replace(read_json(out / ENVELOPE_FILE, EnvelopeProtocol).config, out=out)
-    names = [Path(ENVELOPE_FILE)] + [cfg.record_path(m, f, v).relative_to(out)
-                                     for f in cfg.families for v in cfg.levels.of(f)
-                                     for m in cfg.methods]
+    names = [Path(ENVELOPE_FILE)] + [p.relative_to(out) for p in cfg.record_paths()]
     copy_records(out, dest, names)
     return make_envelope_report(dest)

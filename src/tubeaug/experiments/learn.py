@@ -32,12 +32,13 @@ from tubeaug.experiments.rounds import (
     round_dir,
     run_method,
 )
-from tubeaug.io import atomic_write_text, dumps, write_json
+from tubeaug.io import atomic_write_text, copy_records, dumps, read_json, write_json
 from tubeaug.learning.imitation.methods import Method
 from tubeaug.machine import MachineInfo
 from tubeaug.reconstruction.config import ReconstructionSetup
 from tubeaug.reconstruction.frames.folder import load_frame_renderer
 from tubeaug.reconstruction.report import ReconstructionReport
+from tubeaug.runner.manifest import claim_folder
 from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS, Domain
 from tubeaug.vision.camera.pinhole import CameraConfig
 from tubeaug.vision.render.base import ViewRenderer
@@ -184,6 +185,7 @@ def _claim(cfg: LearnConfig) -> Path:
     if stamp.exists() and stamp.read_text().strip() != mine:
         raise ConfigError(str(out), "holds results of another configuration; pass a new --out "
                                     "folder or delete this one to start over")
+    claim_folder(out, "learn")
     atomic_write_text(stamp, mine + "\n")
     return out
 
@@ -304,6 +306,42 @@ def _view_error_text(rep: ReconstructionReport) -> str:
              for name, v in (("reference", rep.reference_views), ("tube", rep.tube_views))
              if v is not None]
     return "; " + ", ".join(parts) if parts else ""
+
+
+CONFIG_FILE = "config.json"  # the run's configuration (the folder's protocol)
+RESULT_FILE = "results.json"
+REPORT_FILE = "report.md"
+FIGURE_FILES = ("trajectory_wind.png", "trajectory_wind.svg")
+
+
+def make_learn_report(out: Path) -> Path:
+    """Write ``report.md`` of the main job's folder ``out`` again from its records alone
+    (``config.json`` and ``results.json``); the same records give the same bytes.
+
+    Returns:
+        The path of the report.
+    """
+    out = Path(out)
+    cfg = read_json(out / CONFIG_FILE, LearnConfig)
+    result = read_json(out / RESULT_FILE, LearnResult)
+    # the rows in the order the job ran them: its methods, then its true-room comparison
+    ran = sorted(result.rounds, key=lambda n: (cfg.methods.index(n) if n in cfg.methods
+                                               else len(cfg.methods)))
+    table = results_table({n: result.rounds[n] for n in ran})
+    atomic_write_text(out / REPORT_FILE, _report(cfg, table, result))
+    return out / REPORT_FILE
+
+
+def archive_learn(out: Path, dest: Path) -> Path:
+    """Copy the main job's records (``config.json``, ``results.json`` and the figure of its
+    noise+wind episode; no datasets, checkpoints or policies) into ``dest`` and write its report
+    there, from which :func:`make_learn_report` regenerates it.
+
+    Returns:
+        The path of the report.
+    """
+    copy_records(out, dest, [CONFIG_FILE, RESULT_FILE, *FIGURE_FILES])
+    return make_learn_report(dest)
 
 
 def _report(cfg: LearnConfig, table: str, result: LearnResult) -> str:

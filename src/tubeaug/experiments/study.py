@@ -44,7 +44,7 @@ from tubeaug.experiments.rounds import (
     round_dir,
     run_method,
 )
-from tubeaug.io import read_json, to_jsonable, write_json
+from tubeaug.io import read_json, write_json
 from tubeaug.learning.imitation.methods import Method
 from tubeaug.learning.networks.policy import PolicyConfig, load_policy
 from tubeaug.learning.training.config import LR_SCHEDULES
@@ -53,7 +53,14 @@ from tubeaug.machine import MachineInfo, available_cores
 from tubeaug.reconstruction.config import ReconstructionSetup
 from tubeaug.reconstruction.frames.folder import load_frame_renderer
 from tubeaug.runner.backends import LocalBackend
-from tubeaug.runner.grid import Job, RecordFileGrid, run_grid
+from tubeaug.runner.grid import (
+    RECORD_FILE,
+    Job,
+    RecordFileGrid,
+    protocol_of,
+    read_records,
+    run_grid,
+)
 from tubeaug.sim.disturbances import Domain
 from tubeaug.vision.camera.photometric import Photometric, photometric_source
 from tubeaug.vision.camera.pinhole import CameraConfig
@@ -61,7 +68,6 @@ from tubeaug.vision.render.base import ViewRenderer
 from tubeaug.vision.render.renderer import Renderer
 from tubeaug.vision.worlds.world import Degradation, WorldConfig
 
-RECORD_FILE = "record.json"
 STUDY_FILE = "study.json"
 MESH_DIR = "reconstructions"  # out/reconstructions/seed_<s>: each seed's reconstruction
 AUGMENT_SOURCES = ("true", "reconstruction", "degraded")
@@ -215,6 +221,10 @@ class StudyConfig:
     def condition(self, name: str) -> Condition:
         return next(c for c in self.conditions if c.name == name)
 
+    def record_paths(self) -> list[Path]:
+        """Where each (condition, seed) record lies, conditions first."""
+        return [_record_path(self, c, seed) for c in self.conditions for seed in self.seeds]
+
 
 @dataclass(frozen=True)
 class StudyRecord:
@@ -323,25 +333,10 @@ def run_study_task(task: StudyTask) -> StudyRecord:
     return record
 
 
-def read_records(cfg: StudyConfig) -> list[StudyRecord]:
-    """Every finished (condition, seed) record of the study's folder."""
-    out = []
-    for c in cfg.conditions:
-        for seed in cfg.seeds:
-            path = _record_path(cfg, c, seed)
-            if path.is_file():
-                out.append(read_json(path, StudyRecord))
-    return out
-
-
 def _protocol(cfg: StudyConfig) -> dict[str, Any]:
     """The fields of ``cfg`` that decide results: all but ``out``, ``workers`` and ``seeds``,
     with the conditions keyed by name (so that conditions can be added)."""
-    data: dict[str, Any] = to_jsonable(cfg)
-    for key in ("out", "workers", "seeds"):
-        data.pop(key)
-    data["conditions"] = {c["name"]: c for c in data["conditions"]}
-    return data
+    return protocol_of(cfg, run_only=("out", "workers", "seeds"), by_name=("conditions",))
 
 
 class StudyGrid(RecordFileGrid[StudyTask]):
@@ -430,4 +425,4 @@ def run_study(cfg: StudyConfig, say: Callable[[str], None] = print) -> list[Stud
         ConfigError: the folder is in use or holds a study of another protocol.
     """
     run_grid(StudyGrid(cfg), say)
-    return read_records(cfg)
+    return read_records(cfg.record_paths(), StudyRecord)

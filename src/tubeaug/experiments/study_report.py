@@ -16,14 +16,12 @@ from tubeaug.eval.plots import save_figure
 from tubeaug.eval.records import EpisodeStats
 from tubeaug.experiments.study import (
     MESH_DIR,
-    RECORD_FILE,
     STUDY_FILE,
     StudyConfig,
     StudyRecord,
-    read_records,
 )
 from tubeaug.io import atomic_write_text, copy_records, read_json
-from tubeaug.runner.grid import FAILURE_FILE, JobFailure
+from tubeaug.runner.grid import FAILURE_FILE, RECORD_FILE, JobFailure, read_records
 from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS, Domain
 
 FORMATS = ("png", "svg")
@@ -189,7 +187,7 @@ def make_study_report(out: Path) -> Path:
     out = Path(out)
     cfg = read_json(out / STUDY_FILE, StudyConfig)
     cfg = dataclasses.replace(cfg, out=out)
-    records = read_records(cfg)
+    records = read_records(cfg.record_paths(), StudyRecord)
     table_rows = rows(cfg, records)
     md, text = table(table_rows)
     atomic_write_text(out / "table.md", md + "\n")

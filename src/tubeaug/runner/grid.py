@@ -9,12 +9,14 @@ grid (:func:`run_grid`) does the rest, the same for every definition:
    kernel releases the lock when its holder dies, however it dies; the holder's name, left in
    the file by a process that never released it, marks the lock stale, and the new run takes
    it over (and says so).
-2. **One protocol per folder.** The definition's protocol (the fields that decide results, as
-   JSON) is compared with the one stored in the folder; a difference is refused with a
-   ConfigError naming the folder and each differing field ("run.train.epochs (2 there, 3
-   now)"). Fields that only say how it runs (workers, backend) are not part of the protocol;
-   mappings named in :attr:`GridDefinition.growable` may gain keys (more conditions) but not
-   change the ones they have.
+2. **One protocol per folder.** The folder's manifest (:mod:`tubeaug.runner.manifest`) names
+   the definition's :attr:`GridDefinition.kind`; the definition's protocol (the fields that
+   decide results, as JSON) is compared with the one stored in the folder; a difference is
+   refused with a ConfigError naming the folder and each differing field
+   ("run.train.epochs (2 there, 3 now)"). Fields that only say how it runs (workers, backend)
+   are not part of the protocol (:func:`protocol_of` leaves them out); mappings named in
+   :attr:`GridDefinition.growable` may gain keys (more conditions) but not change the ones
+   they have.
 3. **Finished jobs are skipped** (the definition reads its record); the others run on the
    definition's backend (:mod:`tubeaug.runner.backends`: a process pool or Ray), stage by
    stage (a later stage may read what an earlier one wrote).
@@ -38,20 +40,23 @@ import socket
 import time
 import traceback
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, Generic, TypeVar
 
 from tubeaug.errors import ConfigError
-from tubeaug.io import read_json, write_json
+from tubeaug.io import read_json, to_jsonable, write_json
 from tubeaug.machine import MachineInfo, available_cores
 from tubeaug.runner.backends import Backend, LocalBackend
+from tubeaug.runner.manifest import claim_folder
 
 T = TypeVar("T")
+R = TypeVar("R")
 LOCK_FILE = ".grid.lock"
 FAILURE_FILE = "failure.json"
+RECORD_FILE = "record.json"  # a job's record in its folder (grids of one record file per job)
 FAILURE_FORMAT = "tubeaug-grid-failure"
 DEAD_WORKER = ("the worker process died (killed, out of memory or crashed, or its node was "
                "lost) while this job ran or waited{retries}; rerun the command to retry")
@@ -204,6 +209,37 @@ class RecordFileGrid(GridDefinition[T]):
         return True
 
 
+def read_records(paths: Iterable[Path], record_type: type[R]) -> list[R]:
+    """The records at ``paths`` that exist, in that order, each read as ``record_type``.
+
+    A job not finished yet, or failed (its folder holds a ``failure.json`` instead), has no
+    record and is skipped.
+
+    Raises:
+        ConfigError: a record that exists but does not read as ``record_type``.
+    """
+    return [read_json(path, record_type) for path in paths if Path(path).is_file()]
+
+
+def protocol_of(config: Any, run_only: Iterable[str] = (),
+                by_name: Iterable[str] = ()) -> dict[str, Any]:
+    """The fields of a (frozen dataclass) configuration that decide results, as JSON.
+
+    Args:
+        config: the configuration.
+        run_only: top-level fields left out: those that say only how it runs (``out``,
+            ``workers``) and those the caller enters again in a form of its own.
+        by_name: top-level list fields whose items are keyed by their ``name`` (so that a rerun
+            may add items: name such a field in :attr:`GridDefinition.growable`).
+    """
+    data: dict[str, Any] = to_jsonable(config)
+    for key in run_only:
+        data.pop(key)
+    for key in by_name:
+        data[key] = {item["name"]: item for item in data[key]}
+    return data
+
+
 def _holder(kind: str) -> str:
     return f"{kind}, pid {os.getpid()} on {socket.gethostname()}"
 
@@ -275,6 +311,7 @@ def check_protocol(grid: GridDefinition[Any]) -> None:
             raise ConfigError(str(grid.out), f"holds results of another {grid.kind} "
                                              f"configuration, which differs in {listed}. "
                                              f"{grid.refusal_hint()}")
+    claim_folder(grid.out, grid.kind)
     grid.write_protocol()
 
 
