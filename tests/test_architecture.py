@@ -33,6 +33,8 @@ ALLOWED: dict[str, set[str]] = {
     "tubeaug": set(),
     "errors": set(),
     "machine": set(),
+    # the one Markdown table and CSV writer of the reports
+    "tables": set(),
     "io": {"errors"},
     "configs": {"errors", "io"},
     # the one video encoder (PyAV)
@@ -48,7 +50,7 @@ ALLOWED: dict[str, set[str]] = {
     # the expert is an Agent; its plant facts come from the flight's configuration
     "control": {"agent", "dynamics", "errors", "sim"},
     "envs": {"agent", "control", "errors", "sim", "trajectories", "vision"},
-    "eval": {"agent", "control", "dynamics", "envs", "errors", "io", "media", "sim",
+    "eval": {"agent", "control", "dynamics", "envs", "errors", "io", "media", "sim", "tables",
              "trajectories", "vision"},
     # beside eval, not above it: the rounds that evaluate policies are in experiments
     "learning": {"agent", "control", "dynamics", "envs", "errors", "io", "machine", "sim",
@@ -56,11 +58,11 @@ ALLOWED: dict[str, set[str]] = {
     # the action box U of the default vehicle comes from sim's input constraints
     "export": {"dynamics", "errors", "io", "learning", "media", "sim"},
     # images + poses + intrinsics in, a mesh and its report out
-    "reconstruction": {"errors", "io", "vision"},
+    "reconstruction": {"errors", "io", "tables", "vision"},
     # the job grid and its backends: below the experiments, which define jobs on it
     "runner": {"errors", "io", "machine"},
     "experiments": {"agent", "envs", "errors", "eval", "io", "learning", "machine",
-                    "reconstruction", "runner", "sim", "trajectories", "vision"},
+                    "reconstruction", "runner", "sim", "tables", "trajectories", "vision"},
     "bench": {"agent", "control", "dynamics", "envs", "errors", "experiments", "learning",
               "machine", "reconstruction", "sim", "trajectories", "vision"},
     "cli": {"bench", "configs", "envs", "errors", "eval", "experiments", "export", "io",

@@ -41,6 +41,7 @@ from tubeaug.envs.task import Task
 from tubeaug.errors import require
 from tubeaug.eval.expert import fly_expert
 from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS, Domain, check_domain
+from tubeaug.tables import markdown_table
 
 HELD_OUT_SEED = 2_000_000  # first held-out seed: apart from evaluation and calibration seeds
 ERRORS: tuple[str, ...] = ("true", "estimate")  # x - x_bar and x_hat - x_bar
@@ -244,22 +245,14 @@ def markdown(report: CoverageReport) -> str:
     """Two Markdown tables: the tubes' half-widths and, per domain, tube and deviation, the
     percentage of steps out (Clopper-Pearson 95 % upper bound) and the worst ratio."""
     names = [c.name for c in report.domains[0].tubes[0].components]
-    head = "| " + " | ".join(names) + " |"
-    rule = "|---" * len(names) + "|"
-    lines = [f"| tube {head}", f"|---{rule}"]
-    first = report.domains[0]
-    for t in first.tubes:
-        if t.error == "true":
-            widths = " | ".join(f"{c.half_width:.3f}" for c in t.components)
-            lines.append(f"| {TUBE_LABELS[t.tube]} | {widths} |")
-    lines += ["", f"| domain | tube | deviation {head}", f"|---|---|---{rule}"]
-    for d in report.domains:
-        for t in d.tubes:
-            cells = " | ".join(f"{100 * c.fraction_out:.2f} (≤ {100 * c.ci_high:.2f}) · "
-                               f"{c.worst_ratio:.2f}" for c in t.components)
-            lines.append(f"| {d.domain} | {TUBE_LABELS[t.tube]} | {ERROR_LABELS[t.error]} | "
-                         f"{cells} |")
-    return "\n".join(lines) + "\n"
+    widths = [[TUBE_LABELS[t.tube], *(f"{c.half_width:.3f}" for c in t.components)]
+              for t in report.domains[0].tubes if t.error == "true"]
+    out = [[d.domain, TUBE_LABELS[t.tube], ERROR_LABELS[t.error],
+            *(f"{100 * c.fraction_out:.2f} (≤ {100 * c.ci_high:.2f}) · {c.worst_ratio:.2f}"
+              for c in t.components)]
+           for d in report.domains for t in d.tubes]
+    return (markdown_table(["tube", *names], widths) + "\n\n"
+            + markdown_table(["domain", "tube", "deviation", *names], out) + "\n")
 
 
 def summary_line(report: CoverageReport) -> str:

@@ -3,9 +3,7 @@ alone (``envelope.json`` and every job's ``record.json``); the same records give
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +17,7 @@ from tubeaug.experiments.envelope import (
 )
 from tubeaug.io import atomic_path, atomic_write_text, copy_records, read_json
 from tubeaug.runner.grid import read_records
+from tubeaug.tables import csv_text, markdown_table
 
 FORMATS = ("png", "svg")
 
@@ -33,23 +32,22 @@ def _outcomes(r: EnvelopeRecord) -> str:
 
 def table(records: list[EnvelopeRecord]) -> tuple[str, str]:
     """(Markdown, CSV) with one row per (family, level, method)."""
-    md = ["| family | level | method | domain | episodes | success % (95 % Wilson) | "
-          "expert gap % | outcomes |", "|---|---|---|---|---|---|---|---|"]
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["family", "level", "method", "domain", "episodes", "success", "success_lo",
-                "success_hi", "expert_gap", "outcomes"])
+    md_rows, csv_rows = [], []
     for r in records:
         rate, lo, hi = r.success
         gap = r.metrics.expert_gap
-        md.append(f"| {r.family} | {r.level:g} | {r.method} | {r.domain} | "
-                  f"{r.metrics.policy.episodes} | {_pct(rate)} ({_pct(lo)}–{_pct(hi)}) | "
-                  f"{'-' if not np.isfinite(gap) else f'{gap:.1f}'} | {_outcomes(r)} |")
-        w.writerow([r.family, f"{r.level:.6g}", r.method, r.domain, r.metrics.policy.episodes,
-                    f"{rate:.6g}", f"{lo:.6g}", f"{hi:.6g}",
-                    "" if not np.isfinite(gap) else f"{gap:.6g}",
-                    "; ".join(f"{k}={n}" for k, n in sorted(r.metrics.policy.outcomes.items()))])
-    return "\n".join(md), buf.getvalue()
+        md_rows.append([r.family, f"{r.level:g}", r.method, r.domain, r.metrics.policy.episodes,
+                        f"{_pct(rate)} ({_pct(lo)}–{_pct(hi)})",
+                        "-" if not np.isfinite(gap) else f"{gap:.1f}", _outcomes(r)])
+        csv_rows.append([r.family, f"{r.level:.6g}", r.method, r.domain,
+                         r.metrics.policy.episodes, f"{rate:.6g}", f"{lo:.6g}", f"{hi:.6g}",
+                         "" if not np.isfinite(gap) else f"{gap:.6g}",
+                         "; ".join(f"{k}={n}"
+                                   for k, n in sorted(r.metrics.policy.outcomes.items()))])
+    md = markdown_table(["family", "level", "method", "domain", "episodes",
+                         "success % (95 % Wilson)", "expert gap %", "outcomes"], md_rows)
+    return md, csv_text(["family", "level", "method", "domain", "episodes", "success",
+                         "success_lo", "success_hi", "expert_gap", "outcomes"], csv_rows)
 
 
 def _save(fig: object, stem: Path) -> list[Path]:

@@ -40,6 +40,7 @@ from tubeaug.reconstruction.frames.folder import load_frame_renderer
 from tubeaug.reconstruction.report import ReconstructionReport
 from tubeaug.runner.manifest import claim_folder
 from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS, Domain
+from tubeaug.tables import markdown_table
 from tubeaug.vision.camera.pinhole import CameraConfig
 from tubeaug.vision.render.base import ViewRenderer
 from tubeaug.vision.render.pool import RendererPool
@@ -155,7 +156,7 @@ def results_table(rounds: dict[str, RoundRecord]) -> str:
     """Markdown table of the job's results: one row per method plus the expert."""
     head = ["method", "demos"] + [f"{k} ({d})" for k, _, _ in COLUMNS
                                   for d in ("noise", "wind")] + ["policy ms/action"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    rows: list[list[str]] = []
     evaluated = {n: r for n, r in rounds.items() if r.evaluation is not None}
     for name, rec in evaluated.items():
         ev = rec.evaluation
@@ -164,7 +165,7 @@ def results_table(rounds: dict[str, RoundRecord]) -> str:
         cells += [_fmt(_cell(ev[d], key, False) * scale) for _, key, scale in COLUMNS
                   for d in DEPLOYMENT_DOMAINS]
         cells.append(_fmt(ev[DEPLOYMENT_DOMAINS[0]].policy.ms_per_action.mean))
-        lines.append("| " + " | ".join(cells) + " |")
+        rows.append(cells)
     if evaluated:
         ev = next(iter(evaluated.values())).evaluation
         assert ev is not None
@@ -172,8 +173,8 @@ def results_table(rounds: dict[str, RoundRecord]) -> str:
         cells += [_fmt(_cell(ev[d], key, True) * scale) for _, key, scale in COLUMNS
                   for d in DEPLOYMENT_DOMAINS]
         cells.append(_fmt(ev[DEPLOYMENT_DOMAINS[0]].expert.ms_per_action.mean))
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+        rows.append(cells)
+    return markdown_table(head, rows)
 
 
 def _claim(cfg: LearnConfig) -> Path:

@@ -11,8 +11,6 @@ Figures 4 and 5) as ``.md`` and ``.csv``; ``figure_4``, ``figure_5``, ``figure_6
 
 from __future__ import annotations
 
-import csv
-import io
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -34,6 +32,7 @@ from tubeaug.experiments.results import (
 )
 from tubeaug.io import atomic_write_text, copy_records
 from tubeaug.sim.disturbances import Domain
+from tubeaug.tables import csv_text, markdown_table
 
 # The paper's Table I (SV-C): baselines after 150 demonstrations, VSA after 2.
 # (easy, safe, success noise %, success noise+wind %, gap noise %, gap noise+wind %,
@@ -76,21 +75,6 @@ def _ci_cell(values: np.ndarray, scale: float = 1.0, digits: int = 1,
     return f"{_fmt(mean, digits)} ({_fmt(slo, digits)}–{_fmt(shi, digits)})", [mean, lo, hi]
 
 
-def _table(header: list[str], rows: Sequence[Sequence[object]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(lines)
-
-
-def _csv(header: list[str], rows: Sequence[Sequence[object]]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
-    for row in rows:
-        w.writerow([f"{c:.6g}" if isinstance(c, float) else c for c in row])
-    return buf.getvalue()
-
-
 def table_1(methods: list[MethodResults]) -> tuple[str, str]:
     """Table I as (Markdown, CSV)."""
     md_head = ["method", "easy", "safe", "demos", "succ. noise %", "succ. noise+wind %",
@@ -123,7 +107,7 @@ def table_1(methods: list[MethodResults]) -> tuple[str, str]:
         md_rows.append([mr.name, easy, safe, demos, *cells, *d90, mr.jobs_cell()])
         csv_rows.append([mr.name, easy, safe, demos, *nums, *d90, len(mr.finished),
                          len(mr.failed), len(mr.missing)])
-    return _table(md_head, md_rows), _csv(csv_head, csv_rows)
+    return markdown_table(md_head, md_rows), csv_text(csv_head, csv_rows)
 
 
 def best_method(methods: list[MethodResults]) -> MethodResults | None:
@@ -145,7 +129,7 @@ def table_2(methods: list[MethodResults]) -> tuple[str, str, str | None]:
     csv_head = ["who"] + [f"{q}_mse_{k}_{s}" for q in ("pos", "vel") for k, _ in DOMAIN_COLUMNS
                           for s in ("mean", "ci_low", "ci_high")]
     if best is None:
-        return _table(head, []), _csv(csv_head, []), None
+        return markdown_table(head, []), csv_text(csv_head, []), None
     rows, crow = [], []
     for who in (best.name, "expert"):
         cells, nums = [], []
@@ -158,7 +142,7 @@ def table_2(methods: list[MethodResults]) -> tuple[str, str, str | None]:
                 nums += n
         rows.append([who, *cells])
         crow.append([who, *nums])
-    return _table(head, rows), _csv(csv_head, crow), best.name
+    return markdown_table(head, rows), csv_text(csv_head, crow), best.name
 
 
 def _pooled(methods: list[MethodResults], who: str) -> list[float]:
@@ -193,9 +177,9 @@ def table_3(methods: list[MethodResults]) -> tuple[str, str]:
         setup = "ONNX Runtime, 1 thread" + (" + observer" if not mr.method.uses_images else "")
         rows.append((f"policy {mr.name}", setup, _pooled([mr], "policy")))
     head = ["who", "setup", "mean", "std", "min", "max"]
-    md = _table(["who", "setup", "mean [ms]", "std [ms]", "min [ms]", "max [ms]"],
+    md = markdown_table(["who", "setup", "mean [ms]", "std [ms]", "min [ms]", "max [ms]"],
                 [[who, setup, *(_fmt(v, 3) for v in ms)] for who, setup, ms in rows])
-    return md, _csv(head, [[who, setup, *ms] for who, setup, ms in rows])
+    return md, csv_text(head, [[who, setup, *ms] for who, setup, ms in rows])
 
 
 def curves(methods: list[MethodResults]) -> tuple[str, str, list[dict[str, Any]]]:
@@ -205,9 +189,9 @@ def curves(methods: list[MethodResults]) -> tuple[str, str, list[dict[str, Any]]
         f"success_{k}{s}" for k, _ in DOMAIN_COLUMNS for s in ("", "_lo", "_hi")] + [
         "cumulative_time_s"]
     table_rows = [[r[h] for h in head] for r in rows]
-    md = _table(head, [[c if not isinstance(c, float) else _fmt(c, 3) for c in r]
+    md = markdown_table(head, [[c if not isinstance(c, float) else _fmt(c, 3) for c in r]
                        for r in table_rows])
-    return md, _csv(head, table_rows), rows
+    return md, csv_text(head, table_rows), rows
 
 
 def paper_comparison(methods: list[MethodResults]) -> str:
@@ -226,7 +210,7 @@ def paper_comparison(methods: list[MethodResults]) -> str:
         rows.append([mr.name, f"{'Yes' if mr.safe() else 'No'} / {paper[1]}", *cells,
                      f"{mr.demos_to_target('noise')} / {paper[6]}",
                      f"{mr.demos_to_target('wind')} / {paper[7]}"])
-    return _table(head, rows) if rows else ""
+    return markdown_table(head, rows) if rows else ""
 
 
 def archive_records(results_dir: Path, dest: Path) -> Path:

@@ -38,6 +38,7 @@ from tubeaug.experiments.envelope import check_level, perturbed_task
 from tubeaug.experiments.rounds import collection_seeds
 from tubeaug.learning.imitation.augment import TubeLaw
 from tubeaug.sim.disturbances import Domain
+from tubeaug.tables import markdown_table
 
 DEMONSTRATION_SEED = collection_seeds(0, 0, 1)[0]  # the learn job's demonstration (seed 0)
 
@@ -162,15 +163,14 @@ def markdown(report: SampleCoverageReport) -> str:
     """One Markdown table: per (wind level, scale), the percentage of steps out per component
     (Clopper-Pearson 95 % upper bound) and of steps with any component out."""
     names = [c.name for c in report.levels[0].scales[0].components]
-    lines = ["| wind [m g] | box | " + " | ".join(names) + " | any |",
-             "|---|---|" + "---|" * (len(names) + 1)]
+    rows = []
     for level in report.levels:
         for s in level.scales:
             cells = [f"{100 * c.fraction_out:.1f} (≤ {100 * c.ci_high:.1f})"
                      for c in s.components]
             cells.append(f"{100 * s.fraction_any_out:.1f} (≤ {100 * s.any_ci_high:.1f})")
-            lines.append(f"| {level.wind:g} | {s.scale:g} Z | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+            rows.append([f"{level.wind:g}", f"{s.scale:g} Z", *cells])
+    return markdown_table(["wind [m g]", "box", *names, "any"], rows) + "\n"
 
 
 def summary_line(report: SampleCoverageReport) -> str:

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +21,7 @@ from tubeaug.experiments.study import (
 from tubeaug.io import atomic_write_text, copy_records, read_json
 from tubeaug.runner.grid import FAILURE_FILE, RECORD_FILE, JobFailure, read_records
 from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS, Domain
+from tubeaug.tables import csv_text, markdown_table
 
 FORMATS = ("png", "svg")
 
@@ -81,26 +80,25 @@ def _fmt(v: float | int | str) -> str:
 
 def table(table_rows: list[StudyRow]) -> tuple[str, str]:
     """(Markdown, CSV) of the rows."""
-    md = ["| condition | seeds | success noise % | success noise+wind % | gap noise % | "
-          "gap noise+wind % |", "|---|---|---|---|---|---|"]
     head = ["condition", "family", "level", "series", "seeds"] + [
         f"{k}_{d}" for d in DEPLOYMENT_DOMAINS
         for k in ("success", "success_lo", "success_hi", "gap")]
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(head)
+    md_rows: list[list[object]] = []
+    csv_rows: list[list[object]] = []
     for r in table_rows:
         nums = [v for d in DEPLOYMENT_DOMAINS for v in (*r.success[d], r.gap[d])]
-        w.writerow([r.condition, r.family, f"{r.level:.6g}", r.series, r.seeds,
-                    *(f"{v:.6g}" for v in nums)])
+        csv_rows.append([r.condition, r.family, f"{r.level:.6g}", r.series, r.seeds,
+                         *(f"{v:.6g}" for v in nums)])
         cells = []
         for d in DEPLOYMENT_DOMAINS:
             mean, lo, hi = r.success[d]
             cells.append(_fmt(mean) if lo == hi or not np.isfinite(lo) else
                          f"{_fmt(mean)} ({_fmt(max(lo, 0.0))}–{_fmt(min(hi, 100.0))})")
         cells += [_fmt(r.gap[d]) for d in DEPLOYMENT_DOMAINS]
-        md.append(f"| {r.condition} | {r.seeds} | " + " | ".join(cells) + " |")
-    return "\n".join(md), buf.getvalue()
+        md_rows.append([r.condition, r.seeds, *cells])
+    md = markdown_table(["condition", "seeds", "success noise %", "success noise+wind %",
+                         "gap noise %", "gap noise+wind %"], md_rows)
+    return md, csv_text(head, csv_rows)
 
 
 def figure(table_rows: list[StudyRow], path: Path) -> list[Path]:

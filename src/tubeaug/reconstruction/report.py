@@ -16,6 +16,7 @@ from tubeaug.reconstruction.summaries import (
     SurfaceSummary,
     ViewErrors,
 )
+from tubeaug.tables import markdown_table
 
 
 @dataclass(frozen=True)
@@ -101,48 +102,49 @@ def _f(value: float | None, fmt: str = "{:.3f}") -> str:
     return "n/a" if value is None else fmt.format(value)
 
 
-def _views_lines(name: str, views: ViewErrors) -> list[str]:
-    lines = [f"| {name} views ({views.views}): grey MAE all / non-white, "
-             f"white fraction (true) | {views.mae_grey:.1f} / "
-             f"{_f(views.mae_grey_nonwhite, '{:.1f}')}, "
-             f"{views.white_fraction:.3f} ({views.white_fraction_true:.3f}) |"]
+def _views_rows(name: str, views: ViewErrors) -> list[list[str]]:
+    rows = [[f"{name} views ({views.views}): grey MAE all / non-white, white fraction (true)",
+             f"{views.mae_grey:.1f} / {_f(views.mae_grey_nonwhite, '{:.1f}')}, "
+             f"{views.white_fraction:.3f} ({views.white_fraction_true:.3f})"]]
     if views.white_fraction_seen_by_demo is not None:
-        lines.append(f"| {name} views: white although a demonstration image saw it | "
-                     f"{views.white_fraction_seen_by_demo:.3f} |")
-    return lines
+        rows.append([f"{name} views: white although a demonstration image saw it",
+                     f"{views.white_fraction_seen_by_demo:.3f}"])
+    return rows
 
 
 def markdown(r: ReconstructionReport) -> str:
     """A human-readable summary of the report."""
     sim3_inliers = "n/a" if r.sfm.sim3_inliers is None else r.sfm.sim3_inliers
+    rows = [
+        ["registered images", f"{r.registered} / {r.images} ({r.registered_fraction:.1%})"],
+        ["camera-centre error median / max [m]",
+         f"{_f(r.camera_centre_error_median_m, '{:.4f}')} / "
+         f"{_f(r.camera_centre_error_max_m, '{:.4f}')}"],
+        ["SfM points, reprojection error [px]",
+         f"{r.sfm.points}, {_f(r.sfm.reprojection_error_px)}"],
+        ["Sim3 scale, inliers", f"{_f(r.sfm.sim3_scale, '{:.4f}')}, {sim3_inliers}"],
+        ["stereo pairs, valid depth pixels",
+         f"{r.stereo.pairs}, {_f(r.stereo.valid_depth_fraction, '{:.1%}')}"],
+        ["triangles after marching cubes, written",
+         f"{r.surface.triangles_marching_cubes}, {r.triangles}"],
+        ["accuracy median / p90 [m]",
+         f"{_f(r.accuracy_median_m, '{:.4f}')} / {_f(r.accuracy_p90_m, '{:.4f}')}"],
+        [f"completeness (within {_f(r.completeness_tolerance_m, '{:.2f}')} m)",
+         _f(r.completeness)],
+        [f"coverage of the {r.footprint_source} footprint", f"{r.coverage:.3f}"],
+    ]
+    for name, views in (("reference", r.reference_views), ("tube-sample", r.tube_views)):
+        if views is not None:
+            rows += _views_rows(name, views)
+    resumed = dataclasses.asdict(r.resumed)
+    stages = [[k, f"{v:.1f}", resumed.get(k, False)]
+              for k, v in dataclasses.asdict(r.stage_seconds).items()]
     lines = [
         "# Reconstruction report", "",
         f"Mesh: `{Path(r.mesh).name}` ({r.triangles} triangles, texture {r.texture_size}^2, "
         f"{r.texture_seen_fraction:.1%} of its mesh texels seen).", "",
-        "| quantity | value |", "| --- | --- |",
-        f"| registered images | {r.registered} / {r.images} ({r.registered_fraction:.1%}) |",
-        f"| camera-centre error median / max [m] | {_f(r.camera_centre_error_median_m, '{:.4f}')}"
-        f" / {_f(r.camera_centre_error_max_m, '{:.4f}')} |",
-        f"| SfM points, reprojection error [px] | {r.sfm.points}, "
-        f"{_f(r.sfm.reprojection_error_px)} |",
-        f"| Sim3 scale, inliers | {_f(r.sfm.sim3_scale, '{:.4f}')}, {sim3_inliers} |",
-        f"| stereo pairs, valid depth pixels | {r.stereo.pairs}, "
-        f"{_f(r.stereo.valid_depth_fraction, '{:.1%}')} |",
-        f"| triangles after marching cubes, written | "
-        f"{r.surface.triangles_marching_cubes}, {r.triangles} |",
-        f"| accuracy median / p90 [m] | {_f(r.accuracy_median_m, '{:.4f}')} / "
-        f"{_f(r.accuracy_p90_m, '{:.4f}')} |",
-        f"| completeness (within {_f(r.completeness_tolerance_m, '{:.2f}')} m) | "
-        f"{_f(r.completeness)} |",
-        f"| coverage of the {r.footprint_source} footprint | {r.coverage:.3f} |",
-    ]
-    for name, views in (("reference", r.reference_views), ("tube-sample", r.tube_views)):
-        if views is not None:
-            lines += _views_lines(name, views)
-    resumed = dataclasses.asdict(r.resumed)
-    lines += ["", "| stage | seconds | resumed |", "| --- | --- | --- |"]
-    lines += [f"| {k} | {v:.1f} | {resumed.get(k, False)} |"
-              for k, v in dataclasses.asdict(r.stage_seconds).items()]
+        markdown_table(["quantity", "value"], rows, rule=" --- "), "",
+        markdown_table(["stage", "seconds", "resumed"], stages, rule=" --- ")]
     lines += ["", f"Total wall time of this run: {r.total_seconds:.1f} s; load average "
                   f"{r.load_average[0]:.1f} at the start, {r.load_average[1]:.1f} at the end.", ""]
     if r.files.contact_sheet is not None:
