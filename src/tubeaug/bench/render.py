@@ -32,7 +32,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from tubeaug.vision.camera.formation import (
+    RealCamera,
+    constant_velocity_states,
+    subframe_offsets,
+)
+from tubeaug.vision.camera.model import CameraModel
 from tubeaug.vision.camera.pinhole import CameraConfig, camera_poses, opengl_matrices
+from tubeaug.vision.camera.rectify import PolicyView
 from tubeaug.vision.render.pool import RendererPool
 from tubeaug.vision.render.renderer import Renderer
 from tubeaug.vision.worlds.loader import build_world
@@ -208,9 +215,53 @@ def run(n_views: int = 4096, workers: int = 2, repeats: int = 5, n_single: int =
         if size == 64:
             result["speedup_vs_pybullet"] = med["pooled"] / med["pybullet"]
             result["speedup_batched_vs_pybullet"] = med["batched"] / med["pybullet"]
+    result.update(run_camera(world, repeats=repeats, seed=seed))
     result["load_avg_1min_end"] = os.getloadavg()[0]
     result["measured_cpu_share_end"] = measured_cpu_share()
     return result
+
+
+def run_camera(world: World, n_views: int = 256, repeats: int = 5, subframes: int = 4,
+               seed: int = 0) -> dict[str, float]:
+    """Images/s of the default real camera (``vision.camera.model.CameraModel()``: 320 x 240,
+    distortion, vignetting, noise) beside the ideal pinhole of the sensor's size, one process,
+    interleaved: ``camera_ideal_images_per_s`` (render only), ``camera_full_images_per_s``
+    (the wide render + remap + sensor, one sub-frame), ``camera_full_blur_images_per_s``
+    (``subframes`` sub-frame renders per frame), ``camera_full_cost_vs_ideal`` (ideal rate /
+    full rate), ``camera_policy_view_images_per_s`` (raw frame -> 64 x 64 policy input)."""
+    model = CameraModel()
+    real = RealCamera(model)
+    ideal_cam = CameraConfig(fov_deg=real.render_camera.fov_deg, width=model.lens.width,
+                             height=model.lens.height)
+    x = sample_states(n_views, seed)
+    view = PolicyView(model.lens, CameraConfig())
+    rates: dict[str, list[float]] = {k: [] for k in ("ideal", "full", "blur", "view")}
+    with Renderer(world, ideal_cam) as ideal, Renderer(world, real.render_camera) as wide:
+        poses = camera_poses(x, real.render_camera)
+        offsets = subframe_offsets(np.full(n_views, model.sensor.exposure_s), subframes)
+        sub = camera_poses(constant_velocity_states(x, offsets).reshape(-1, 8),
+                           real.render_camera)
+        shape = (n_views, subframes, real.render_camera.height, real.render_camera.width)
+
+        def full(p: np.ndarray) -> np.ndarray:
+            return real.expose(wide.render(p), np.random.default_rng(seed))[0]
+
+        def blur(p: np.ndarray) -> np.ndarray:
+            return real.expose(wide.render(sub).reshape(shape), np.random.default_rng(seed))[0]
+
+        frames = full(poses)  # warm-up
+        ideal.render(poses)
+        for _ in range(repeats):
+            rates["ideal"].append(_rate(ideal.render, poses))
+            rates["full"].append(_rate(full, poses))
+            rates["blur"].append(_rate(blur, poses))
+            rates["view"].append(_rate(lambda _p: view(frames), poses))
+    med = {k: float(np.median(v)) for k, v in rates.items()}
+    return {"camera_ideal_images_per_s": med["ideal"], "camera_full_images_per_s": med["full"],
+            "camera_full_blur_images_per_s": med["blur"], "camera_subframes": float(subframes),
+            "camera_full_cost_vs_ideal": med["ideal"] / med["full"],
+            "camera_full_blur_cost_vs_ideal": med["ideal"] / med["blur"],
+            "camera_policy_view_images_per_s": med["view"]}
 
 
 def run_world(world: WorldConfig, n_views: int = 4096, workers: int = 2, repeats: int = 5,
