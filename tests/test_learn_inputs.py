@@ -9,6 +9,7 @@ import pytest
 from tubeaug.envs.task import TaskConfig, build_task
 from tubeaug.errors import ConfigError
 from tubeaug.experiments.learn import LearnConfig, require_augmentation_coverage, run_learn
+from tubeaug.experiments.tube_images import TubeImages
 from tubeaug.vision.camera.pinhole import CameraConfig
 from tubeaug.vision.worlds.world import WorldConfig
 
@@ -29,14 +30,15 @@ def test_a_world_under_the_flight_passes_and_one_a_kilometre_away_is_refused(
     near = WorldConfig(source=str(_floor_obj(tmp_path / "near.obj", -5.0)))
     require_augmentation_coverage(near, windows, CameraConfig())
     far = WorldConfig(source=str(_floor_obj(tmp_path / "far.obj", 1000.0)))
-    with pytest.raises(ConfigError, match="augment_world.source"):
+    with pytest.raises(ConfigError, match="tube_images.world.source"):
         require_augmentation_coverage(far, windows, CameraConfig())
 
 
 def test_learn_refuses_it_before_training(tmp_path: Path) -> None:
     far = WorldConfig(source=str(_floor_obj(tmp_path / "far.obj", 1000.0)))
-    cfg = LearnConfig(methods=("vsa-2+bc",), out=tmp_path / "run", augment_world=far)
-    with pytest.raises(ConfigError, match="augment_world.source"):
+    cfg = LearnConfig(methods=("vsa-2+bc",), out=tmp_path / "run",
+                      tube_images=TubeImages(kind="mesh", world=far))
+    with pytest.raises(ConfigError, match="tube_images.world.source"):
         run_learn(cfg, progress=False)
     assert not (tmp_path / "run" / "vsa-2+bc").exists()  # no method was started
 

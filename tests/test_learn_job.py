@@ -10,10 +10,11 @@ from helpers import short
 
 from tubeaug.experiments.learn import LearnConfig, LearnResult, run_learn
 from tubeaug.experiments.rounds import ROUND_FILE, RunConfig, round_dir
+from tubeaug.experiments.tube_images import TubeImages
 from tubeaug.io import read_json, to_jsonable
 from tubeaug.learning.training.trainer import TrainConfig
 from tubeaug.sim.disturbances import Domain
-from tubeaug.vision.worlds.world import Degradation, WorldConfig
+from tubeaug.vision.worlds.world import Degradation
 
 
 def test_the_main_job_with_an_augmentation_world_and_the_true_room_beside_it(
@@ -22,7 +23,7 @@ def test_the_main_job_with_an_augmentation_world_and_the_true_room_beside_it(
     cfg = LearnConfig(
         preset="tiny", methods=("vsa-2+bc",), out=out, task=short(2.0),
         run=RunConfig(eval_episodes=2, train=TrainConfig(epochs=1, progress=False)),
-        augment_world=WorldConfig(degrade=Degradation(holes=0.3, max_edge_m=1.0)),
+        tube_images=TubeImages(kind="degraded", degrade=Degradation(holes=0.3, max_edge_m=1.0)),
         compare_true_room=True)
     result = run_learn(cfg, progress=False)
     assert list(result.rounds) == ["vsa-2+bc", "vsa-2+bc, true room"]

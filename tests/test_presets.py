@@ -41,14 +41,14 @@ def test_the_standard_sweep_reaches_the_baselines_90_percent_points() -> None:
 
 def test_the_reconstruction_preset_runs_the_whole_chain() -> None:
     cfg = load_config(LearnConfig, "learn", "reconstruction")
-    assert cfg.reconstruct is not None and cfg.augment_world is None
+    assert cfg.tube_images.kind == "reconstruction"
     assert cfg.compare_true_room and cfg.methods[0].startswith("vsa-")
     quick = load_config(LearnConfig, "learn", "quick")
     assert quick.methods[0] == "vsa-100+bc" and quick.run.train.batch_size == 32
     # the main job is the chain; the true-room variant is one preset away
-    assert quick.reconstruct is not None and quick.run.train.photometric is not None
+    assert quick.tube_images.kind == "reconstruction" and quick.run.train.photometric is not None
     true_room = load_config(LearnConfig, "learn", "true_room")
-    assert true_room.reconstruct is None and true_room.augment_world is None
+    assert true_room.tube_images.kind == "true"
 
 
 def write(path: Path, text: str) -> Path:
@@ -66,7 +66,7 @@ def test_the_true_room_preset_is_the_quick_one_without_the_reconstruction() -> N
     true_room = load_config(LearnConfig, "learn", "true_room")
     assert (PRESET_DIR / "learn_true_room.yaml").read_text().count("\nbase: quick\n") == 1
     assert dataclasses.replace(true_room, preset="quick", out=quick.out,
-                               reconstruct=quick.reconstruct) == quick
+                               tube_images=quick.tube_images) == quick
 
 
 def test_an_override_of_a_nested_field_keeps_the_rest_of_its_section(tmp_path: Path) -> None:
@@ -80,11 +80,14 @@ def test_an_override_of_a_nested_field_keeps_the_rest_of_its_section(tmp_path: P
 
 
 def test_null_sets_a_field_to_none(tmp_path: Path) -> None:
-    write(tmp_path / "base.yaml", "reconstruct: {}\nrun: {tube_scale: 1.5}\n")
-    assert learn(tmp_path / "base.yaml").reconstruct is not None
-    cfg = learn(write(tmp_path / "child.yaml",
-                      "base: base.yaml\nreconstruct: null\nrun: {tube_scale: null}\n"))
-    assert cfg.reconstruct is None and cfg.run.tube_scale is None
+    write(tmp_path / "base.yaml", "run: {tube_scale: 1.5, train: {photometric: {p: 0.5}}}\n")
+    assert learn(tmp_path / "base.yaml").run.train.photometric is not None
+    cfg = learn(write(tmp_path / "child.yaml", "base: base.yaml\n"
+                      "run: {tube_scale: null, train: {photometric: null}}\n"))
+    assert cfg.run.tube_scale is None and cfg.run.train.photometric is None
+    # the old key that said "don't reconstruct" still reads, over a base in today's layout
+    old = learn(write(tmp_path / "old.yaml", "base: quick\nreconstruct: null\n"))
+    assert old.tube_images.kind == "true"
 
 
 def test_a_chain_resolves_through_files_and_a_preset_name(tmp_path: Path) -> None:

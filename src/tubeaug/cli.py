@@ -324,12 +324,32 @@ def _with_trajectory(cfg: Any, choice: str) -> Any:
 
 
 def _with_augment_world(cfg: Any, path: str) -> Any:
-    """``cfg`` rendering its tube samples from the mesh file ``path``."""
+    """``cfg`` rendering its tube samples from the mesh file ``path`` (a LearnConfig's
+    ``tube_images: {kind: mesh}``, a SweepConfig's ``augment_world``)."""
     import dataclasses
 
+    from tubeaug.experiments.tube_images import TubeImages
     from tubeaug.vision.worlds.world import WorldConfig
 
-    return dataclasses.replace(cfg, augment_world=WorldConfig(source=path))
+    world = WorldConfig(source=path)
+    if hasattr(cfg, "tube_images"):
+        return dataclasses.replace(cfg, tube_images=TubeImages(kind="mesh", world=world))
+    return dataclasses.replace(cfg, augment_world=world)
+
+
+def _with_augment_views(cfg: Any, views: str) -> Any:
+    """``cfg`` rendering its tube samples from the reconstruction's ``views``: ``frames`` (the
+    demonstration's own frames) or ``mesh`` (its baked texture; ``tube_images.views``)."""
+    import dataclasses
+
+    from tubeaug.errors import ConfigError, require
+
+    if not hasattr(cfg, "tube_images"):
+        raise ConfigError("--augment-views", "only the main job (tubeaug learn) takes it")
+    require(views in ("mesh", "frames"), "--augment-views",
+            f"must be 'mesh' or 'frames', got {views!r}")
+    images = dataclasses.replace(cfg.tube_images, views="baked" if views == "mesh" else views)
+    return dataclasses.replace(cfg, tube_images=images)
 
 
 def _without_tensorboard(cfg: Any, _: str) -> Any:
@@ -353,6 +373,9 @@ def config_command(name: str, argv: list[str]) -> None:
         Shortcut("--augment-world", "PATH: render the tube samples from this mesh (e.g. "
                  "`tubeaug reconstruct`'s); demonstrations and evaluation stay in the deployment "
                  "world", _with_augment_world),
+        Shortcut("--augment-views", "frames|mesh: the tube samples from the reconstruction's "
+                 "demonstration frames warped through its depth, or from its baked texture "
+                 "(tube_images.views)", _with_augment_views),
         Shortcut("--no-tensorboard", "write no TensorBoard event files", _without_tensorboard,
                  takes_value=False),
     ] if kind.cli_shortcuts else []

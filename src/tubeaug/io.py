@@ -17,7 +17,8 @@ non-Python parsers reject). :func:`from_dict` builds a dataclass back from such 
 following the field types (nested dataclasses, ``X | None``, tuples, lists, dicts with Enum keys,
 Enums, paths; ``null`` where the type is ``float`` becomes NaN, where it is ``float | None`` it
 stays ``None``) and rejecting unknown keys with a :class:`~tubeaug.errors.ConfigError` that names
-the key, so a typo or a record of another schema never falls back to defaults silently. The
+the key, so a typo or a record of another schema never falls back to defaults silently; a class
+whose layout changed converts the old keys first (its ``upgrade_fields``, see ``UPGRADE_HOOK``). The
 same function loads YAML presets (:mod:`tubeaug.configs`). :func:`read_json` also reads the files
 written before JSON was strict (their ``NaN`` tokens parse as NaN).
 """
@@ -43,6 +44,9 @@ import numpy as np
 from tubeaug.errors import ConfigError
 
 T = TypeVar("T")
+#: A dataclass whose stored layout changed has a static method of this name, ``(mapping) ->
+#: mapping``, that :func:`from_dict` applies first: it turns the old keys into the new ones.
+UPGRADE_HOOK = "upgrade_fields"
 
 
 def _tmp_name(target: Path, kind: str) -> Path:
@@ -239,6 +243,9 @@ def from_dict(cls: type[T], data: Any, where: str = "") -> T:
     if not isinstance(data, Mapping):
         raise ConfigError(where or cls.__name__,
                           f"expected a mapping, got {type(data).__name__}")
+    upgrade = getattr(cls, UPGRADE_HOOK, None)
+    if upgrade is not None:  # a layout written before the class changed, converted on read
+        data = upgrade(data)
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls) if f.init}
     kwargs: dict[str, Any] = {}

@@ -9,7 +9,12 @@ Inheritance: a file may say ``base: NAME`` (a preset of the same kind, e.g. ``ba
 learn preset) or ``base: FILE.yaml`` (relative to the file that names it) and then only what
 differs. Config sections (mappings whose field is a dataclass) merge key by key, so overriding
 ``run.train.epochs`` keeps the rest of ``run.train``; lists, scalars, ``null`` and mapping-valued
-fields (an envelope's ``policies``) replace. Chains resolve recursively; a cycle, a missing base or
+fields (an envelope's ``policies``) replace, and so does a tagged section whose override names
+another ``kind`` (``tube_images: {kind: "true"}`` over ``{kind: mesh, world: ...}``).
+
+Dotted overrides: :func:`apply_overrides` lays ``{"run.train.epochs": 10, ...}`` over a built
+config by the same rules (a study condition's ``overrides`` of the study's run settings), each
+path checked against the config's fields. Chains resolve recursively; a cycle, a missing base or
 a base of another kind is a ConfigError naming the file.
 
 :func:`config_cli` parses ``--preset NAME`` or ``--config FILE`` and ``--json``
@@ -33,12 +38,15 @@ import tyro
 import yaml
 
 from tubeaug.errors import ConfigError, require
-from tubeaug.io import from_dict
+from tubeaug.io import from_dict, to_jsonable
 
 T = TypeVar("T")
 PRESET_DIR = Path(__file__).resolve().parent
 #: The key that names the file a preset or config file inherits from.
 BASE_KEY = "base"
+#: The field of a tagged section (e.g. ``tube_images: {kind: mesh, ...}``): an override that names
+#: another kind replaces the section instead of merging into it.
+TAG_KEY = "kind"
 
 
 def preset_names(prefix: str) -> list[str]:
@@ -104,7 +112,8 @@ def merge(base: Mapping[str, Any], override: Mapping[str, Any], cls: Any = None
         old = out.get(key)
         if isinstance(value, Mapping) and isinstance(old, Mapping):
             section = _section_type(hints[key]) if key in hints else None
-            if cls is None or section is not None:
+            retagged = TAG_KEY in value and value[TAG_KEY] != old.get(TAG_KEY)
+            if (cls is None or section is not None) and not retagged:
                 out[key] = merge(old, value, section)
                 continue
         out[key] = value
@@ -264,3 +273,61 @@ def config_cli(cls: type[T], prefix: str, argv: Sequence[str], prog: str, summar
                    f"any field below overrides the loaded value.")
     cfg = tyro.cli(cls, default=base, args=rest, prog=prog, description=description)
     return cfg, bool(known.json)
+
+
+def _dotted_field(cls: Any, path: str, where: str) -> None:
+    """Refuse a dotted path ``path`` (``a.b.c``) that names no field of the dataclass ``cls``:
+    every part but the last must be a config section (a dataclass field)."""
+    node: Any = cls
+    parts = path.split(".")
+    for i, part in enumerate(parts):
+        names = sorted(f.name for f in dataclasses.fields(node))
+        if part not in names:
+            raise ConfigError(f"{where}.{path}", f"unknown field {part!r}; valid fields"
+                                                 f"{' of ' + '.'.join(parts[:i]) if i else ''}: "
+                                                 f"{', '.join(names)}")
+        if i < len(parts) - 1:
+            section = _section_type(typing.get_type_hints(node)[part])
+            require(section is not None, f"{where}.{path}",
+                    f"{'.'.join(parts[:i + 1])} is a value, not a section with fields")
+            node = section
+
+
+def nest_dotted(overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """``{"a.b": 1, "a.c": 2}`` as ``{"a": {"b": 1, "c": 2}}``; a later path inside an earlier
+    one's mapping value sets a key of it (``{"a": {...}, "a.b": 1}``)."""
+    out: dict[str, Any] = {}
+    for path, value in overrides.items():
+        *heads, last = path.split(".")
+        node = out
+        for head in heads:
+            child = node.get(head)
+            node[head] = child = dict(child) if isinstance(child, Mapping) else {}
+            node = child
+        node[last] = value
+    return out
+
+
+def apply_overrides(cfg: T, overrides: Mapping[str, Any], where: str) -> T:
+    """``cfg`` with the dotted overrides ``{"run.train.epochs": 10, "method": ...}`` laid over
+    it as a preset's own keys are over its base's (:func:`merge`: a section given as a mapping
+    merges key by key, anything else replaces), then built and validated again.
+
+    Args:
+        cfg: a frozen config dataclass.
+        overrides: dotted field paths of ``cfg`` and their values (YAML/JSON types).
+        where: what holds the overrides, for errors (e.g. ``condition X.overrides``).
+
+    Raises:
+        ConfigError: a path that names no field (``where.path``, listing the valid ones), or a
+            value the field refuses.
+    """
+    cls = type(cfg)
+    for path in overrides:
+        require(isinstance(path, str) and path != "", where, f"bad override key {path!r}")
+        _dotted_field(cls, path, where)
+    data = merge(to_jsonable(cfg), nest_dotted(overrides), cls)
+    try:
+        return from_dict(cls, data, "")
+    except ConfigError as err:
+        raise ConfigError(f"{where}.{err.field}", err.reason) from err

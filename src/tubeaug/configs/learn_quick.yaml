@@ -19,7 +19,7 @@ methods: [vsa-100+bc, bc]
 seed: 0
 out: runs/learn
 render_workers: 1
-reconstruct: {}
+tube_images: {kind: reconstruction}
 run:
   rounds: 1
   demos_per_round: 1

@@ -3,4 +3,4 @@
 base: quick
 preset: true_room
 out: runs/learn-true-room
-reconstruct: null
+tube_images: {kind: "true"}

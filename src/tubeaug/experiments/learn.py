@@ -11,9 +11,10 @@ from __future__ import annotations
 import dataclasses
 import shutil
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any
 
 import numpy as np
 
@@ -32,6 +33,7 @@ from tubeaug.experiments.rounds import (
     round_dir,
     run_method,
 )
+from tubeaug.experiments.tube_images import TubeImages, from_old_keys
 from tubeaug.io import atomic_write_text, copy_records, dumps, read_json, write_json
 from tubeaug.learning.imitation.methods import Method
 from tubeaug.machine import MachineInfo
@@ -67,15 +69,14 @@ class LearnConfig:
         render_workers: renderer processes (1: render in this process).
         video: write ``replay_wind.mp4``, the job's policy on the first noise+wind evaluation
             episode (camera, top view, the expert's shadow plan and tube).
-        augment_world: render the tube samples' images from this world (e.g. a mesh
-            reconstructed from the demonstration's images) instead of ``world``; the
+        tube_images: where the tube samples' images come from
+            (:class:`~tubeaug.experiments.tube_images.TubeImages`): the deployment world, a mesh
+            (e.g. ``tubeaug reconstruct``'s), the mesh reconstructed from the job's own
+            demonstration first (the paper's chain; the mesh and its report land in
+            ``out/reconstruction``) with baked or frame views, or the true room degraded; the
             demonstrations and every evaluation still fly in ``world``, the deployment world.
-        reconstruct: reconstruct the augmentation world from the job's own demonstration first
-            (the paper's chain; the mesh and its report land in ``out/reconstruction``).
-        augment_views: how the tube samples' images are made from the reconstruction:
-            ``"mesh"`` (the GL renderer of its baked texture) or ``"frames"`` (image-based
-            rendering: every pixel from the nearest demonstration frames that see it, through
-            the mesh's depth; :mod:`tubeaug.reconstruction.frames.renderer`).
+        reconstruct: how that reconstruction is made (used with ``tube_images.kind =
+            reconstruction`` only).
         compare_true_room: with an augmentation world, also train the first method augmented
             from the deployment world, and put it beside in the table.
     """
@@ -90,24 +91,42 @@ class LearnConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
     render_workers: int = 1
     video: bool = True
-    augment_world: WorldConfig | None = None
-    reconstruct: ReconstructionSetup | None = None
+    tube_images: TubeImages = field(default_factory=TubeImages)
+    reconstruct: ReconstructionSetup = field(default_factory=ReconstructionSetup)
     compare_true_room: bool = False
-    augment_views: Literal["mesh", "frames"] = "mesh"
 
     def __post_init__(self) -> None:
-        require(self.augment_world is None or self.reconstruct is None, "augment_world",
-                "give an augmentation world or reconstruct one, not both")
-        require(self.augment_views in ("mesh", "frames"), "augment_views",
-                f"must be 'mesh' or 'frames', got {self.augment_views!r}")
-        require(self.augment_views == "mesh" or self.reconstruct is not None, "augment_views",
-                "'frames' renders the tube samples from the demonstration's own frames, which "
-                "only a reconstruction (reconstruct) provides")
         require(len(self.methods) > 0, "methods", "need at least one method")
         for name in self.methods:
             Method.parse(name)
         require(self.seed >= 0, "seed", "must be a non-negative integer")
         require(self.render_workers >= 1, "render_workers", "must be >= 1")
+
+    @staticmethod
+    def upgrade_fields(data: Mapping[str, Any]) -> dict[str, Any]:
+        """The layout before :class:`TubeImages` (a ``config.json`` of an older run folder, a
+        YAML file of today's users) in the new one: ``augment_world: W`` is ``tube_images:
+        {kind: mesh, world: W}``, ``reconstruct: SETUP`` without ``tube_images`` is ``{kind:
+        reconstruction}`` with that setup, ``reconstruct: null`` is ``{kind: "true"}``,
+        ``augment_views: frames`` is ``views: frames``. A mapping without those keys is
+        returned as it is."""
+        out = dict(data)
+        old = ("augment_world" in out or "augment_views" in out
+               or ("reconstruct" in out and out["reconstruct"] is None)
+               or ("reconstruct" in out and "tube_images" not in out))
+        if not old:
+            return out
+        images = out.pop("tube_images", None)
+        keys: dict[str, Any] = {k: out.pop(k) for k in ("augment_world", "augment_views")
+                                if k in out}
+        if "reconstruct" in out:
+            keys["reconstruct"] = out["reconstruct"]
+            if out["reconstruct"] is None:
+                del out["reconstruct"]
+        elif isinstance(images, Mapping) and images.get("kind") == "reconstruction":
+            keys["reconstruct"] = {}
+        out["tube_images"] = from_old_keys(keys, "augment_world", "config")
+        return out
 
 
 @dataclass(frozen=True)
@@ -183,12 +202,22 @@ def _claim(cfg: LearnConfig) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     stamp = out / "config.json"
     mine = dumps(cfg)
-    if stamp.exists() and stamp.read_text().strip() != mine:
+    if stamp.exists() and stamp.read_text().strip() != mine and not _same_config(stamp, mine):
         raise ConfigError(str(out), "holds results of another configuration; pass a new --out "
                                     "folder or delete this one to start over")
     claim_folder(out, "learn")
     atomic_write_text(stamp, mine + "\n")
     return out
+
+
+def _same_config(stamp: Path, mine: str) -> bool:
+    """Whether the folder's ``config.json``, written in an older layout, is this configuration
+    once converted (:meth:`LearnConfig.upgrade_fields`); it is then rewritten in the new one."""
+    try:
+        stored = read_json(stamp, LearnConfig)
+    except ConfigError:
+        return False
+    return dumps(stored) == mine
 
 
 def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
@@ -200,18 +229,21 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
     run_cfg = dataclasses.replace(cfg.run, train=dataclasses.replace(cfg.run.train,
                                                                      progress=progress))
     baseline = ExpertBaseline(task, cfg.run.eval_episodes)
-    report, augment_world = None, cfg.augment_world
+    images = cfg.tube_images
+    report, augment_world = None, None
+    if not images.from_reconstruction:
+        augment_world = images.augment_world(cfg.world, None)
     if augment_world is not None:
         require_augmentation_coverage(augment_world, task.windows, cfg.camera)
-    if cfg.reconstruct is not None:
+    if images.from_reconstruction:
         demo = DemoConfig(task=cfg.task, domain=Domain.NOISE, world=cfg.world,
                           policy_camera=cfg.camera,
                           seed=collection_seeds(cfg.seed, 0, cfg.run.demos_per_round)[0])
         report = reconstruct_demonstration(cfg.reconstruct, demo, out / "reconstruction")
-        augment_world = WorldConfig(source=report.mesh)
+        augment_world = images.augment_world(cfg.world, report.mesh)
     renderer = _renderer(cfg.world, cfg)
     augment: ViewRenderer | None = None
-    if cfg.augment_views == "frames":
+    if images.views == "frames":
         augment = load_frame_renderer(out / "reconstruction", cfg.camera)
     elif augment_world is not None:
         augment = _renderer(augment_world, cfg)
@@ -265,7 +297,8 @@ def require_augmentation_coverage(world: WorldConfig, windows: np.ndarray,
     area = FlightArea(x=(float(xyz[:, 0].min()) - pad, float(xyz[:, 0].max()) + pad),
                       y=(float(xyz[:, 1].min()) - pad, float(xyz[:, 1].max()) + pad),
                       height=float(xyz[:, 2].mean()), depth=camera.far)
-    require_flight_area_coverage(build_world(world), area=area, field="augment_world.source")
+    require_flight_area_coverage(build_world(world), area=area,
+                                 field="tube_images.world.source")
 
 
 def _renderer(world: WorldConfig, cfg: LearnConfig) -> Renderer | RendererPool:
