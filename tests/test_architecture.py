@@ -61,7 +61,8 @@ ALLOWED: dict[str, set[str]] = {
     "reconstruction": {"errors", "io", "tables", "vision"},
     # the job grid and its backends: below the experiments, which define jobs on it
     "runner": {"errors", "io", "machine"},
-    "experiments": {"agent", "envs", "errors", "eval", "io", "learning", "machine",
+    # configs: a study condition's dotted overrides go through the loader presets use
+    "experiments": {"agent", "configs", "envs", "errors", "eval", "io", "learning", "machine",
                     "reconstruction", "runner", "sim", "tables", "trajectories", "vision"},
     "bench": {"agent", "control", "dynamics", "envs", "errors", "experiments", "learning",
               "machine", "reconstruction", "sim", "trajectories", "vision"},

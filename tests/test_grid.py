@@ -218,7 +218,8 @@ def _study(out: Path, **changes: Any) -> StudyConfig:
     cfg = StudyConfig(out=out, method="vsa-2+bc", seeds=(0,), workers=1,
                       run=RunConfig(eval_episodes=2, train=TrainConfig(epochs=1)),
                       conditions=(Condition("true room", "reference"),
-                                  Condition("blur", "camera blur", 1.0, input_blur_px=1.0)))
+                                  Condition("blur", "camera blur", 1.0,
+                                            overrides={"run.policy.input_blur_px": 1.0})))
     return dataclasses.replace(cfg, **changes)
 
 
@@ -231,10 +232,10 @@ def test_a_study_rerun_with_another_config_in_the_same_folder_is_refused(tmp_pat
                                           r"run\.train\.epochs \(1 there, 3 now\)"):
         check_protocol(StudyGrid(epochs))
     changed = dataclasses.replace(cfg, conditions=(
-        Condition("true room", "reference"), Condition("blur", "camera blur", 1.0,
-                                                       input_blur_px=2.0)))
-    with pytest.raises(ConfigError, match=r"conditions\.blur\.input_blur_px \(1\.0 there, "
-                                          r"2\.0 now\)"):
+        Condition("true room", "reference"), Condition("blur", "camera blur", 1.0, overrides={
+            "run.policy.input_blur_px": 2.0})))
+    with pytest.raises(ConfigError, match=r"conditions\.blur\.settings\.run\.policy\."
+                                          r"input_blur_px \(1\.0 there, 2\.0 now\)"):
         check_protocol(StudyGrid(changed))
     assert (tmp_path / STUDY_FILE).read_bytes() == stamp  # refusals write nothing
     with pytest.raises(ConfigError, match="another study is writing"), \

@@ -17,10 +17,10 @@ from tubeaug.errors import ConfigError
 from tubeaug.experiments.rounds import ROUND_FILE, RunConfig, round_dir
 from tubeaug.experiments.study import Condition, StudyConfig, StudyRecord, run_study
 from tubeaug.experiments.study_report import archive_study, make_study_report
+from tubeaug.experiments.tube_images import TubeImages
 from tubeaug.io import read_json
 from tubeaug.learning.data.store import dataset_info
 from tubeaug.learning.networks.policy import load_policy
-from tubeaug.learning.training.jitter import PhotometricJitter
 from tubeaug.learning.training.trainer import TrainConfig
 from tubeaug.runner.grid import FAILURE_FILE, JobFailure, read_records
 from tubeaug.sim.disturbances import Domain
@@ -34,10 +34,13 @@ def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) ->
         run=RunConfig(eval_episodes=2, train=TrainConfig(epochs=1, progress=False)),
         conditions=(
             Condition("true room", "reference"),
-            Condition("holes 30%", "holes", 0.3, augment="degraded",
-                      degrade=Degradation(holes=0.3, max_edge_m=1.0), input_blur_px=1.5,
-                      photometric=PhotometricJitter(p=1.0), lr_schedule="cosine",
-                      method="vsa-3+bc", tube_scale=1.5),
+            Condition("holes 30%", "holes", 0.3,
+                      tube_images=TubeImages(kind="degraded",
+                                             degrade=Degradation(holes=0.3, max_edge_m=1.0)),
+                      overrides={"run.policy.input_blur_px": 1.5,
+                                 "run.train.photometric": {"p": 1.0},
+                                 "run.train.lr_schedule": "cosine", "method": "vsa-3+bc",
+                                 "run.tube_scale": 1.5}),
             Condition("dark camera", "camera gain", 0.5, deploy_camera=Photometric(gain=0.5),
                       trained_as="true room"),
         ))
@@ -105,20 +108,26 @@ def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) ->
             == (tmp_path / "study" / "table.csv").read_text())
 
 
-@pytest.mark.parametrize("remedy", [{"input_blur_px": 1.0}, {"lr_schedule": "cosine"},
-                                    {"method": "vsa-3+bc"}, {"tube_scale": 1.5}],
+@pytest.mark.parametrize("remedy", [{"run.policy.input_blur_px": 1.0},
+                                    {"run.train.lr_schedule": "cosine"},
+                                    {"method": "vsa-3+bc"}, {"run.tube_scale": 1.5}],
                          ids=lambda r: next(iter(r)))
 def test_an_evaluation_only_condition_cannot_carry_remedies(remedy: dict[str, Any]) -> None:
     with pytest.raises(ConfigError, match="evaluation-only condition trains nothing"):
         Condition("dark", "camera gain", 0.5, deploy_camera=Photometric(gain=0.5),
-                  trained_as="true room", **remedy)
+                  trained_as="true room", overrides=remedy)
+
+
+def _one(condition: Condition) -> StudyConfig:
+    return StudyConfig(method="vsa-2+bc", conditions=(condition,))
 
 
 def test_a_condition_names_a_known_schedule() -> None:
-    with pytest.raises(ConfigError, match="lr_schedule"):
-        Condition("fast", "reference", lr_schedule="linear")
+    with pytest.raises(ConfigError, match=r"condition fast\.overrides\.train\.lr_schedule: "
+                                          r"must be one of"):
+        _one(Condition("fast", "reference", overrides={"run.train.lr_schedule": "linear"}))
 
 
 def test_a_condition_method_is_an_augmented_visuomotor_one() -> None:
-    with pytest.raises(ConfigError, match="fast.method"):
-        Condition("fast", "reference", method="bc")
+    with pytest.raises(ConfigError, match=r"fast\.overrides\.method"):
+        _one(Condition("fast", "reference", overrides={"method": "bc"}))

@@ -13,7 +13,10 @@
 # setting (trained and deployed in the reconstruction), deployment cameras that differ
 # photometrically (these re-evaluate the reconstruction-trained policies in the true room),
 # and an imperfect augmentation world (the true room with holes or a blurred texture,
-# `augment: degraded`). Why 1.5 x the tube (`tube_scale`): the closed-loop flights leave the
+# `tube_images: {kind: degraded}`). A condition says where its tube samples' images come from
+# (`tube_images`) and overrides the study's `method` and `run` by dotted paths (`overrides`);
+# the deployment cameras evaluate another condition's policies and override nothing.
+# Why 1.5 x the tube (`run.tube_scale`): the closed-loop flights leave the
 # tube's own box around the demonstration (`tubeaug sample-coverage`); why the fill
 # (`fill_unseen`): left white, what no demonstration frame saw teaches the policy that seeing
 # more floor than the demonstration means flying lower (docs/results.md). Cost:
@@ -34,28 +37,31 @@ run:
            conv_strides: [4, 2, 1, 1]}
 conditions:
   # the chosen design
-  - &chosen {name: "reconstruction, unseen filled", family: reconstruction,
-              augment: reconstruction, series: chosen, photometric: {p: 0.8},
-              method: vsa-300+bc, epochs: 10, lr_schedule: cosine, tube_scale: 1.5,
-              fill_unseen: true}
-  - {<<: *chosen, name: "true room, unseen filled", family: reference, augment: "true"}
+  - &chosen {name: "reconstruction, unseen filled", family: reconstruction, series: chosen,
+              tube_images: {kind: reconstruction},
+              overrides: {method: vsa-300+bc, run.train.epochs: 10,
+                          run.train.lr_schedule: cosine, run.train.photometric: {p: 0.8},
+                          run.tube_scale: 1.5, run.fill_unseen: true}}
+  - {<<: *chosen, name: "true room, unseen filled", family: reference,
+     tube_images: {kind: "true"}}
   - {<<: *chosen, name: "reconstruction, deployed in it, unseen filled", family: paper setting,
-     augment: reconstruction, deploy_in_reconstruction: true}
+     deploy_in_reconstruction: true}
   # an imperfect augmentation world: the true room with holes, or with its texture blurred
   - {<<: *chosen, name: "holes 30%, unseen filled", family: "holes [area fraction]", level: 0.3,
-     augment: degraded, degrade: {holes: 0.3, max_edge_m: 0.5}}
+     tube_images: {kind: degraded, degrade: {holes: 0.3, max_edge_m: 0.5}}}
   - {<<: *chosen, name: "texture blur 8 cm, unseen filled", family: "texture blur [m]",
-     level: 0.08, augment: degraded, degrade: {blur_m: 0.08, max_edge_m: 0.25}}
+     level: 0.08, tube_images: {kind: degraded, degrade: {blur_m: 0.08, max_edge_m: 0.25}}}
   # the previous design, as the baseline
   - &current {name: true room (current), family: reference, series: current,
-              policy: {conv_channels: [16, 32, 32], conv_kernels: [5, 3, 3],
-                       conv_strides: [2, 2, 2], encoder: dense, image_norm: dataset}}
+              overrides: {run.policy: {conv_channels: [16, 32, 32], conv_kernels: [5, 3, 3],
+                                       conv_strides: [2, 2, 2], encoder: dense,
+                                       image_norm: dataset}}}
   - {<<: *current, name: reconstruction (current), family: reconstruction,
-     augment: reconstruction}
+     tube_images: {kind: reconstruction}}
   - {<<: *current, name: holes 30% (current), family: "holes [area fraction]", level: 0.3,
-     augment: degraded, degrade: {holes: 0.3, max_edge_m: 0.5}}
+     tube_images: {kind: degraded, degrade: {holes: 0.3, max_edge_m: 0.5}}}
   - {<<: *current, name: texture blur 8 cm (current), family: "texture blur [m]", level: 0.08,
-     augment: degraded, degrade: {blur_m: 0.08, max_edge_m: 0.25}}
+     tube_images: {kind: degraded, degrade: {blur_m: 0.08, max_edge_m: 0.25}}}
   # deployment cameras: the reconstruction-trained policies, flown in the true room
   - &cam {name: "camera gain 0.6, unseen filled", family: camera gain, level: 0.6,
           series: chosen, deploy_camera: {gain: 0.6}, trained_as: "reconstruction, unseen filled"}

@@ -26,11 +26,12 @@ from __future__ import annotations
 import dataclasses
 import re
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
+from tubeaug.configs import apply_overrides
 from tubeaug.envs.task import TaskConfig, build_task
 from tubeaug.errors import require
 from tubeaug.eval.evaluate import ExpertBaseline, evaluate_policy
@@ -44,11 +45,10 @@ from tubeaug.experiments.rounds import (
     round_dir,
     run_method,
 )
-from tubeaug.io import read_json, write_json
+from tubeaug.experiments.tube_images import TubeImages, from_old_keys
+from tubeaug.io import read_json, to_jsonable, write_json
 from tubeaug.learning.imitation.methods import Method
-from tubeaug.learning.networks.policy import PolicyConfig, load_policy
-from tubeaug.learning.training.config import LR_SCHEDULES
-from tubeaug.learning.training.jitter import PhotometricJitter
+from tubeaug.learning.networks.policy import load_policy
 from tubeaug.machine import MachineInfo, available_cores
 from tubeaug.reconstruction.config import ReconstructionSetup
 from tubeaug.reconstruction.frames.folder import load_frame_renderer
@@ -66,7 +66,7 @@ from tubeaug.vision.camera.photometric import Photometric, photometric_source
 from tubeaug.vision.camera.pinhole import CameraConfig
 from tubeaug.vision.render.base import ViewRenderer
 from tubeaug.vision.render.renderer import Renderer
-from tubeaug.vision.worlds.world import Degradation, WorldConfig
+from tubeaug.vision.worlds.world import WorldConfig
 
 STUDY_FILE = "study.json"
 MESH_DIR = "reconstructions"  # out/reconstructions/seed_<s>: each seed's reconstruction
@@ -79,92 +79,92 @@ def _require_augmented_visuomotor(method: str, where: str) -> None:
             f"must be a tube-augmented visuomotor method (vsa-S+...), got {method!r}")
 
 
+#: The fields of the study a condition may override (:attr:`Condition.overrides`).
+OVERRIDABLE = ("method", "run")
+#: The fields a condition had before its remedies became overrides, and where each one lies now.
+OLD_CONDITION_FIELDS = {"fill_unseen": "run.fill_unseen", "photometric": "run.train.photometric",
+                        "policy": "run.policy", "input_blur_px": "run.policy.input_blur_px",
+                        "method": "method", "epochs": "run.train.epochs",
+                        "lr_schedule": "run.train.lr_schedule", "tube_scale": "run.tube_scale"}
+OLD_IMAGE_FIELDS = ("augment", "degrade", "augment_views")
+
+
+@dataclass(frozen=True)
+class ConditionSettings:
+    """What a condition trains with: the study's method and run settings with the condition's
+    overrides laid over them (:meth:`StudyConfig.settings`).
+
+    Attributes:
+        method: the trained method.
+        run: rounds, evaluation episodes, training and the policy's architecture.
+    """
+
+    method: str
+    run: RunConfig
+
+
 @dataclass(frozen=True)
 class Condition:
     """One condition of the study.
+
+    A condition holds what only a condition has; everything it trains differently is a dotted
+    override of the study's ``method`` and ``run`` (resolved by :meth:`StudyConfig.settings`
+    through :func:`tubeaug.configs.apply_overrides`, the loader presets use), e.g.::
+
+        {name: "reconstruction, unseen filled", family: reconstruction,
+         tube_images: {kind: reconstruction},
+         overrides: {method: vsa-300+bc, run.fill_unseen: true, run.tube_scale: 1.5,
+                     run.train.photometric: {p: 0.8}, run.train.lr_schedule: cosine}}
 
     Attributes:
         name: its label (tables, folders).
         family: what it varies (groups the figure's panels), e.g. "holes", "camera gain".
         level: the variation's size in the family's unit (the figure's x).
         series: the line within a family's panel, e.g. "plain" or "remedy".
-        augment: the tube samples' world: "true" (the deployment world), "reconstruction"
-            (the seed's own reconstruction) or "degraded" (the true room with ``degrade``).
-        degrade: the degradation of the true room for ``augment = "degraded"``.
+        tube_images: where the tube samples' images come from
+            (:class:`~tubeaug.experiments.tube_images.TubeImages`: the deployment world, a
+            mesh, the seed's own reconstruction with baked or frame views, or the true room
+            degraded).
         deploy_in_reconstruction: fly the demonstration and evaluate in the reconstruction
             too (the paper's setting) instead of the true room.
-        fill_unseen: remedy: random texture where the augmentation world has no surface.
-        input_blur_px: remedy: the policy's fixed Gaussian low-pass of its input image [px]
-            (``policy.input_blur_px``; 0: none), which removes the fine detail a
-            reconstruction gets wrong.
-        photometric: remedy: random cameras during training (``train.photometric``).
         deploy_camera: evaluate the policies of condition ``trained_as`` with this camera.
         trained_as: for an evaluation-only condition, whose policies it evaluates.
-        policy: the policy's architecture and input processing for this condition (None: the
-            study's ``run.policy``), e.g. a candidate design beside the current one;
-            ``input_blur_px`` above, when not 0, replaces its low-pass.
-        method: the trained method of this condition (None: the study's ``method``), e.g. a
-            design with more tube samples beside a baseline that keeps its own.
-        epochs: training epochs of this condition (None: the study's ``run.train.epochs``).
-        lr_schedule: the learning-rate schedule of this condition (None: the study's
-            ``run.train.lr_schedule``), so a baseline can keep the schedule it was designed with.
-        tube_scale: the factor of this condition's sampling box about x_bar (None: the
-            study's ``run.tube_scale``; see ``RunConfig.tube_scale``).
-        augment_views: with ``augment = "reconstruction"``: the tube samples' images from the
-            GL renderer of its baked texture (``"mesh"``) or from the demonstration's own
-            frames warped through its depth (``"frames"``, image-based rendering).
+        overrides: dotted paths of the study's ``method`` and ``run`` and their values, e.g.
+            ``run.train.epochs``, ``run.policy`` (a mapping merges into the study's policy),
+            ``run.policy.input_blur_px`` (a fixed input low-pass), ``run.fill_unseen`` (random
+            texture where the augmentation world has no surface), ``run.train.photometric``
+            (random cameras during training), ``run.tube_scale``; an evaluation-only condition
+            has none (its remedies are those of the condition it evaluates).
+
+    Layout before overrides (``study.json`` and records written so): the fields ``augment``,
+    ``degrade``, ``augment_views`` and the remedies ``fill_unseen``, ``input_blur_px``,
+    ``photometric``, ``policy``, ``method``, ``epochs``, ``lr_schedule``, ``tube_scale``; they
+    are converted on read (:func:`condition_from_old_fields`).
     """
 
     name: str
     family: str
     level: float = 0.0
     series: str = "plain"
-    augment: str = "true"
-    degrade: Degradation | None = None
+    tube_images: TubeImages = field(default_factory=TubeImages)
     deploy_in_reconstruction: bool = False
-    fill_unseen: bool = False
-    input_blur_px: float = 0.0
-    photometric: PhotometricJitter | None = None
     deploy_camera: Photometric | None = None
     trained_as: str | None = None
-    policy: PolicyConfig | None = None
-    method: str | None = None
-    epochs: int | None = None
-    lr_schedule: str | None = None
-    augment_views: Literal["mesh", "frames"] = "mesh"
-    tube_scale: float | None = None
+    overrides: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        require(self.augment_views == "mesh" or (self.augment == "reconstruction"
-                                                 and self.trained_as is None),
-                f"condition {self.name}.augment_views",
-                "'frames' needs augment = reconstruction (the seed's demonstration frames)")
-        require(self.augment in AUGMENT_SOURCES, f"condition {self.name}.augment",
-                f"must be one of {AUGMENT_SOURCES}, got {self.augment!r}")
-        require((self.augment == "degraded") == (self.degrade is not None),
-                f"condition {self.name}.degrade", "is needed with augment = degraded, and only "
-                                                  "then")
         require((self.deploy_camera is None) == (self.trained_as is None),
                 f"condition {self.name}.trained_as",
                 "an evaluation-only condition needs both deploy_camera and trained_as")
-        if self.method is not None:
-            _require_augmented_visuomotor(self.method, f"condition {self.name}.method")
-        require(self.epochs is None or self.epochs >= 1, f"condition {self.name}.epochs",
-                f"must be >= 1, got {self.epochs}")
-        require(self.lr_schedule is None or self.lr_schedule in LR_SCHEDULES,
-                f"condition {self.name}.lr_schedule",
-                f"must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
-        require(self.tube_scale is None or self.tube_scale > 0, f"condition {self.name}.tube_scale",
-                f"must be a positive factor, got {self.tube_scale}")
-        require(self.trained_as is None or (not self.fill_unseen and self.input_blur_px == 0
-                                            and self.photometric is None
-                                            and self.policy is None and self.epochs is None
-                                            and self.method is None
-                                            and self.lr_schedule is None
-                                            and self.tube_scale is None),
+        require(self.trained_as is None or not self.overrides,
                 f"condition {self.name}.trained_as",
                 "an evaluation-only condition trains nothing: its remedies are those of the "
                 "condition it evaluates")
+        for path in self.overrides:
+            require(isinstance(path, str) and path.split(".")[0] in OVERRIDABLE,
+                    f"condition {self.name}.overrides.{path}",
+                    f"a condition overrides the study's {' and '.join(OVERRIDABLE)} only "
+                    "(e.g. run.train.epochs)")
 
     @property
     def slug(self) -> str:
@@ -173,6 +173,50 @@ class Condition:
     @property
     def trains(self) -> bool:
         return self.trained_as is None
+
+    @staticmethod
+    def upgrade_fields(data: Mapping[str, Any]) -> dict[str, Any]:
+        """A condition stored before overrides (a record's) in today's layout; see
+        :func:`condition_from_old_fields`."""
+        return condition_from_old_fields(data)
+
+
+def condition_from_old_fields(data: Mapping[str, Any], run: Mapping[str, Any] | None = None
+                              ) -> dict[str, Any]:
+    """A condition mapping of the layout before overrides in today's one (else unchanged).
+
+    ``augment``/``degrade``/``augment_views`` become ``tube_images``
+    (:func:`~tubeaug.experiments.tube_images.from_old_keys`); each remedy becomes the override
+    that gives the run it gave (:data:`OLD_CONDITION_FIELDS`): ``method``, ``epochs``,
+    ``lr_schedule``, ``tube_scale`` and a non-zero ``input_blur_px`` when set (they applied only
+    then), ``policy`` when set (it replaced the study's policy: all its fields), and
+    ``fill_unseen`` and ``photometric`` when they differ from the study's ``run`` (they always
+    replaced it; ``run`` None: the defaults).
+
+    Args:
+        data: the stored condition.
+        run: the study's stored ``run`` mapping, when known.
+    """
+    out = dict(data)
+    if not any(k in out for k in (*OLD_CONDITION_FIELDS, *OLD_IMAGE_FIELDS)):
+        return out
+    images = {k: out.pop(k) for k in OLD_IMAGE_FIELDS if k in out}
+    out["tube_images"] = from_old_keys(images, "augment", f"condition {out.get('name')}")
+    old = {k: out.pop(k) for k in OLD_CONDITION_FIELDS if k in out}
+    run = run or {}
+    study = {"fill_unseen": run.get("fill_unseen", False),
+             "photometric": run.get("train", {}).get("photometric")}
+    overrides: dict[str, Any] = dict(out.pop("overrides", None) or {})
+    for key, path in OLD_CONDITION_FIELDS.items():
+        value = old.get(key)
+        if key in study:
+            if key in old and value != study[key]:
+                overrides[path] = value
+        elif value is not None and not (key == "input_blur_px" and value == 0):
+            overrides[path] = value
+    if overrides:
+        out["overrides"] = overrides
+    return out
 
 
 @dataclass(frozen=True)
@@ -217,9 +261,31 @@ class StudyConfig:
             require(c.trained_as is None or c.trained_as in trained,
                     f"condition {c.name}.trained_as",
                     f"names no trained condition ({sorted(trained)})")
+            if c.trains:
+                _require_augmented_visuomotor(self.settings(c).method,
+                                              f"condition {c.name}.overrides.method")
 
     def condition(self, name: str) -> Condition:
         return next(c for c in self.conditions if c.name == name)
+
+    def settings(self, condition: Condition) -> ConditionSettings:
+        """The method and run settings ``condition`` trains with: the study's, with the
+        condition's overrides laid over them by :func:`tubeaug.configs.apply_overrides` (for an
+        evaluation-only condition: those of the condition it evaluates)."""
+        c = self.condition(condition.trained_as) if condition.trained_as else condition
+        return apply_overrides(ConditionSettings(self.method, self.run), c.overrides,
+                               f"condition {c.name}.overrides")
+
+    @staticmethod
+    def upgrade_fields(data: Mapping[str, Any]) -> dict[str, Any]:
+        """A ``study.json`` whose conditions are in the layout before overrides, in today's
+        (:func:`condition_from_old_fields`, with the study's own ``run`` as the reference)."""
+        out = dict(data)
+        if isinstance(out.get("conditions"), list):
+            run = out.get("run") if isinstance(out.get("run"), Mapping) else None
+            out["conditions"] = [condition_from_old_fields(c, run) if isinstance(c, Mapping)
+                                 else c for c in out["conditions"]]
+        return out
 
     def record_paths(self) -> list[Path]:
         """Where each (condition, seed) record lies, conditions first."""
@@ -268,19 +334,15 @@ def _worlds(cfg: StudyConfig, c: Condition, mesh: str | None
     """(deployment world, augmentation world or None for the deployment world itself)."""
     recon = None if mesh is None else WorldConfig(source=mesh)
     deploy = recon if c.deploy_in_reconstruction and recon is not None else cfg.world
-    if c.augment == "reconstruction":
-        return deploy, recon
-    if c.augment == "degraded":
-        return deploy, dataclasses.replace(cfg.world, degrade=c.degrade)
-    return deploy, None
+    return deploy, c.tube_images.augment_world(cfg.world, mesh)
 
 
 def _augment_renderer(cfg: StudyConfig, c: Condition, world: WorldConfig | None,
                       mesh: str | None) -> ViewRenderer | None:
     """The tube samples' renderer: the deployment world's (None), the augmentation mesh's, or
-    the demonstration's own frames warped through the reconstruction (``augment_views``)."""
-    if c.augment_views == "frames":
-        require(mesh is not None, f"condition {c.name}.augment_views",
+    the demonstration's own frames warped through the reconstruction (``tube_images.views``)."""
+    if c.tube_images.views == "frames":
+        require(mesh is not None, f"condition {c.name}.tube_images.views",
                 "'frames' needs the seed's reconstruction")
         assert mesh is not None
         return load_frame_renderer(Path(mesh).parents[1], cfg.camera)
@@ -294,20 +356,14 @@ def run_study_task(task: StudyTask) -> StudyRecord:
     tsk = build_task(cfg.task)
     baseline = ExpertBaseline(tsk, cfg.run.eval_episodes)
     source = cfg.condition(c.trained_as) if c.trained_as is not None else c
-    spec = Method.parse(source.method or cfg.method)
+    settings = cfg.settings(source)
+    spec = Method.parse(settings.method)
     deploy_world, augment_world = _worlds(cfg, source, task.reconstruction)
     run_dir = Path(cfg.out) / source.slug / f"seed_{task.seed}"
     with Renderer(deploy_world, cfg.camera) as deploy:
         training = None
         if c.trains:
-            policy = c.policy if c.policy is not None else cfg.run.policy
-            run = dataclasses.replace(
-                cfg.run, fill_unseen=c.fill_unseen, tube_scale=c.tube_scale or cfg.run.tube_scale,
-                policy=dataclasses.replace(policy, input_blur_px=c.input_blur_px
-                                           or policy.input_blur_px),
-                train=dataclasses.replace(cfg.run.train, photometric=c.photometric,
-                                          epochs=c.epochs or cfg.run.train.epochs,
-                                          lr_schedule=c.lr_schedule or cfg.run.train.lr_schedule))
+            run = settings.run
             augment = _augment_renderer(cfg, c, augment_world, task.reconstruction)
             try:
                 training = run_method(
@@ -335,8 +391,16 @@ def run_study_task(task: StudyTask) -> StudyRecord:
 
 def _protocol(cfg: StudyConfig) -> dict[str, Any]:
     """The fields of ``cfg`` that decide results: all but ``out``, ``workers`` and ``seeds``,
-    with the conditions keyed by name (so that conditions can be added)."""
-    return protocol_of(cfg, run_only=("out", "workers", "seeds"), by_name=("conditions",))
+    with the conditions keyed by name (so that conditions can be added), each with the method
+    and run settings its overrides resolve to in place of the overrides themselves (so that a
+    study stored in an older layout, converted on read, is the same protocol)."""
+    data = protocol_of(cfg, run_only=("out", "workers", "seeds"), by_name=("conditions",))
+    for c in cfg.conditions:
+        entry = data["conditions"][c.name]
+        del entry["overrides"]
+        if c.trains:
+            entry["settings"] = to_jsonable(cfg.settings(c))
+    return data
 
 
 class StudyGrid(RecordFileGrid[StudyTask]):
@@ -381,7 +445,7 @@ class StudyGrid(RecordFileGrid[StudyTask]):
     def prepare(self, say: Callable[[str], None]) -> None:
         """Reconstruct each seed's demonstration (resumed when made earlier)."""
         cfg = self.cfg
-        if not any(c.augment == "reconstruction" or c.deploy_in_reconstruction
+        if not any(c.tube_images.from_reconstruction or c.deploy_in_reconstruction
                    for c in cfg.conditions):
             return
         for seed in cfg.seeds:

@@ -237,10 +237,13 @@ def archive_study(out: Path, dest: Path) -> Path:
 
 
 def _own_training(cfg: StudyConfig) -> str:
-    """The trained conditions whose method or epochs are their own, as a clause ('' if none)."""
-    own = [f"{c.name}: {c.method or cfg.method}, {c.epochs or cfg.run.train.epochs} epochs"
-           + (f", tube x{c.tube_scale:g}" if c.tube_scale is not None else "")
-           for c in cfg.conditions
-           if c.trains and (c.method is not None or c.epochs is not None
-                            or c.tube_scale is not None)]
+    """The trained conditions that override the method, the epochs or the tube's scale, with
+    the values they train with, as a clause ('' if none)."""
+    own = []
+    for c in cfg.conditions:
+        if c.trains and ({"method", "run.train.epochs", "run.tube_scale"} & set(c.overrides)):
+            s = cfg.settings(c)
+            own.append(f"{c.name}: {s.method}, {s.run.train.epochs} epochs"
+                       + (f", tube x{s.run.tube_scale:g}" if "run.tube_scale" in c.overrides
+                          and s.run.tube_scale is not None else ""))
     return f" (conditions of their own: {'; '.join(own)})" if own else ""
