@@ -22,6 +22,10 @@ set-up run on the calling thread, so several processes
 (:class:`tubeaug.vision.render.pool.RendererPool`) scale better than one; on a GPU (NVIDIA EGL) the
 same code runs unchanged (``device_index``).
 
+Light: a World whose ``lighting`` is None (the default) is drawn unlit, exactly as above; a lit
+World gets its own vertex buffer (one vertex per triangle corner, with the triangle's normal),
+shadow maps drawn once and Lambertian shaders (:mod:`tubeaug.vision.render.shading`).
+
 Large meshes: above ``cull_min_triangles`` triangles, faces are sorted into cubic cells and each
 view draws only the cells whose bounding boxes meet its view frustum
 (:mod:`tubeaug.vision.render.culling`); a downward camera sees a few square metres of a room.
@@ -38,6 +42,7 @@ from tubeaug.vision.camera.pinhole import CameraConfig, clip_from_world
 from tubeaug.vision.render.base import StateRendering, check_poses
 from tubeaug.vision.render.culling import Cells
 from tubeaug.vision.render.glraw import layered_target
+from tubeaug.vision.render.shading import LIT_FRAGMENT_SHADER, LIT_VERTEX_SHADER, Shading
 from tubeaug.vision.worlds.loader import build_world
 from tubeaug.vision.worlds.world import World, WorldConfig
 
@@ -213,26 +218,37 @@ class Renderer(StateRendering):
         self._cells = Cells(wd, cull_cell_m) if (wd.n_triangles > cull_min_triangles
                                                  and cull_cell_m > 0) else None
         faces = wd.faces if self._cells is None else wd.faces[self._cells.order]
-        vdata = np.zeros(len(wd.vertices), dtype=[("p", "f4", 3), ("uv", "f4", 2),
-                                                   ("layer", "i4"), ("shade", "f4")])
-        vdata["p"], vdata["uv"], vdata["layer"], vdata["shade"] = (wd.vertices, wd.uv, wd.layer,
-                                                                   wd.shade)
-        vbo = ctx.buffer(vdata.tobytes())
-        ibo = ctx.buffer(np.ascontiguousarray(faces, dtype=np.int32).tobytes())
-        attrs = (vbo, "3f 2f 1i 1f", "in_pos", "in_uv", "in_layer", "in_shade")
+        # A lit world (lighting not None) has its own vertices (one per triangle corner, with
+        # the triangle's normal) and programs; an unlit world is drawn exactly as before.
+        self._shading = Shading(ctx, wd, faces) if wd.lighting is not None else None
+        if self._shading is None:
+            vdata = np.zeros(len(wd.vertices), dtype=[("p", "f4", 3), ("uv", "f4", 2),
+                                                       ("layer", "i4"), ("shade", "f4")])
+            vdata["p"], vdata["uv"], vdata["layer"], vdata["shade"] = (
+                wd.vertices, wd.uv, wd.layer, wd.shade)
+            vbo = ctx.buffer(vdata.tobytes())
+            ibo = ctx.buffer(np.ascontiguousarray(faces, dtype=np.int32).tobytes())
+            attrs: tuple = (vbo, "3f 2f 1i 1f", "in_pos", "in_uv", "in_layer", "in_shade")
+        else:
+            vbo = ctx.buffer(self._shading.vertices.tobytes())
+            ibo = ctx.buffer(np.arange(3 * len(faces), dtype=np.int32).tobytes())
+            attrs = (vbo, "3f 2f 1i 1f 3f", "in_pos", "in_uv", "in_layer", "in_shade",
+                     "in_normal")
+        lit = self._shading is not None  # (an ambient-only program drops the normals)
         # Plain program (uniform clip matrix): tiles, and single views in either layout.
         self._prog = self._program([])
-        self._vao = ctx.vertex_array(self._prog, [attrs], ibo, index_element_size=4)
+        self._vao = ctx.vertex_array(self._prog, [attrs], ibo, index_element_size=4,
+                                     skip_errors=lit)
         if self.layout == "layers" and self._cells is not None:  # one draw per view and cell
             self._prog_layer = self._program(["LAYERED"])
             self._vao_layer = ctx.vertex_array(self._prog_layer, [attrs], ibo,
-                                               index_element_size=4)
+                                               index_element_size=4, skip_errors=lit)
         elif self.layout == "layers":  # one instanced draw per pass
             self._inst = ctx.buffer(reserve=self.max_batch * 64)
             self._prog_inst = self._program(["LAYERED", "INSTANCED"])
             self._vao_inst = ctx.vertex_array(self._prog_inst,
                                               [attrs, (self._inst, "16f/i", "in_mvp")], ibo,
-                                              index_element_size=4)
+                                              index_element_size=4, skip_errors=lit)
         stack = _texture_stack(wd, int(ctx.info["GL_MAX_TEXTURE_SIZE"]))
         self._tex = ctx.texture_array((stack.shape[2], stack.shape[1], stack.shape[0]), 1,
                                       stack.tobytes(), alignment=1)
@@ -259,10 +275,21 @@ class Renderer(StateRendering):
         if "LAYERED" in defines:
             head += f"#extension {_LAYER_EXTENSION} : require\n"
         head += "".join(f"#define {d}\n" for d in defines)
-        prog = self._context().program(vertex_shader=head + _VERTEX_SHADER,
-                                       fragment_shader=_FRAGMENT_SHADER)
+        if self._shading is None:
+            prog = self._context().program(vertex_shader=head + _VERTEX_SHADER,
+                                           fragment_shader=_FRAGMENT_SHADER)
+        else:
+            lit = "#version 330\n" + "".join(f"#define {d}\n" for d in self._shading.defines)
+            prog = self._context().program(vertex_shader=head + LIT_VERTEX_SHADER,
+                                           fragment_shader=lit + LIT_FRAGMENT_SHADER)
+            self._shading.configure(prog)
         _uniform(prog, "tex").value = 0
         return prog
+
+    @property
+    def lit(self) -> bool:
+        """Whether the world is shaded by a Lighting (False: the unlit renderer)."""
+        return self._shading is not None
 
     def _context(self) -> moderngl.Context:
         """The GL context, or a ConfigError once the renderer is closed."""
@@ -279,6 +306,9 @@ class Renderer(StateRendering):
     def close(self) -> None:
         """Release the GL context and its objects."""
         ctx = getattr(self, "ctx", None)
+        shading = getattr(self, "_shading", None)
+        if shading is not None and ctx is not None:
+            shading.release()
         if ctx is not None:
             ctx.release()
             self.ctx = None
@@ -294,6 +324,8 @@ class Renderer(StateRendering):
         if len(poses) == 1:
             draw = self._draw_tiles
         with ctx:  # make this renderer's context current (several may share a thread)
+            if self._shading is not None:
+                self._shading.use()
             self._tex.use(0)
             for s in range(0, len(poses), self.max_batch):
                 draw(mvp[s:s + self.max_batch], out[s:s + self.max_batch])
@@ -311,6 +343,8 @@ class Renderer(StateRendering):
         if cap not in self._targets:
             self._targets[cap] = layered_target(self._context(), self.camera.width,
                                                 self.camera.height, cap)
+            if self._shading is not None:
+                self._shading.use()
             self._tex.use(0)  # creating the depth array changed the active unit's binding
         return self._targets[cap]
 

@@ -19,13 +19,17 @@ def _cached_room(cfg: WorldConfig) -> World:
 
 def build_world(cfg: WorldConfig | None = None) -> World:
     """The World described by ``cfg``, degraded if ``cfg.degrade`` says so (the default room and
-    degraded worlds are cached: equal configs share one).
+    degraded worlds are cached: equal configs share one), lit by ``cfg.lighting`` (the geometry
+    and textures are built without it, so a change of light builds nothing again).
 
     Raises:
         ConfigError: for a bad file (missing, empty, not a mesh, no texture or vertex colours,
             missing texture image), naming ``world.source`` and the reason.
     """
     cfg = cfg if cfg is not None else WorldConfig()
+    if cfg.lighting is not None:
+        return dataclasses.replace(build_world(dataclasses.replace(cfg, lighting=None)),
+                                   lighting=cfg.lighting)
     if cfg.degrade is not None:
         return _degraded(cfg)
     if cfg.is_default:

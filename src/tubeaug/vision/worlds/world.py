@@ -24,6 +24,7 @@ import numpy.typing as npt
 
 from tubeaug.errors import require
 from tubeaug.vision.textures.mosaic import MosaicConfig
+from tubeaug.vision.worlds.lights import Lighting
 from tubeaug.vision.worlds.placement import (
     UP_AXES,
     Matrix4,
@@ -117,6 +118,8 @@ class WorldConfig:
         mosaic: texture statistics of the default room.
         degrade: imperfections applied to the placed world (holes, vertex noise, texture blur
             or lower resolution, misalignment; :mod:`tubeaug.vision.worlds.world`).
+        lighting: the world's light sources (:mod:`tubeaug.vision.worlds.lights`), shaded by the
+            renderer; None (the default): unlit, every surface at its texture value.
     """
 
     source: str = "default"
@@ -132,6 +135,7 @@ class WorldConfig:
     warn_triangles: int = 20_000
     mosaic: MosaicConfig = field(default_factory=MosaicConfig)
     degrade: Degradation | None = None
+    lighting: Lighting | None = None
 
     def __post_init__(self) -> None:
         require(isinstance(self.source, str) and self.source != "", "world.source",
@@ -160,6 +164,8 @@ class WorldConfig:
         require(16 <= self.max_texture_size <= 16384, "world.max_texture_size",
                 f"must lie in [16, 16384], got {self.max_texture_size}")
         require(self.warn_triangles > 0, "world.warn_triangles", "must be positive")
+        require(self.lighting is None or isinstance(self.lighting, Lighting), "world.lighting",
+                f"must be a Lighting or None, got {type(self.lighting).__name__}")
 
     @property
     def is_default(self) -> bool:
@@ -198,6 +204,7 @@ class World:
         shade: (V,) float32 luminance factor in [0, 1] (vertex colour; 1 for pure texture).
         textures: luminance images (H, W) uint8, row 0 at the top.
         name: a description for messages and docs.
+        lighting: its light sources (None: unlit), from :attr:`WorldConfig.lighting`.
     """
 
     vertices: np.ndarray
@@ -207,6 +214,7 @@ class World:
     shade: np.ndarray
     textures: tuple[np.ndarray, ...]
     name: str = "world"
+    lighting: Lighting | None = None
 
     def __post_init__(self) -> None:
         # Private read-only copies in the documented dtypes: a World may be shared (cached).
