@@ -7,6 +7,9 @@ the flight box, tilts up to 0.6 rad, so walls come into view), at 64 x 64 and 12
 - ``images_per_s_<size>_batched``: all views in one call, one process (layered layout), and
   ``images_per_s_<size>_batched_tiles`` with the tiled-viewport layout;
 - ``images_per_s_<size>_pooled``: all views through a ``RendererPool`` of ``workers`` processes;
+- ``images_per_s_<size>_batched_lit`` and ``_single_lit``: the same views of the room lit by
+  the example lighting ``lamps_and_window`` (four lamps and a sun, shadow maps), measured
+  interleaved with the unlit ones; ``lit_vs_unlit_batched_<size>``: their ratio;
 - ``pybullet_images_per_s_<size>``: the same poses through ``pybullet.getCameraImage``
   (DIRECT mode, TinyRenderer, the room exported as textured OBJs, same view and projection
   matrices, texture-only lighting, no segmentation mask, RGB converted to grey);
@@ -23,6 +26,7 @@ share, not a core count): a pool cannot beat one process when it is ~1.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import tempfile
 import time
@@ -42,6 +46,7 @@ from tubeaug.vision.camera.pinhole import CameraConfig, camera_poses, opengl_mat
 from tubeaug.vision.camera.rectify import PolicyView
 from tubeaug.vision.render.pool import RendererPool
 from tubeaug.vision.render.renderer import Renderer
+from tubeaug.vision.worlds.lights import named_lighting
 from tubeaug.vision.worlds.loader import build_world
 from tubeaug.vision.worlds.meshfile import export_obj
 from tubeaug.vision.worlds.world import World, WorldConfig
@@ -186,13 +191,16 @@ def run(n_views: int = 4096, workers: int = 2, repeats: int = 5, n_single: int =
         cam = CameraConfig().with_size(size)
         poses = camera_poses(x, cam)
         rates: dict[str, list[float]] = {k: [] for k in ("single", "batched", "tiles", "pooled",
-                                                          "pybullet")}
+                                                          "pybullet", "lit", "lit_single")}
+        lit_world = dataclasses.replace(world, lighting=named_lighting("lamps_and_window"))
         with Renderer(world, cam) as rend, Renderer(world, cam, layout="tiles") as tiles, \
+                Renderer(lit_world, cam) as lit, \
                 RendererPool(world, cam, workers, threads_per_worker=threads_per_worker) as pool, \
                 tempfile.TemporaryDirectory() as tmp:
             pyb = PybulletCamera(world, cam, Path(tmp))
             ours = rend.render(poses)  # warm-up (shader compilation, first allocations)
             tiles.render(poses[:256])
+            lit.render(poses)
             pool.render(poses)
             theirs = pyb.render(poses[:n_pybullet])
             if size == 64:
@@ -203,6 +211,8 @@ def run(n_views: int = 4096, workers: int = 2, repeats: int = 5, n_single: int =
                 rates["tiles"].append(_rate(tiles.render, poses))
                 rates["pooled"].append(_rate(pool.render, poses))
                 rates["single"].append(_rate(single, poses[:n_single]))
+                rates["lit"].append(_rate(lit.render, poses))
+                rates["lit_single"].append(_rate(_one_by_one(lit), poses[:n_single]))
                 rates["pybullet"].append(_rate(pyb.render, poses[:n_pybullet]))
             pyb.close()
         med = {k: float(np.median(v)) for k, v in rates.items()}
@@ -210,6 +220,9 @@ def run(n_views: int = 4096, workers: int = 2, repeats: int = 5, n_single: int =
         result[f"images_per_s_{size}_batched"] = med["batched"]
         result[f"images_per_s_{size}_batched_tiles"] = med["tiles"]
         result[f"images_per_s_{size}_pooled"] = med["pooled"]
+        result[f"images_per_s_{size}_batched_lit"] = med["lit"]
+        result[f"images_per_s_{size}_single_lit"] = med["lit_single"]
+        result[f"lit_vs_unlit_batched_{size}"] = med["lit"] / med["batched"]
         result[f"pybullet_images_per_s_{size}"] = med["pybullet"]
         result[f"speedup_vs_pybullet_{size}"] = med["pooled"] / med["pybullet"]
         if size == 64:
