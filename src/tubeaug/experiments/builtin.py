@@ -4,8 +4,9 @@ envelope (the robustness envelope). Registered in :mod:`tubeaug.experiments.regi
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 from tubeaug.experiments import envelope, learn, study, sweep
 from tubeaug.experiments.envelope import EnvelopeConfig
@@ -17,87 +18,71 @@ from tubeaug.experiments.study import StudyConfig
 from tubeaug.experiments.study_report import archive_study, make_study_report
 from tubeaug.experiments.sweep_config import SweepConfig
 
-# the runs are looked up in their modules when called (so that a test may replace one)
+
+class _Shipped(Experiment[Any]):
+    """A shipped kind: its class attributes given in its class statement (its presets are
+    ``<name>_<preset>.yaml``), its run, report and archive functions of its modules.
+
+    Args:
+        run: ``run(cfg, progress)``, what ``--json`` prints or None; a lambda that looks the run
+            up in its module when called (so that a test may replace one).
+        report: ``report(folder)``, the report's path.
+        archive: ``archive(folder, dest)``, the archived report's path.
+    """
+
+    def __init_subclass__(cls, *, name: str, config_type: type[Any], default_preset: str = "quick",
+                          cli_shortcuts: bool = False, report_after_run: bool = False) -> None:
+        super().__init_subclass__()
+        cls.name = cls.preset_prefix = name
+        cls.config_type = config_type
+        cls.default_preset = default_preset
+        cls.cli_shortcuts = cli_shortcuts
+        cls.report_after_run = report_after_run
+
+    def __init__(self, run: Callable[[Any, bool], Any], report: Callable[[Path], Path],
+                 archive: Callable[[Path, Path], Path]) -> None:
+        self._run, self._report, self._archive = run, report, archive
+
+    def run(self, cfg: Any, progress: bool) -> Any:
+        return self._run(cfg, progress)
+
+    def report(self, folder: Path) -> Path:
+        return self._report(folder)
+
+    def archive(self, folder: Path, dest: Path) -> Path:
+        return self._archive(folder, dest)
 
 
-class Learn(Experiment[LearnConfig]):
+class Learn(_Shipped, name="learn", config_type=LearnConfig, cli_shortcuts=True):
     """The main job (``results.json``, ``report.md``); ``--json`` prints its result."""
 
-    name: ClassVar[str] = "learn"
-    config_type: ClassVar[type[Any]] = LearnConfig
-    preset_prefix: ClassVar[str] = "learn"
-    cli_shortcuts: ClassVar[bool] = True
 
-    def run(self, cfg: LearnConfig, progress: bool) -> Any:
-        return learn.run_learn(cfg, progress=progress)
-
-    def report(self, folder: Path) -> Path:
-        return make_learn_report(folder)
-
-    def archive(self, folder: Path, dest: Path) -> Path:
-        return archive_learn(folder, dest)
-
-
-class Sweep(Experiment[SweepConfig]):
+class Sweep(_Shipped, name="sweep", config_type=SweepConfig, cli_shortcuts=True):
     """The paper's protocol over methods and seeds (``sweep.json``, ``report/``)."""
 
-    name: ClassVar[str] = "sweep"
-    config_type: ClassVar[type[Any]] = SweepConfig
-    preset_prefix: ClassVar[str] = "sweep"
-    cli_shortcuts: ClassVar[bool] = True
 
-    def run(self, cfg: SweepConfig, progress: bool) -> Any:
-        sweep.run_sweep(cfg)  # its progress lines are its output, with or without --json
-        return None
-
-    def report(self, folder: Path) -> Path:
-        return make_report(folder)
-
-    def archive(self, folder: Path, dest: Path) -> Path:
-        return archive_records(folder, dest)
-
-
-class Study(Experiment[StudyConfig]):
+class Study(_Shipped, name="study", config_type=StudyConfig, default_preset="reconstruction",
+            report_after_run=True):
     """The reconstruction study (``study.json``, ``table.md``, ``report.md``)."""
 
-    name: ClassVar[str] = "study"
-    config_type: ClassVar[type[Any]] = StudyConfig
-    preset_prefix: ClassVar[str] = "study"
-    default_preset: ClassVar[str] = "reconstruction"
-    report_after_run: ClassVar[bool] = True
 
-    def run(self, cfg: StudyConfig, progress: bool) -> Any:
-        study.run_study(cfg)
-        return None
-
-    def report(self, folder: Path) -> Path:
-        return make_study_report(folder)
-
-    def archive(self, folder: Path, dest: Path) -> Path:
-        return archive_study(folder, dest)
-
-
-class Envelope(Experiment[EnvelopeConfig]):
+class Envelope(_Shipped, name="envelope", config_type=EnvelopeConfig, default_preset="standard",
+               report_after_run=True):
     """The robustness envelope (``envelope.json``, ``table.md``, ``report.md``)."""
 
-    name: ClassVar[str] = "envelope"
-    config_type: ClassVar[type[Any]] = EnvelopeConfig
-    preset_prefix: ClassVar[str] = "envelope"
-    default_preset: ClassVar[str] = "standard"
-    report_after_run: ClassVar[bool] = True
 
-    def run(self, cfg: EnvelopeConfig, progress: bool) -> Any:
-        envelope.run_envelope(cfg)
-        return None
-
-    def report(self, folder: Path) -> Path:
-        return make_envelope_report(folder)
-
-    def archive(self, folder: Path, dest: Path) -> Path:
-        return archive_envelope(folder, dest)
+def _returns_none(run: Callable[[Any], object]) -> Callable[[Any, bool], None]:
+    """``run(cfg)`` as ``(cfg, progress) -> None``: its progress lines are its output, with or
+    without ``--json``."""
+    def call(cfg: Any, progress: bool) -> None:
+        run(cfg)
+    return call
 
 
-LEARN = Learn()
-SWEEP = Sweep()
-STUDY = Study()
-ENVELOPE = Envelope()
+# the runs are looked up in their modules when called (so that a test may replace one)
+LEARN = Learn(lambda cfg, progress: learn.run_learn(cfg, progress=progress), make_learn_report,
+              archive_learn)
+SWEEP = Sweep(_returns_none(lambda cfg: sweep.run_sweep(cfg)), make_report, archive_records)
+STUDY = Study(_returns_none(lambda cfg: study.run_study(cfg)), make_study_report, archive_study)
+ENVELOPE = Envelope(_returns_none(lambda cfg: envelope.run_envelope(cfg)), make_envelope_report,
+                    archive_envelope)
