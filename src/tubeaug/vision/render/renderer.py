@@ -42,7 +42,12 @@ from tubeaug.vision.camera.pinhole import CameraConfig, clip_from_world
 from tubeaug.vision.render.base import StateRendering, check_poses
 from tubeaug.vision.render.culling import Cells
 from tubeaug.vision.render.glraw import layered_target
-from tubeaug.vision.render.shading import LIT_FRAGMENT_SHADER, LIT_VERTEX_SHADER, Shading
+from tubeaug.vision.render.shading import (
+    LIT_FRAGMENT_SHADER,
+    LIT_VERTEX_SHADER,
+    Shading,
+    vertex_shader,
+)
 from tubeaug.vision.worlds.loader import build_world
 from tubeaug.vision.worlds.world import World, WorldConfig
 
@@ -58,36 +63,7 @@ MAX_PASS_PIXELS = 2048 * 2048
 LAYOUTS = ("auto", "layers", "tiles")
 _LAYER_EXTENSION = "GL_ARB_shader_viewport_layer_array"
 
-_VERTEX_SHADER = """
-in vec3 in_pos;
-in vec2 in_uv;
-in int in_layer;
-in float in_shade;
-#ifdef INSTANCED
-in mat4 in_mvp;
-#define MVP in_mvp
-#else
-uniform mat4 mvp;
-uniform int layer;
-#define MVP mvp
-#endif
-out vec2 v_uv;
-flat out int v_layer;
-out float v_shade;
-void main() {
-    gl_Position = MVP * vec4(in_pos, 1.0);
-#ifdef LAYERED
-#ifdef INSTANCED
-    gl_Layer = gl_InstanceID;
-#else
-    gl_Layer = layer;
-#endif
-#endif
-    v_uv = in_uv;
-    v_layer = in_layer;
-    v_shade = in_shade;
-}
-"""
+_VERTEX_SHADER = vertex_shader(lit=False)
 
 _FRAGMENT_SHADER = """
 #version 330

@@ -46,13 +46,20 @@ _FAR = 3.0e38
 CUBE_FACES = (((1, 0, 0), (0, 0, 1)), ((-1, 0, 0), (0, 0, 1)), ((0, 1, 0), (0, 0, 1)),
               ((0, -1, 0), (0, 0, 1)), ((0, 0, 1), (0, 1, 0)), ((0, 0, -1), (0, 1, 0)))
 
-LIT_VERTEX_SHADER = """
+def vertex_shader(lit: bool) -> str:
+    """The vertex shader of a world's triangles, to follow a ``#version`` and ``#define`` head
+    (INSTANCED: a clip matrix per instance, else the ``mvp`` uniform; LAYERED: the view written
+    into ``gl_Layer``); it passes on uv, texture layer and shade, and where ``lit`` also the
+    world position and the triangle's normal that :data:`LIT_FRAGMENT_SHADER` shades with."""
+    normal_in = "in vec3 in_normal;\n" if lit else ""
+    lit_out = "out vec3 v_pos;\nflat out vec3 v_normal;\n" if lit else ""
+    lit_set = "    v_pos = in_pos;\n    v_normal = in_normal;\n" if lit else ""
+    return f"""
 in vec3 in_pos;
 in vec2 in_uv;
 in int in_layer;
 in float in_shade;
-in vec3 in_normal;
-#ifdef INSTANCED
+{normal_in}#ifdef INSTANCED
 in mat4 in_mvp;
 #define MVP in_mvp
 #else
@@ -63,9 +70,7 @@ uniform int layer;
 out vec2 v_uv;
 flat out int v_layer;
 out float v_shade;
-out vec3 v_pos;
-flat out vec3 v_normal;
-void main() {
+{lit_out}void main() {{
     gl_Position = MVP * vec4(in_pos, 1.0);
 #ifdef LAYERED
 #ifdef INSTANCED
@@ -77,10 +82,11 @@ void main() {
     v_uv = in_uv;
     v_layer = in_layer;
     v_shade = in_shade;
-    v_pos = in_pos;
-    v_normal = in_normal;
-}
+{lit_set}}}
 """
+
+
+LIT_VERTEX_SHADER = vertex_shader(lit=True)
 
 LIT_FRAGMENT_SHADER = """
 uniform sampler2DArray tex;
