@@ -34,12 +34,12 @@ import shutil
 import sys
 import time
 import warnings
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import Any, TypeVar
 
 import h5py
 import numpy as np
@@ -53,6 +53,8 @@ SCHEMA_VERSION = 1
 DEMO_FIELDS = ("other", "reference", "u", "x_hat", "x_bar", "u_bar", "x", "timing_ms")
 SAMPLE_FIELDS = ("other", "reference", "u", "x_target", "source_step")
 COMPRESSIONS = ("lzf", "gzip", "none")
+
+T = TypeVar("T")
 
 __all__ = [
     "AugmentedSamples", "DatasetInfo", "DatasetWriter", "Demonstration", "GroupInfo",
@@ -242,30 +244,41 @@ def dataset_info(path: str | Path) -> DatasetInfo:
         )
 
 
+def _read_groups(path: Path, section: str, fields: Sequence[str], what: str,
+                 make: Callable[[dict[str, np.ndarray], np.ndarray | None, Any], T]) -> list[T]:
+    """Every group of ``section`` ("demos" or "samples"), in the order they were appended, each
+    as ``make(its arrays of fields, its image or None, its attrs)``."""
+    out = []
+    with open_checked(path) as f, guard(path, f"read its {what}"):
+        for _, g in sorted(f.get(section, {}).items()):
+            arrays = {k: read_array(path, g, k) for k in fields}
+            image = read_array(path, g, "image") if g.attrs["has_image"] else None
+            out.append(make(arrays, image, g.attrs))
+    return out
+
+
+def _demonstration(arrays: dict[str, np.ndarray], image: np.ndarray | None, attrs: Any
+                   ) -> Demonstration:
+    """One demos group's demonstration."""
+    return Demonstration(**arrays, seed=int(attrs["seed"]), domain=str(attrs["domain"]),
+                         image=image)
+
+
 def read_demonstrations(path: str | Path) -> list[Demonstration]:
     """All demonstrations of a file, in the order they were appended."""
-    path = Path(path)
-    out = []
-    with open_checked(path) as f, guard(path, "read its demonstrations"):
-        for _, g in sorted(f.get("demos", {}).items()):
-            arrays = {k: read_array(path, g, k) for k in DEMO_FIELDS}
-            image = read_array(path, g, "image") if g.attrs["has_image"] else None
-            out.append(Demonstration(**arrays, seed=int(g.attrs["seed"]),
-                                     domain=str(g.attrs["domain"]), image=image))
-    return out
+    return _read_groups(Path(path), "demos", DEMO_FIELDS, "demonstrations", _demonstration)
+
+
+def _samples(arrays: dict[str, np.ndarray], image: np.ndarray | None, attrs: Any
+             ) -> AugmentedSamples:
+    """One samples group's block (its ``seed`` attr -1: unknown)."""
+    seed = int(attrs["seed"])
+    return AugmentedSamples(**arrays, image=image, seed=None if seed < 0 else seed)
 
 
 def read_samples(path: str | Path) -> list[AugmentedSamples]:
     """All augmented sample blocks of a file, in the order they were appended."""
-    path = Path(path)
-    out = []
-    with open_checked(path) as f, guard(path, "read its samples"):
-        for _, g in sorted(f.get("samples", {}).items()):
-            arrays = {k: read_array(path, g, k) for k in SAMPLE_FIELDS}
-            image = read_array(path, g, "image") if g.attrs["has_image"] else None
-            seed = int(g.attrs["seed"])
-            out.append(AugmentedSamples(**arrays, image=image, seed=None if seed < 0 else seed))
-    return out
+    return _read_groups(Path(path), "samples", SAMPLE_FIELDS, "samples", _samples)
 
 
 class DatasetWriter:
@@ -377,15 +390,22 @@ class DatasetWriter:
         grp.create_dataset(name, data=arr, chunks=(rows, *arr.shape[1:]), fletcher32=True,
                            **opts)
 
+    def _add_group(self, section: str, fields: Sequence[str],
+                   record: Demonstration | AugmentedSamples) -> tuple[h5py.Group, int]:
+        """A new group of ``section`` holding ``record``'s arrays ``fields`` (and its image);
+        returns it and its index."""
+        grp, index = self._new_group(section)
+        for name in fields:
+            self._put(grp, name, getattr(record, name))
+        if record.image is not None:
+            self._put(grp, "image", record.image)
+        return grp, index
+
     def add_demonstration(self, demo: Demonstration) -> int:
         """Append a demonstration; returns its index among the file's demonstrations."""
         require(isinstance(demo, Demonstration), "dataset.demonstration",
                 f"expected a Demonstration, got {type(demo).__name__}")
-        grp, index = self._new_group("demos")
-        for name in DEMO_FIELDS:
-            self._put(grp, name, getattr(demo, name))
-        if demo.image is not None:
-            self._put(grp, "image", demo.image)
+        grp, index = self._add_group("demos", DEMO_FIELDS, demo)
         grp.attrs.update({"kind": "demo", "length": len(demo), "seed": demo.seed,
                           "domain": demo.domain, "has_image": demo.has_image,
                           "config": self._config})
@@ -404,11 +424,7 @@ class DatasetWriter:
         if demo is not None:
             require(0 <= demo < n_demos, "dataset.samples.demo",
                     f"demonstration {demo} is not in the file (it holds {n_demos})")
-        grp, index = self._new_group("samples")
-        for name in SAMPLE_FIELDS:
-            self._put(grp, name, getattr(samples, name))
-        if samples.image is not None:
-            self._put(grp, "image", samples.image)
+        grp, index = self._add_group("samples", SAMPLE_FIELDS, samples)
         grp.attrs.update({"kind": "samples", "length": len(samples),
                           "seed": -1 if samples.seed is None else samples.seed,
                           "demo": -1 if demo is None else int(demo),
