@@ -59,8 +59,7 @@ from tubeaug.experiments.replay import policy_runner
 from tubeaug.experiments.rounds import round_dir
 from tubeaug.io import read_json, write_json
 from tubeaug.learning.deployment.agents import PolicyAgent
-from tubeaug.machine import MachineInfo, available_cores
-from tubeaug.runner.backends import LocalBackend
+from tubeaug.machine import MachineInfo
 from tubeaug.runner.grid import (
     RECORD_FILE,
     Job,
@@ -443,6 +442,7 @@ class EnvelopeGrid(RecordFileGrid[EnvelopeTask]):
         resolved = {m: resolve_policy(p, f"policies.{m}") for m, p in cfg.policies.items()}
         self.cfg = dataclasses.replace(cfg, out=Path(cfg.out).resolve(), policies=resolved)
         self.out = self.cfg.out
+        self.workers = cfg.workers
         self.hashes = {m: file_sha256(p) for m, p in resolved.items()}
 
     def protocol(self) -> dict[str, Any]:
@@ -492,10 +492,6 @@ class EnvelopeGrid(RecordFileGrid[EnvelopeTask]):
         return (f"{result.method}, {result.family} {result.level:g}: success {rate:.2f} "
                 f"({lo:.2f}-{hi:.2f}), expert gap {result.metrics.expert_gap:.1f} %, "
                 f"{result.wall_time_s:.0f} s")
-
-    def backend(self, n_tasks: int) -> LocalBackend:
-        workers = self.cfg.workers if self.cfg.workers is not None else available_cores()
-        return LocalBackend(min(workers, max(1, n_tasks)))
 
 
 def run_envelope(cfg: EnvelopeConfig, say: Callable[[str], None] = print

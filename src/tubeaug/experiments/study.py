@@ -49,10 +49,9 @@ from tubeaug.experiments.tube_images import TubeImages, from_old_keys
 from tubeaug.io import read_json, to_jsonable, write_json
 from tubeaug.learning.imitation.methods import Method
 from tubeaug.learning.networks.policy import load_policy
-from tubeaug.machine import MachineInfo, available_cores
+from tubeaug.machine import MachineInfo
 from tubeaug.reconstruction.config import ReconstructionSetup
 from tubeaug.reconstruction.frames.folder import load_frame_renderer
-from tubeaug.runner.backends import LocalBackend
 from tubeaug.runner.grid import (
     RECORD_FILE,
     Job,
@@ -413,6 +412,7 @@ class StudyGrid(RecordFileGrid[StudyTask]):
     def __init__(self, cfg: StudyConfig) -> None:
         self.cfg = cfg
         self.out = Path(cfg.out)
+        self.workers = cfg.workers
         self.meshes: dict[int, str] = {}
 
     def protocol(self) -> dict[str, Any]:
@@ -475,10 +475,6 @@ class StudyGrid(RecordFileGrid[StudyTask]):
         return (f"{job.task.condition} seed {job.task.seed}: success noise "
                 f"{ev[Domain.NOISE].policy.success_rate:.2f}, wind "
                 f"{ev[Domain.NOISE_WIND].policy.success_rate:.2f}")
-
-    def backend(self, n_tasks: int) -> LocalBackend:
-        workers = self.cfg.workers if self.cfg.workers is not None else available_cores()
-        return LocalBackend(min(workers, max(1, n_tasks)))
 
 
 def run_study(cfg: StudyConfig, say: Callable[[str], None] = print) -> list[StudyRecord]:

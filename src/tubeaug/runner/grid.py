@@ -128,11 +128,13 @@ class GridDefinition(ABC, Generic[T]):
         kind: what it is called in messages ("sweep", "study").
         growable: dotted paths of protocol mappings that may gain keys on a rerun.
         out: the results folder.
+        workers: the processes of the default :meth:`backend` (None: all available cores).
     """
 
     kind: ClassVar[str] = "grid"
     growable: ClassVar[tuple[str, ...]] = ()
     out: Path
+    workers: int | None = None
 
     @abstractmethod
     def protocol(self) -> dict[str, Any]:
@@ -183,8 +185,10 @@ class GridDefinition(ABC, Generic[T]):
         (Path(self.out) / job.id / FAILURE_FILE).unlink(missing_ok=True)
 
     def backend(self, n_tasks: int) -> Backend:
-        """Where the jobs run (default: a local process pool of all cores)."""
-        return LocalBackend(min(available_cores(), max(1, n_tasks)))
+        """Where the jobs run (default: a local process pool of :attr:`workers` processes, at
+        most one per task)."""
+        workers = self.workers if self.workers is not None else available_cores()
+        return LocalBackend(min(workers, max(1, n_tasks)))
 
 
 class RecordFileGrid(GridDefinition[T]):
