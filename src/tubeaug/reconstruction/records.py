@@ -37,8 +37,22 @@ def check_pose_stack(poses: np.ndarray, n: int, field: str) -> None:
                                   "rigid transform (orthonormal rotation, last row [0, 0, 0, 1])")
 
 
+class ImageStack:
+    """What records of N grey images ``images`` (N, H, W) share: their count and size."""
+
+    images: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.images.shape[0])
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(width, height) [px]."""
+        return int(self.images.shape[2]), int(self.images.shape[1])
+
+
 @dataclass(frozen=True, eq=False)
-class FlightImages:
+class FlightImages(ImageStack):
     """Camera images taken along one demonstration, with the poses the vehicle believed it had.
 
     Attributes:
@@ -87,14 +101,6 @@ class FlightImages:
                     f"must be {n} finite times [s], got shape {t.shape}")
             require(bool(np.all(np.diff(t) > 0)), "timestamps", "must be strictly increasing")
             object.__setattr__(self, "timestamps", frozen_array(t, np.float64))
-
-    def __len__(self) -> int:
-        return int(self.images.shape[0])
-
-    @property
-    def size(self) -> tuple[int, int]:
-        """(width, height) [px]."""
-        return int(self.images.shape[2]), int(self.images.shape[1])
 
     def fingerprint(self) -> str:
         """A digest of the images, intrinsics and estimated poses (what the result depends on)."""

@@ -73,6 +73,7 @@ from tubeaug.reconstruction.frames.warp import (
     warp_pixels,
 )
 from tubeaug.reconstruction.raycast import raycasting_scene
+from tubeaug.reconstruction.records import ImageStack
 from tubeaug.vision.camera.pinhole import CameraConfig, invert_rigid
 from tubeaug.vision.render.base import StateRendering, ViewRenderer, check_poses
 from tubeaug.vision.render.renderer import Renderer
@@ -87,7 +88,7 @@ MAX_GREY = 254
 
 
 @dataclass(frozen=True, eq=False)
-class FrameSet:
+class FrameSet(ImageStack):
     """The demonstration's frames with the poses the reconstruction's texture was baked with.
 
     Attributes:
@@ -135,14 +136,6 @@ class FrameSet:
                 f"pose of frame {int(bad[0]) if len(bad) else -1} is not a rigid transform "
                 "(orthonormal rotation, last row [0, 0, 0, 1])")
         object.__setattr__(self, "poses", frozen_array(poses, np.float64))
-
-    def __len__(self) -> int:
-        return int(self.images.shape[0])
-
-    @property
-    def size(self) -> tuple[int, int]:
-        """(width, height) [px]."""
-        return int(self.images.shape[2]), int(self.images.shape[1])
 
 
 @dataclass(frozen=True)
