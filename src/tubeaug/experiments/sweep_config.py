@@ -9,9 +9,9 @@ from typing import Any
 from tubeaug.envs.task import TaskConfig
 from tubeaug.errors import require
 from tubeaug.experiments.rounds import RunConfig
-from tubeaug.io import to_jsonable
 from tubeaug.learning.imitation.methods import Method
 from tubeaug.machine import available_cores
+from tubeaug.runner.grid import protocol_of
 from tubeaug.vision.camera.pinhole import CameraConfig
 from tubeaug.vision.worlds.world import WorldConfig
 
@@ -137,9 +137,7 @@ class JobTask:
 
 def fingerprint(cfg: SweepConfig) -> dict[str, Any]:
     """The fields that decide a sweep's results (everything but :data:`EXECUTION_FIELDS`)."""
-    data: dict[str, Any] = to_jsonable(cfg)
-    for key in EXECUTION_FIELDS:
-        data.pop(key)
+    data = protocol_of(cfg, run_only=EXECUTION_FIELDS)
     for key in EXECUTION_TRAIN_FIELDS:
         data["run"]["train"].pop(key, None)
     for key in ("rounds", "demos_per_round", "tensorboard"):  # schedules; how it runs
