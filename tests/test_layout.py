@@ -3,7 +3,8 @@
 ``tubeaug.vision``: ``camera``, ``textures`` < ``worlds`` < ``render`` < ``sheets``.
 ``tubeaug.learning``: ``data`` < ``networks`` < ``training``, ``deployment`` < ``imitation``.
 ``tubeaug.reconstruction``: the image-based renderer ``frames`` takes only the ray-cast scene
-from the rest of the package, and the photogrammetry pipeline never imports ``frames``.
+and the input records (images and poses) from the rest of the package, and the photogrammetry
+pipeline never imports ``frames``.
 
 A sub-package may import itself and the ones of a lower level; its ``__init__`` holds only a
 docstring.
@@ -49,6 +50,10 @@ def allowed(package: str, me: str, target: str) -> bool:
     return other == me or order[other] < order[me]
 
 
+#: what the image-based renderer may take from the rest of tubeaug.reconstruction
+FRAMES_MAY_IMPORT = {"tubeaug.reconstruction.raycast", "tubeaug.reconstruction.records"}
+
+
 @pytest.mark.parametrize("package", sorted(ORDERS))
 def test_every_module_belongs_to_a_known_part(package: str) -> None:
     root = PACKAGE / package
@@ -89,7 +94,7 @@ def test_the_image_based_renderer_stands_apart_from_the_pipeline() -> None:
         inside = path.parent.name == "frames"
         for target in package_imports(path, "reconstruction"):
             in_frames = target in frames or target == "tubeaug.reconstruction.frames"
-            if inside and not in_frames and target != "tubeaug.reconstruction.raycast":
+            if inside and not in_frames and target not in FRAMES_MAY_IMPORT:
                 wrong.append(f"{path.relative_to(PACKAGE)} -> {target}")
             if not inside and in_frames:
                 wrong.append(f"{path.relative_to(PACKAGE)} -> {target}")
