@@ -2,6 +2,10 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 export OMP_NUM_THREADS ?= 1
+# pytest on one worker process per core (pytest-xdist; PYTEST_WORKERS=0: all in one process),
+# handed whole files, the slowest first (tests/conftest.py)
+PYTEST_WORKERS ?= auto
+XDIST := -n $(PYTEST_WORKERS) --dist loadfile --no-loadscope-reorder
 
 .PHONY: setup run test test-slow lint bench lock clean
 
@@ -14,12 +18,12 @@ run: setup
 test: setup
 	$(VENV)/bin/ruff check src tests
 	$(VENV)/bin/mypy
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q $(XDIST)
 
 # the slow tests (benchmark smoke runs, long closed loops, the two-node Ray cluster, ...);
 # exit status 5 (no test collected, e.g. every slow test deselected) is not a failure
 test-slow: setup
-	$(PY) -m pytest -q -m slow || [ $$? -eq 5 ]
+	$(PY) -m pytest -q -m slow $(XDIST) || [ $$? -eq 5 ]
 
 lint: setup
 	$(VENV)/bin/ruff check src tests
