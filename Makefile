@@ -16,7 +16,7 @@ run: setup
 	$(VENV)/bin/tubeaug learn --preset quick --out runs/learn
 
 test: setup
-	$(VENV)/bin/ruff check src tests
+	$(VENV)/bin/ruff check src tests examples
 	$(VENV)/bin/mypy
 	$(PY) -m pytest -q $(XDIST)
 
@@ -26,7 +26,7 @@ test-slow: setup
 	$(PY) -m pytest -q -m slow $(XDIST) || [ $$? -eq 5 ]
 
 lint: setup
-	$(VENV)/bin/ruff check src tests
+	$(VENV)/bin/ruff check src tests examples
 	$(VENV)/bin/mypy
 
 bench: setup
