@@ -12,15 +12,18 @@ import pytest
 from helpers import short
 
 from tubeaug.cli import main
-from tubeaug.configs import load_config, preset_names
+from tubeaug.configs import apply_overrides, load_config, preset_names
 from tubeaug.envs.task import build_task
 from tubeaug.errors import ConfigError
 from tubeaug.eval.evaluate import eval_seeds
 from tubeaug.experiments.envelope import (
     ENVELOPE_FILE,
+    FAMILIES,
     EnvelopeConfig,
     EnvelopeLevels,
     EnvelopeRecord,
+    level_overrides,
+    perturbed_flight,
     perturbed_task,
     run_envelope,
 )
@@ -61,6 +64,25 @@ def test_a_missing_policy_is_refused_before_work(tmp_path: Path) -> None:
         run_envelope(cfg, say=lambda _m: None)
     assert err.value.field == "policies.bc"
     assert not (tmp_path / "env").exists()
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_each_family_is_dotted_overrides_of_the_flight_config(family: str) -> None:
+    flight = TASK.flight
+    level = EnvelopeLevels().of(family)[-1]
+    overrides = level_overrides(flight, family, level)
+    perturbed, _scale = perturbed_flight(flight, family, level)
+    assert overrides and perturbed != flight
+    # apply_overrides checks every path against the fields before it builds: each is a real one
+    assert apply_overrides(flight, overrides, f"levels.{family}") == perturbed
+    for path, value in overrides.items():
+        node: object = perturbed
+        for part in path.split("."):
+            node = getattr(node, part)
+        assert node == (tuple(value) if isinstance(value, list) else value), path
+    with pytest.raises(ConfigError) as err:
+        apply_overrides(flight, {**overrides, "vehicle.nope": 1.0}, f"levels.{family}")
+    assert err.value.field == f"levels.{family}.vehicle.nope"
 
 
 def test_perturbations_reach_the_simulator_and_the_design_stays_nominal() -> None:

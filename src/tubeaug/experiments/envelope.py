@@ -10,7 +10,9 @@ perturbed by the level; the expert flies the same seeds on the same plant for th
 (:class:`EnvelopeRecord`) in the job's folder; the protocol is ``envelope.json``.
 
 The expert's design (its linear model, tau, W, V, the tightened constraints) is the nominal
-task's, always: only the simulated plant and its environment change. Families (a level L):
+task's, always: only the simulated plant and its environment change. A family maps a level to
+dotted overrides of the task's flight config (:func:`level_overrides`), laid over it by
+:func:`tubeaug.configs.apply_overrides` as a study condition's are. Families (a level L):
 
 - ``wind`` (noise+wind): every gust has magnitude exactly L m g (nominal re-draw period);
   L = 0: no wind force. W's bound is 0.25 m g.
@@ -50,6 +52,7 @@ from typing import Any
 import numpy as np
 
 from tubeaug.agent import Agent, Observation
+from tubeaug.configs import apply_overrides
 from tubeaug.envs.task import Task, TaskConfig, build_task
 from tubeaug.errors import ConfigError, require
 from tubeaug.eval.evaluate import ExpertBaseline, evaluate_policy
@@ -148,33 +151,44 @@ def check_level(flight: FlightConfig, family: str, level: float) -> None:
         raise ConfigError("families", f"unknown family {family!r}; valid: {', '.join(FAMILIES)}")
 
 
+def level_overrides(flight: FlightConfig, family: str, level: float) -> dict[str, Any]:
+    """The dotted overrides of ``flight`` (a :class:`FlightConfig`) that perturb its plant by
+    ``family`` at ``level``, e.g. ``{"vehicle.mass": m (1 + level), ...}`` for ``mass``
+    (relative families scale the nominal values; ``wind`` and ``wind_period`` set them).
+
+    Raises:
+        ConfigError: a level the model cannot fly (:func:`check_level`).
+    """
+    check_level(flight, family, level)
+    v = flight.vehicle
+    if family == "wind":
+        return {"wind.min_ratio": level, "wind.max_ratio": level}
+    if family == "wind_period":
+        return {"wind.period": level}
+    if family == "mass":
+        s = 1.0 + level
+        return {"vehicle.mass": v.mass * s, "vehicle.thrust_min_ratio": v.thrust_min_ratio / s,
+                "vehicle.thrust_max_ratio": v.thrust_max_ratio / s}
+    if family == "drag":
+        return {"vehicle.drag_linear": v.drag_linear * level,
+                "vehicle.drag_quadratic": v.drag_quadratic * level}
+    if family == "attitude_tau":
+        wn = flight.attitude.natural_frequency
+        return {"attitude.natural_frequency": [wn[0] / (1.0 + level), wn[1] / (1.0 + level),
+                                               wn[2]]}
+    return {"noise.three_sigma": [s * level for s in flight.noise.three_sigma]}
+
+
 def perturbed_flight(flight: FlightConfig, family: str, level: float
                      ) -> tuple[FlightConfig, float]:
-    """(the simulated plant of ``family`` at ``level``, the thrust map's scale m_model / m_true).
+    """(the simulated plant of ``family`` at ``level``, the thrust map's scale m_model / m_true):
+    :func:`level_overrides` laid over ``flight`` by :func:`tubeaug.configs.apply_overrides`.
 
     Only the plant and its environment change; the expert keeps its nominal design.
     """
-    check_level(flight, family, level)
-    rep = dataclasses.replace
-    v, w = flight.vehicle, flight.wind
-    if family == "wind":
-        return rep(flight, wind=rep(w, min_ratio=level, max_ratio=level)), 1.0
-    if family == "wind_period":
-        return rep(flight, wind=rep(w, period=level)), 1.0
-    if family == "mass":
-        s = 1.0 + level
-        vehicle = rep(v, mass=v.mass * s, thrust_min_ratio=v.thrust_min_ratio / s,
-                      thrust_max_ratio=v.thrust_max_ratio / s)
-        return rep(flight, vehicle=vehicle), 1.0 / s
-    if family == "drag":
-        return rep(flight, vehicle=rep(v, drag_linear=v.drag_linear * level,
-                                       drag_quadratic=v.drag_quadratic * level)), 1.0
-    if family == "attitude_tau":
-        wn = flight.attitude.natural_frequency
-        wn_new = (wn[0] / (1.0 + level), wn[1] / (1.0 + level), wn[2])
-        return rep(flight, attitude=rep(flight.attitude, natural_frequency=wn_new)), 1.0
-    sigma = tuple(s * level for s in flight.noise.three_sigma)
-    return rep(flight, noise=rep(flight.noise, three_sigma=sigma)), 1.0
+    overrides = level_overrides(flight, family, level)
+    scale = 1.0 / (1.0 + level) if family == "mass" else 1.0
+    return apply_overrides(flight, overrides, f"levels.{family}"), scale
 
 
 class ThrustCalibration:
