@@ -35,7 +35,7 @@ from tubeaug.vision.camera.latency import FrameDelay, delay_steps
 from tubeaug.vision.camera.lens import pinhole_matrix, vignetting_gain
 from tubeaug.vision.camera.model import CameraModel
 from tubeaug.vision.camera.pinhole import CameraConfig
-from tubeaug.vision.camera.sensor import jpeg_roundtrip, read_out
+from tubeaug.vision.camera.sensor import FrameReadOut, jpeg_roundtrip
 
 
 def _pixel_grid(width: int, height: int) -> np.ndarray:
@@ -91,22 +91,35 @@ class RealCamera:
             rays = lens.undistort_pixels(_pixel_grid(lens.width, lens.height))
             mx = (fr * rays[..., 0] + cx).astype(np.float32)
             my = (fr * rays[..., 1] + cy).astype(np.float32)
-            self.map1, self.map2 = cv2.convertMaps(mx, my, cv2.CV_16SC2)
+            # the 1/32-px fixed-point positions of CV_16SC2, stored back as float maps: the same
+            # bilinear result bit for bit, but remap's float-map path is ~3.5x faster
+            self.map1, self.map2 = cv2.convertMaps(*cv2.convertMaps(mx, my, cv2.CV_16SC2),
+                                                   cv2.CV_32FC1)
         self.rays = rays
         self.gain_map = (None if sensor.vignetting == 0 else
                          vignetting_gain(rays, sensor.vignetting).astype(np.float32))
 
-    def distort(self, radiance: np.ndarray) -> np.ndarray:
-        """Renders (B, Hr, Wr) float32 of the render camera on the sensor's grid (B, H, W)."""
+    def distort(self, radiance: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Renders (B, Hr, Wr) float32 of the render camera on the sensor's grid (B, H, W)
+        (into ``out`` if given), or one render (Hr, Wr) to (H, W)."""
         import cv2
 
         if self.map1 is None:
-            return radiance
+            if out is None:
+                return radiance
+            np.copyto(out, radiance)
+            return out
         lens = self.model.lens
-        out = np.empty((len(radiance), lens.height, lens.width), np.float32)
+        if radiance.ndim == 2:
+            if out is None:
+                out = np.empty((lens.height, lens.width), np.float32)
+            cv2.remap(radiance, self.map1, self.map2, cv2.INTER_LINEAR, dst=out,
+                      borderMode=cv2.BORDER_REPLICATE)
+            return out
+        if out is None:
+            out = np.empty((len(radiance), lens.height, lens.width), np.float32)
         for i, img in enumerate(radiance):
-            out[i] = cv2.remap(img, self.map1, self.map2, cv2.INTER_LINEAR,
-                               borderMode=cv2.BORDER_REPLICATE)
+            self.distort(img, out[i])
         return out
 
     def expose(self, renders: np.ndarray, rng: np.random.Generator | None,
@@ -124,6 +137,8 @@ class RealCamera:
         Returns:
             frames (B, H, W) uint8 and their mean linear signal (B,) (fraction of full scale).
         """
+        import cv2
+
         renders = np.asarray(renders)
         if renders.ndim == 3:
             renders = renders[:, None]
@@ -131,16 +146,42 @@ class RealCamera:
         require(renders.ndim == 4 and renders.shape[2:] == (cam.height, cam.width), "renders",
                 f"must have shape (B, S, {cam.height}, {cam.width}), got {renders.shape}")
         b, s = renders.shape[:2]
-        sensor = self.model.sensor
-        if s == 1:
-            radiance = renders[:, 0].astype(np.float32)
-        else:
-            radiance = renders.sum(axis=1, dtype=np.float32)
-            radiance *= np.float32(1.0 / s)
-        radiance = self.distort(radiance)
+        sensor, lens = self.model.sensor, self.model.lens
         t = np.full(b, sensor.exposure_s) if exposure_s is None else np.asarray(exposure_s)
         g = np.full(b, sensor.analog_gain) if gain is None else np.asarray(gain)
-        frames, mean = read_out(radiance, self.gain_map, sensor, t, g, rng, self.lut)
+        t = np.asarray(t, dtype=np.float64).reshape(b)
+        g = np.asarray(g, dtype=np.float64).reshape(b)
+        # frame by frame through one set of buffers (they stay in the cache)
+        readout = FrameReadOut(sensor, self.gain_map, self.lut, (lens.height, lens.width))
+        average = np.empty((cam.height, cam.width), np.float32)
+        on_grid = (average if self.map1 is None
+                   else np.empty((lens.height, lens.width), np.float32))
+        frames = np.empty((b, lens.height, lens.width), self.lut.dtype)
+        mean = np.empty(b)
+        total = (np.empty((cam.height, cam.width), np.uint16)
+                 if 1 < s <= 257 and renders.dtype == np.uint8 else None)
+        threads = cv2.getNumThreads()
+        # one thread: the remap reads the render this thread just converted, from its own cache
+        # (two threads: 1.5x slower per frame here)
+        cv2.setNumThreads(1)
+        try:
+            for i in range(b):
+                if s == 1:
+                    np.copyto(average, renders[i, 0])
+                else:  # the sub-frames' mean in linear radiance (sums of whole numbers: exact)
+                    if total is None:
+                        np.add.reduce(renders[i], axis=0, dtype=np.float32, out=average)
+                    else:  # integer adds, 2x faster than summing in float32
+                        np.add.reduce(renders[i], axis=0, dtype=np.uint16, out=total)
+                        np.copyto(average, total)
+                    average *= np.float32(1.0 / s)
+                if self.map1 is not None:
+                    self.distort(average, on_grid)
+                mean[i] = readout(on_grid, float(t[i]), float(g[i]), rng, frames[i])
+        finally:
+            cv2.setNumThreads(threads)
+        mean /= lens.height * lens.width  # as numpy.mean of the DN, then the full scale
+        mean /= sensor.dn_max
         if sensor.jpeg_quality is not None:
             frames = jpeg_roundtrip(frames, sensor.jpeg_quality)
         return frames, mean

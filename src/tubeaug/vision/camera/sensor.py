@@ -20,6 +20,10 @@ f is the response curve: y = x^(1 / response_gamma) (an encoding gamma; 1 linear
 ``response_table`` is given, the piecewise-linear curve through (i / (n - 1), table[i]). The
 response and the 8-bit conversion are one lookup table of 2^bits entries, built once.
 
+The normal draws come from :func:`standard_normal` (Box-Muller in float32 on the Generator's bit
+generator, one call per frame); :func:`read_out` works frame by frame on one set of buffers
+(:class:`FrameReadOut`), in place.
+
 Identity settings (:meth:`SensorConfig.ideal`): white_rate t_e = full_well, gain 1, 8 bits, no
 noise, dark current 0, linear response, no vignetting, no JPEG: grey = x bit for bit.
 
@@ -180,10 +184,122 @@ class SensorConfig:
         return np.rint(255.0 * y).astype(np.uint8)
 
 
+def standard_normal(rng: np.random.Generator, out: np.ndarray) -> None:
+    """Fill ``out`` (float32, any shape) with standard normal draws (Box-Muller in float32).
+
+    One ``random_raw`` call of ceil(n / 2) 64-bit words of ``rng``'s bit generator per fill, two
+    23-bit uniforms per word (the mantissa of a float in [1, 2)): z = sqrt(-2 ln u1)
+    (cos, sin)(2 pi u2), u1 in (0, 1], u2 in [0, 1). Normal up to float32 rounding, the tail cut
+    at |z| = sqrt(46 ln 2) = 5.65 (1.6e-8 of the draws would lie beyond); 4-5x faster than
+    numpy's float32 ziggurat.
+    """
+    require(out.dtype == np.float32 and out.flags.c_contiguous, "out",
+            "must be a C-contiguous float32 array")
+    flat = out.reshape(-1)
+    n = flat.size
+    h = (n + 1) // 2
+    bits = rng.bit_generator.random_raw(h).view(np.uint32)
+    np.right_shift(bits, np.uint32(9), out=bits)
+    np.bitwise_or(bits, np.uint32(0x3F800000), out=bits)
+    u = bits.view(np.float32)  # in [1, 2)
+    r, th = u[:h], u[h:]
+    np.subtract(np.float32(2.0), r, out=r)  # u1 in (0, 1]
+    np.log(r, out=r)
+    r *= np.float32(-2.0)
+    np.sqrt(r, out=r)
+    th -= np.float32(1.0)
+    th *= np.float32(2.0 * math.pi)
+    m = n - h
+    np.cos(th, out=flat[:h])
+    flat[:h] *= r
+    np.sin(th[:m], out=flat[h:])
+    flat[h:] *= r[:m]
+
+
+class FrameReadOut:
+    """Scratch buffers of one frame (H, W) and the read-out of a frame on them, in place."""
+
+    def __init__(self, sensor: SensorConfig, gain_map: np.ndarray | None, lut: np.ndarray,
+                 shape: tuple[int, int]) -> None:
+        self.sensor, self.gain_map, self.lut = sensor, gain_map, lut
+        self.noisy = sensor.shot_noise != "none" or sensor.read_noise_e > 0
+        self.mu = np.empty(shape, np.float32)
+        self.sd = np.empty(shape, np.float32) if self.noisy else self.mu
+        self.z = np.empty(shape, np.float32) if self.noisy else self.mu
+        self.dn = np.empty(shape, np.uint16)
+        # a linear 8-bit response is rint(DN 255 / dn_max): in float32 where that equals the table
+        # for every code (3 passes instead of a 2-byte gather)
+        self._to_grey: np.float32 | None = None
+        if lut.dtype == np.uint8:
+            c = np.float32(255.0 / sensor.dn_max)
+            codes = np.arange(sensor.dn_max + 1, dtype=np.float32)
+            if np.array_equal(np.rint(codes * c).astype(np.uint8), lut):
+                self._to_grey = c
+
+    def __call__(self, radiance: np.ndarray, exposure_s: float, gain: float,
+                 rng: np.random.Generator | None, out: np.ndarray) -> float:
+        """One frame: ``radiance`` (H, W) float32 to ``out`` (H, W) grey; returns the sum of DN.
+
+        Electrons in float32 in the order of the formula, then DN.
+        """
+        import cv2
+
+        s = self.sensor
+        k = np.float32(s.system_gain(gain))
+        mu = self.mu
+        np.multiply(radiance, np.float32(exposure_s * s.white_rate_e_per_s / 255.0), out=mu)
+        if self.gain_map is not None:
+            mu *= self.gain_map
+        dark = s.dark_current_e_per_s * exposure_s
+        if dark:
+            mu += np.float32(dark)
+        e = mu
+        if self.noisy:
+            assert rng is not None
+            sd, z = self.sd, self.z
+            if s.shot_noise == "poisson":
+                np.copyto(sd, rng.poisson(mu), casting="unsafe")
+                e = sd
+                if s.read_noise_e > 0:
+                    standard_normal(rng, z)
+                    z *= np.float32(s.read_noise_e)
+                    e += z
+            else:
+                var = np.float32(s.read_noise_e ** 2)
+                standard_normal(rng, z)
+                if s.shot_noise == "gaussian":  # sd = sqrt(max(mu_e, 0) + read^2)
+                    cv2.max(mu, 0.0, sd)  # cv2's max and sqrt: numpy's values, 2-5x faster
+                    sd += var
+                    cv2.sqrt(sd, sd)
+                    z *= sd
+                else:
+                    z *= np.sqrt(var)
+                e += z
+        e *= k
+        # DN = clip(rint(K min(e, fw)), 0, dn_max) = clip(rint(K e), 0, min(rint(K fw), dn_max))
+        # (K > 0: min and rint commute with the product, each rounded in float32)
+        top = min(float(np.rint(np.float32(s.full_well_e) * k)), float(s.dn_max))
+        np.rint(e, out=e)
+        np.clip(e, 0, top, out=e)
+        total = float(cv2.sumElems(e)[0])  # whole numbers summed in float64: exact
+        if self._to_grey is not None:
+            e *= self._to_grey
+            np.rint(e, out=e)
+            np.copyto(out, e, casting="unsafe")
+        else:
+            np.copyto(self.dn, e, casting="unsafe")
+            np.take(self.lut, self.dn, out=out, mode="clip")  # in range: clipped above
+        return total
+
+
 def read_out(radiance: np.ndarray, gain_map: np.ndarray | None, sensor: SensorConfig,
              exposure_s: np.ndarray, gain: np.ndarray, rng: np.random.Generator | None,
              lut: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Sensor frames from relative radiance, the formula of the module docstring.
+
+    Frame by frame, in place on one frame's scratch buffers (they stay in the cache), in DN
+    units: mu = K mu_e, noise sd = sqrt(K mu + K^2 read^2) (Gaussian), one uniform draw per
+    frame for its normals (:func:`standard_normal`).
 
     Args:
         radiance: (B, H, W) float32 grey levels in [0, 255] on the sensor's pixel grid.
@@ -195,43 +311,19 @@ def read_out(radiance: np.ndarray, gain_map: np.ndarray | None, sensor: SensorCo
         lut: :meth:`SensorConfig.response_lut`.
 
     Returns:
-        frames (B, H, W) uint8 and the mean linear signal (B,) as a fraction of full scale
-        (what auto-exposure measures).
+        frames (B, H, W) of ``lut``'s dtype and the mean linear signal (B,) as a fraction of
+        full scale (what auto-exposure measures).
     """
-    b = radiance.shape[0]
-    exposure_s = np.asarray(exposure_s, dtype=np.float64).reshape(b)
-    k = sensor.system_gain(gain).reshape(b)
-    scale = (exposure_s * sensor.white_rate_e_per_s / 255.0).astype(np.float32)
-    mu = radiance * scale[:, None, None]
-    if gain_map is not None:
-        mu *= gain_map
-    dark = sensor.dark_current_e_per_s * exposure_s
-    if np.any(dark):
-        mu += dark.astype(np.float32)[:, None, None]
-    if sensor.shot_noise != "none" or sensor.read_noise_e > 0:
-        assert rng is not None
-        if sensor.shot_noise == "poisson":
-            e = rng.poisson(mu).astype(np.float32)
-            if sensor.read_noise_e > 0:
-                e += rng.standard_normal(mu.shape, dtype=np.float32) * np.float32(
-                    sensor.read_noise_e)
-        else:
-            var = np.float32(sensor.read_noise_e ** 2)
-            if sensor.shot_noise == "gaussian":
-                sd = np.sqrt(np.maximum(mu, 0) + var)
-            else:
-                sd = np.full_like(mu, np.sqrt(var))
-            e = (mu + sd * rng.standard_normal(mu.shape, dtype=np.float32)).astype(np.float32)
-    else:
-        e = mu
-    np.minimum(e, np.float32(sensor.full_well_e), out=e)
-    e *= k.astype(np.float32)[:, None, None]
-    np.rint(e, out=e)
-    np.clip(e, 0, sensor.dn_max, out=e)
-    dn = e.astype(np.uint16)
-    frames = lut[dn]
-    mean = dn.reshape(b, -1).mean(axis=1) / sensor.dn_max
-    return frames, mean
+    b, h, w = radiance.shape
+    t = np.asarray(exposure_s, dtype=np.float64).reshape(b)
+    g = np.asarray(gain, dtype=np.float64).reshape(b)
+    frames = np.empty((b, h, w), lut.dtype)
+    mean = np.empty(b)
+    frame = FrameReadOut(sensor, gain_map, lut, (h, w))
+    for i in range(b):
+        mean[i] = frame(radiance[i], float(t[i]), float(g[i]), rng, frames[i])
+    mean /= h * w
+    return frames, mean / sensor.dn_max
 
 
 def jpeg_roundtrip(frames: np.ndarray, quality: int) -> np.ndarray:
