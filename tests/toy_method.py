@@ -25,7 +25,6 @@ class WindReplay(Robustifier):
 
     kind: ClassVar[str] = "toy"
     example: ClassVar[str] = "toy"
-    label: ClassVar[str] = "wind replay"
     collection_domain: ClassVar[Domain] = Domain.NOISE_WIND
     uses_images: ClassVar[bool] = False
     augments: ClassVar[bool] = True

@@ -34,7 +34,6 @@ class Robustifier:
     Attributes:
         kind: what it is, one word ("vsa"); unique among the registered robustifiers.
         example: a valid name part ("vsa-100"), for error messages and the round-trip test.
-        label: a short label for reports ("VSA").
         collection_domain: where demonstrations are collected (the source domain by default).
         uses_images: whether the policy flies from camera images (else from the state
             estimate of the expert's observer).
@@ -50,7 +49,6 @@ class Robustifier:
 
     kind: ClassVar[str] = "none"
     example: ClassVar[str] = ""
-    label: ClassVar[str] = "none"
     collection_domain: ClassVar[Domain] = Domain.NOISE
     uses_images: ClassVar[bool] = True
     augments: ClassVar[bool] = False
@@ -102,7 +100,6 @@ class DomainRandomisation(Robustifier):
 
     kind: ClassVar[str] = "dr"
     example: ClassVar[str] = "dr"
-    label: ClassVar[str] = "DR"
     collection_domain: ClassVar[Domain] = Domain.DR
     needs_randomisable_simulator: ClassVar[bool] = True
 
@@ -113,7 +110,6 @@ class StateInput(Robustifier):
 
     kind: ClassVar[str] = "state"
     example: ClassVar[str] = "state"
-    label: ClassVar[str] = "state input"
     uses_images: ClassVar[bool] = False
 
 
@@ -129,7 +125,6 @@ class TubeAugmentation(Robustifier):
     s: int
     kind: ClassVar[str] = "sa"
     example: ClassVar[str] = "sa-50"
-    label: ClassVar[str] = "SA"
     uses_images: ClassVar[bool] = False
     augments: ClassVar[bool] = True
     incremental: ClassVar[bool] = True
@@ -162,6 +157,5 @@ class VisualTubeAugmentation(TubeAugmentation):
 
     kind: ClassVar[str] = "vsa"
     example: ClassVar[str] = "vsa-100"
-    label: ClassVar[str] = "VSA"
     uses_images: ClassVar[bool] = True
     showcase_rank: ClassVar[int] = 0
