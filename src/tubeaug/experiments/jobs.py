@@ -125,13 +125,13 @@ def run_job(task: JobTask) -> JobOutput:
     job_dir = cfg.job_dir(task.method, task.seed)
     job_dir.mkdir(parents=True, exist_ok=True)
     try:
-        spec = Method.parse(task.method)
+        parsed = Method.parse(task.method)
         render = augment = None
-        if spec.uses_images:
+        if parsed.uses_images:
             render = _SHARED.renderer(cfg.world, cfg.camera).render_states
             if cfg.augment_world is not None:
                 augment = _SHARED.renderer(cfg.augment_world, cfg.camera).render_states
-        records = run_method(spec, task.seed, _SHARED.task(cfg), job_run_config(cfg, task.method),
+        records = run_method(parsed, task.seed, _SHARED.task(cfg), job_run_config(cfg, task.method),
                              job_dir, _SHARED.baseline(cfg), render,
                              log=lambda msg: print(msg, flush=True), augment_render=augment)
         trajectory = (round_dir(job_dir, len(records) - 1) / PAIR_FILE).read_bytes()

@@ -250,16 +250,16 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
     rounds: dict[str, RoundRecord] = {}
     try:
         for name in cfg.methods:
-            spec = Method.parse(name)
-            rounds[spec.name] = run_method(
-                spec, cfg.seed, task, run_cfg, out / spec.name, baseline,
+            parsed = Method.parse(name)
+            rounds[parsed.name] = run_method(
+                parsed, cfg.seed, task, run_cfg, out / parsed.name, baseline,
                 renderer.render_states, log=log,
                 augment_render=augment.render_states if augment is not None else None)[-1]
         first = next(iter(rounds))
         if augment is not None and cfg.compare_true_room:
-            spec = Method.parse(first)
+            parsed = Method.parse(first)
             rounds[f"{first}, true room"] = run_method(
-                spec, cfg.seed, task, run_cfg, out / f"{first}-true-room", baseline,
+                parsed, cfg.seed, task, run_cfg, out / f"{first}-true-room", baseline,
                 renderer.render_states, log=log)[-1]
         final_dir = round_dir(out / first, cfg.run.rounds - 1)
         shutil.copyfile(final_dir / "train" / "policy.pt", out / "policy.pt")

@@ -73,8 +73,8 @@ AUGMENT_SOURCES = ("true", "reconstruction", "degraded")
 
 
 def _require_augmented_visuomotor(method: str, where: str) -> None:
-    spec = Method.parse(method)
-    require(spec.uses_images and spec.augments, where,
+    parsed = Method.parse(method)
+    require(parsed.uses_images and parsed.augments, where,
             f"must be a tube-augmented visuomotor method (vsa-S+...), got {method!r}")
 
 
@@ -356,7 +356,7 @@ def run_study_task(task: StudyTask) -> StudyRecord:
     baseline = ExpertBaseline(tsk, cfg.run.eval_episodes)
     source = cfg.condition(c.trained_as) if c.trained_as is not None else c
     settings = cfg.settings(source)
-    spec = Method.parse(settings.method)
+    parsed = Method.parse(settings.method)
     deploy_world, augment_world = _worlds(cfg, source, task.reconstruction)
     run_dir = Path(cfg.out) / source.slug / f"seed_{task.seed}"
     with Renderer(deploy_world, cfg.camera) as deploy:
@@ -366,7 +366,7 @@ def run_study_task(task: StudyTask) -> StudyRecord:
             augment = _augment_renderer(cfg, c, augment_world, task.reconstruction)
             try:
                 training = run_method(
-                    spec, task.seed, tsk, run, run_dir, baseline, deploy.render_states,
+                    parsed, task.seed, tsk, run, run_dir, baseline, deploy.render_states,
                     log=lambda msg: print(msg, flush=True),
                     augment_render=None if augment is None else augment.render_states)[-1]
             finally:
@@ -377,7 +377,7 @@ def run_study_task(task: StudyTask) -> StudyRecord:
         else:
             assert c.deploy_camera is not None
             final = round_dir(run_dir, cfg.run.rounds - 1)
-            factory = make_agent_factory(spec, load_policy(final / "train" / "policy.pt"), tsk,
+            factory = make_agent_factory(parsed, load_policy(final / "train" / "policy.pt"), tsk,
                                          final / "policy.onnx")
             render = photometric_source(deploy.render_states, c.deploy_camera)
             evaluation = evaluate_policy(tsk, factory, baseline, render).metrics
