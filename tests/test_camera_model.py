@@ -18,7 +18,7 @@ from tubeaug.vision.camera.formation import (
     constant_velocity_states,
     subframe_offsets,
 )
-from tubeaug.vision.camera.latency import FrameDelay, delay_steps
+from tubeaug.vision.camera.latency import FrameDelay, delay_steps, latency_remainder
 from tubeaug.vision.camera.lens import Lens
 from tubeaug.vision.camera.model import CameraModel, load_camera, save_camera
 from tubeaug.vision.camera.pinhole import CameraConfig
@@ -123,7 +123,7 @@ def test_identity_camera_reproduces_the_render_bit_for_bit() -> None:
     renders = np.random.default_rng(0).integers(0, 256, (7, 1, 48, 64), dtype=np.uint8)
     frames, _ = cam.expose(renders, None)
     assert frames.dtype == np.uint8 and np.array_equal(frames, renders[:, 0])
-    episodes = CameraEpisodes(cam, 7, 0.1, seed=0)
+    episodes = CameraEpisodes(cam, range(7), 0.1)
     assert np.array_equal(episodes.capture(renders), renders[:, 0])
 
 
@@ -232,10 +232,14 @@ def test_same_seed_same_frames() -> None:
     cam = RealCamera(CameraModel())
     rc = cam.render_camera
     renders = np.stack([texture(rc.height, rc.width, s) for s in range(3)])[:, None]
-    a = CameraEpisodes(cam, 3, 0.1, seed=5).capture(renders)
-    b = CameraEpisodes(cam, 3, 0.1, seed=5).capture(renders)
-    c = CameraEpisodes(cam, 3, 0.1, seed=6).capture(renders)
-    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    a = CameraEpisodes(cam, [5, 6, 7], 0.1).capture(renders)
+    b = CameraEpisodes(cam, [5, 6, 7], 0.1).capture(renders)
+    c = CameraEpisodes(cam, [8, 6, 7], 0.1).capture(renders)
+    assert np.array_equal(a, b) and not np.array_equal(a[0], c[0])
+    # an episode's frames depend on its own seed only, not on the episodes beside it
+    assert np.array_equal(a[1:], c[1:])
+    alone = CameraEpisodes(cam, [6], 0.1).capture(renders[1:2])
+    assert np.array_equal(alone[0], a[1])
 
 
 # -- auto-exposure and latency -------------------------------------------------------------------
@@ -248,7 +252,7 @@ def test_auto_exposure_converges_with_its_time_constant() -> None:
     cam = RealCamera(dataclasses.replace(CameraModel(), sensor=sensor))
     rc = cam.render_camera
     dt = 0.05
-    episodes = CameraEpisodes(cam, 1, dt, seed=0)
+    episodes = CameraEpisodes(cam, [0], dt)
     renders = np.full((1, 1, rc.height, rc.width), 128, np.uint8)
     errors = []
     for _ in range(60):
@@ -271,11 +275,35 @@ def test_auto_exposure_limits_then_gain() -> None:
 
 def test_latency_fifo_delays_by_whole_steps() -> None:
     assert delay_steps(0.03, 0.1) == 0 and delay_steps(0.1, 0.1) == 1
-    assert delay_steps(0.25, 0.1) == 2
+    assert delay_steps(0.25, 0.1) == 2 and delay_steps(0.3, 0.1) == 3
+    assert latency_remainder(0.25, 0.1) == pytest.approx(0.05)
+    assert latency_remainder(0.3, 0.1) == 0.0 and latency_remainder(0.03, 0.1) == 0.03
     fifo = FrameDelay(2)
     frames = [np.full((1, 2, 2), i, np.uint8) for i in range(5)]
     out = [int(fifo.push(f)[0, 0, 0]) for f in frames]
     assert out == [0, 0, 0, 1, 2]
+
+
+def test_latency_fifo_keeps_one_stream_per_episode() -> None:
+    fifo = FrameDelay(1, n=3)
+    f = [np.full((3, 1, 1), 10 * i, np.uint8) + np.arange(3, dtype=np.uint8)[:, None, None]
+         for i in range(4)]
+    assert fifo.push(f[0])[:, 0, 0].tolist() == [0, 1, 2]  # first frames stand in
+    assert fifo.push(f[1])[:, 0, 0].tolist() == [0, 1, 2]
+    # episode 1 has ended: rows 0 and 2 fly on, each with its own past
+    assert fifo.push(f[2][[0, 2]], np.array([0, 2]))[:, 0, 0].tolist() == [10, 12]
+    assert fifo.push(f[3][[0, 2]], np.array([0, 2]))[:, 0, 0].tolist() == [20, 22]
+
+
+def test_exposure_offsets_include_the_latency_below_a_step() -> None:
+    sensor = dataclasses.replace(SensorConfig(), latency_s=0.13, exposure_s=0.004)
+    cam = RealCamera(dataclasses.replace(CameraModel(), sensor=sensor))
+    eps = CameraEpisodes(cam, [0, 1], 0.1)
+    assert eps.delay.steps == 1
+    np.testing.assert_allclose(eps.time_offsets(2), [[-0.031, -0.029]] * 2, atol=1e-12)
+    still = CameraEpisodes(cam, [0], 0.1, latency=False)
+    assert still.delay.steps == 0
+    np.testing.assert_allclose(still.time_offsets(2), [[-0.001, 0.001]], atol=1e-12)
 
 
 # -- the camera file -----------------------------------------------------------------------------

@@ -1,6 +1,6 @@
 """The layout of the split packages: sub-packages in one order, no re-exports, one ImageSource.
 
-``tubeaug.vision``: ``camera``, ``textures`` < ``worlds`` < ``render`` < ``sheets``.
+``tubeaug.vision``: ``camera``, ``textures`` < ``worlds`` < ``render`` < ``onboard``, ``sheets``.
 ``tubeaug.learning``: ``data`` < ``networks`` < ``training``, ``deployment`` < ``imitation``.
 ``tubeaug.reconstruction``: the image-based renderer ``frames`` takes only the ray-cast scene
 and the input records (images and poses) from the rest of the package, and the photogrammetry
@@ -21,7 +21,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "tubeaug"
 #: package -> level of each of its parts; an import must not go to the same level or higher
 #: in another part.
 ORDERS: dict[str, dict[str, int]] = {
-    "vision": {"camera": 0, "textures": 0, "worlds": 1, "render": 2, "sheets": 3},
+    "vision": {"camera": 0, "textures": 0, "worlds": 1, "render": 2, "onboard": 3,
+               "sheets": 3},
     "learning": {"data": 0, "networks": 1, "training": 2, "deployment": 2, "imitation": 3},
 }
 

@@ -44,7 +44,8 @@ def test_a_policy_flies_shadowed_by_the_expert(tmp_path: Path) -> None:
                     tmp_path / "run").policy
     onnx = export_onnx(trained, tmp_path / "p.onnx")
     with Renderer() as renderer:
-        path, episode = replay(task, renderer, tmp_path / "p.mp4", "noise", 1_000_000, onnx)
+        path, episode = replay(task, renderer.render_states, tmp_path / "p.mp4", "noise",
+                               1_000_000, onnx)
     frames = _decode(path)
     assert len(frames) == episode.n_steps + 1 + 10
 

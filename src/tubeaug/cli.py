@@ -418,7 +418,7 @@ def replay_cmd(
 
     task = build_task(task_config(trajectory))
     with Renderer(WorldConfig(source=world)) as renderer:
-        path, episode = replay(task, renderer, out, domain, seed, policy)
+        path, episode = replay(task, renderer.render_states, out, domain, seed, policy)
     print(f"wrote {path} ({episode.n_steps} steps, {episode.outcome.name})")
 
 

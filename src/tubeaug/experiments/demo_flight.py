@@ -33,10 +33,13 @@ from tubeaug.reconstruction.pipeline import reconstruct
 from tubeaug.reconstruction.records import EvaluationInputs, FlightImages
 from tubeaug.reconstruction.report import ReconstructionReport
 from tubeaug.vision.camera.pinhole import CameraConfig, camera_poses
+from tubeaug.vision.camera.rectify import Undistortion
+from tubeaug.vision.onboard.camera import CameraSession
+from tubeaug.vision.onboard.config import CameraModelConfig
 from tubeaug.vision.render.renderer import Renderer
 from tubeaug.vision.worlds.coverage import require_flight_area_coverage
 from tubeaug.vision.worlds.loader import build_world
-from tubeaug.vision.worlds.world import WorldConfig
+from tubeaug.vision.worlds.world import World, WorldConfig
 
 
 @dataclass(frozen=True)
@@ -53,6 +56,12 @@ class DemoConfig:
         world: the true world the images are rendered from.
         policy_camera: the policy's camera (footprint and photometric views of the report).
         imaging: the reconstruction camera and the report's tube views.
+        camera_model: the vehicle's camera. A real camera (a file) takes the reconstruction's
+            images itself: its frames at the imaged steps (every ``imaging.every`` steps, its
+            auto-exposure and noise running as in flight), flat-fielded and undistorted with
+            OpenCV (:class:`~tubeaug.vision.camera.rectify.Undistortion`); ``imaging``'s
+            width, height and field of view are then unused. The ideal camera (no file) keeps
+            the separate ideal reconstruction camera of ``imaging`` (earlier results).
     """
 
     task: TaskConfig = field(default_factory=TaskConfig)
@@ -62,6 +71,7 @@ class DemoConfig:
     world: WorldConfig = field(default_factory=WorldConfig)
     policy_camera: CameraConfig = field(default_factory=CameraConfig)
     imaging: Imaging = field(default_factory=Imaging)
+    camera_model: CameraModelConfig = field(default_factory=CameraModelConfig)
 
     def __post_init__(self) -> None:
         require(self.steps is None or self.steps >= 2, "demo.steps",
@@ -149,10 +159,14 @@ def demonstration_images(cfg: DemoConfig | None = None, demo: DemoStates | None 
     if not cfg.world.is_default:  # a misplaced mesh: refused before the flight and the SfM
         require_flight_area_coverage(world)
     demo = demo if demo is not None else fly_demonstration(cfg)
-    cam = cfg.camera()
-    with Renderer(world, cam, max_batch=64) as r:
-        images = r.render_states(demo.x)
-    flight = FlightImages(images=images, intrinsics=cam.intrinsics,
+    if cfg.camera_model.ideal:
+        cam = cfg.camera()
+        with Renderer(world, cam, max_batch=64) as r:
+            images = r.render_states(demo.x)
+        intrinsics = cam.intrinsics
+    else:
+        images, intrinsics, cam = _onboard_frames(cfg, world, demo)
+    flight = FlightImages(images=images, intrinsics=intrinsics,
                           poses_estimated=camera_poses(demo.x_est, cam),
                           poses_true=camera_poses(demo.x, cam), timestamps=demo.times)
     evaluation = EvaluationInputs(reference=demo.reference,
@@ -160,6 +174,25 @@ def demonstration_images(cfg: DemoConfig | None = None, demo: DemoStates | None 
                                   policy_camera=cfg.policy_camera, true_world=world,
                                   tube_samples=cfg.imaging.tube_samples, seed=cfg.seed)
     return flight, evaluation
+
+
+def _onboard_frames(cfg: DemoConfig, world: World, demo: DemoStates
+                    ) -> tuple[np.ndarray, np.ndarray, CameraConfig]:
+    """The vehicle camera's own frames of the demonstration, undistorted: images (T, H, W),
+    their pinhole intrinsics and a camera of the vehicle's mounting for the poses."""
+    model = cfg.camera_model.load()
+    period = build_task(cfg.task).flight.dt * cfg.imaging.every
+    with CameraSession(world, cfg.camera_model, cfg.policy_camera, period) as session:
+        assert session.onboard is not None
+        raw = session.onboard.film(demo.x, cfg.seed)
+        real = session.onboard.real
+    undistort = Undistortion(model.lens, real.gain_map, real.lut)
+    images = undistort(raw)
+    k = undistort.K
+    fov = math.degrees(2 * math.atan(0.5 * model.lens.width / k[0, 0]))
+    mount = CameraConfig(fov, model.lens.width, model.lens.height, model.near, model.far,
+                         model.T_BC)
+    return images, k, mount
 
 
 def reconstruct_demonstration(setup: ReconstructionSetup, demo: DemoConfig, out_dir: Path,

@@ -44,6 +44,8 @@ from tubeaug.runner.manifest import claim_folder
 from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS, Domain
 from tubeaug.tables import markdown_table
 from tubeaug.vision.camera.pinhole import CameraConfig
+from tubeaug.vision.onboard.camera import CameraSession
+from tubeaug.vision.onboard.config import CameraModelConfig
 from tubeaug.vision.render.base import ViewRenderer
 from tubeaug.vision.render.pool import RendererPool
 from tubeaug.vision.render.renderer import Renderer
@@ -65,7 +67,12 @@ class LearnConfig:
         run: rounds, demonstrations, evaluation episodes, training and architecture.
         task: the task (reference, environment, expert).
         world: the world the camera sees (default: the procedural room).
-        camera: the onboard camera.
+        camera: the policy's camera: the pinhole view its images are (of the vehicle's
+            camera's frames, with ``camera_model``).
+        camera_model: the camera the vehicle carries (:mod:`tubeaug.vision.onboard.config`):
+            none (the policy's ideal pinhole, earlier results) or a real camera's file, whose
+            frames the demonstrations record, the reconstruction runs on and every evaluation
+            flies through; the policy sees their undistorted crop.
         render_workers: renderer processes (1: render in this process).
         video: write ``replay_wind.mp4``, the job's policy on the first noise+wind evaluation
             episode (camera, top view, the expert's shadow plan and tube).
@@ -89,6 +96,7 @@ class LearnConfig:
     task: TaskConfig = field(default_factory=TaskConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
+    camera_model: CameraModelConfig = field(default_factory=CameraModelConfig)
     render_workers: int = 1
     video: bool = True
     tube_images: TubeImages = field(default_factory=TubeImages)
@@ -237,11 +245,13 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
         require_augmentation_coverage(augment_world, task.windows, cfg.camera)
     if images.from_reconstruction:
         demo = DemoConfig(task=cfg.task, domain=Domain.NOISE, world=cfg.world,
-                          policy_camera=cfg.camera,
+                          policy_camera=cfg.camera, camera_model=cfg.camera_model,
                           seed=collection_seeds(cfg.seed, 0, cfg.run.demos_per_round)[0])
         report = reconstruct_demonstration(cfg.reconstruct, demo, out / "reconstruction")
         augment_world = images.augment_world(cfg.world, report.mesh)
-    renderer = _renderer(cfg.world, cfg)
+    session = CameraSession(cfg.world, cfg.camera_model, cfg.camera, task.flight.dt,
+                            cfg.render_workers)
+    seen = session.source
     augment: ViewRenderer | None = None
     if images.views == "frames":
         augment = load_frame_renderer(out / "reconstruction", cfg.camera)
@@ -252,25 +262,24 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
         for name in cfg.methods:
             parsed = Method.parse(name)
             rounds[parsed.name] = run_method(
-                parsed, cfg.seed, task, run_cfg, out / parsed.name, baseline,
-                renderer.render_states, log=log,
+                parsed, cfg.seed, task, run_cfg, out / parsed.name, baseline, seen, log=log,
                 augment_render=augment.render_states if augment is not None else None)[-1]
         first = next(iter(rounds))
         if augment is not None and cfg.compare_true_room:
             parsed = Method.parse(first)
             rounds[f"{first}, true room"] = run_method(
-                parsed, cfg.seed, task, run_cfg, out / f"{first}-true-room", baseline,
-                renderer.render_states, log=log)[-1]
+                parsed, cfg.seed, task, run_cfg, out / f"{first}-true-room", baseline, seen,
+                log=log)[-1]
         final_dir = round_dir(out / first, cfg.run.rounds - 1)
         shutil.copyfile(final_dir / "train" / "policy.pt", out / "policy.pt")
         shutil.copyfile(final_dir / "policy.onnx", out / "policy.onnx")
         pair = EpisodePair.load(final_dir / PAIR_FILE)
         pair.plot(out / "trajectory_wind", first)
         if cfg.video:
-            replay(task, renderer, out / "replay_wind.mp4", Domain.NOISE_WIND, pair.seed,
+            replay(task, seen, out / "replay_wind.mp4", Domain.NOISE_WIND, pair.seed,
                    out / "policy.onnx", title=f"{first} policy, noise+wind, seed {pair.seed}")
     finally:
-        renderer.close()
+        session.close()
         if augment is not None:
             augment.close()
     result = LearnResult(cfg.preset, first, rounds, time.perf_counter() - t_start,

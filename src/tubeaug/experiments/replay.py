@@ -10,6 +10,9 @@ shows the tube the MPC would keep around the policy's flight.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from tubeaug.agent import Agent
 from tubeaug.envs.task import Task
@@ -21,7 +24,7 @@ from tubeaug.learning.deployment.inference import OnnxPolicy, PolicyRunner, Torc
 from tubeaug.learning.networks.policy import load_policy
 from tubeaug.sim.disturbances import Domain
 from tubeaug.sim.loop import EpisodeResult
-from tubeaug.vision.render.base import ViewRenderer
+from tubeaug.vision.camera.pinhole import EpisodeImages, ImageSource
 
 
 def policy_runner(path: Path) -> PolicyRunner:
@@ -33,14 +36,16 @@ def policy_runner(path: Path) -> PolicyRunner:
     return TorchPolicy(load_policy(path))
 
 
-def replay(task: Task, renderer: ViewRenderer, out: Path, domain: str = "noise+wind",
+def replay(task: Task, render: ImageSource, out: Path, domain: str = "noise+wind",
            seed: int = 1_000_000, policy: Path | None = None, title: str | None = None
            ) -> tuple[Path, EpisodeResult]:
     """Fly one episode (the expert, or ``policy`` shadowed by the expert) and write its video.
 
     Args:
         task: the task.
-        renderer: the camera's renderer (the policy's input and the video's left panel).
+        render: the camera (a renderer's ``render_states`` or a real camera,
+            :class:`~tubeaug.vision.camera.pinhole.EpisodeImages`): the policy's input and the
+            video's left panel (a real camera's: the frames the policy acted on).
         out: the MP4 file to write.
         domain: "noise", "noise+wind" or "dr".
         seed: the episode's seed (1_000_000 is the first evaluation episode).
@@ -61,10 +66,15 @@ def replay(task: Task, renderer: ViewRenderer, out: Path, domain: str = "noise+w
         learner = PolicyAgent(runner, observer)
         who = f"policy {Path(policy).name}"
     agent = LabellingAgent(expert, learner)
-    episode = task.fly([agent], [seed], domain, render=renderer.render_states)[0]
+    stateful = isinstance(render, EpisodeImages)
+    episode = task.fly([agent], [seed], domain, render=render, keep_images=stateful)[0]
+    seen: dict[str, Any] = {"render": render}
+    if stateful and episode.images is not None:  # what it acted on; the last state's repeated
+        kept = episode.images[:, 0]
+        seen = {"images": np.concatenate([kept, kept[-1:]])}
     lo, hi = task.flight.constraints.as_box()
     frames = episode_frames(
-        episode.x, episode.x_des, task.flight.dt, render=renderer.render_states, lower=lo[:3],
+        episode.x, episode.x_des, task.flight.dt, **seen, lower=lo[:3],
         upper=hi[:3], wind=episode.wind, x_bar_plan=expert.record().x_bar_plan,
         tube_z=task.design.tube.z, outcome=episode.outcome, end_step=episode.n_steps,
         title=title or f"{who}, {Domain(domain)}, seed {seed}")

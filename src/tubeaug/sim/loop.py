@@ -21,7 +21,7 @@ from tubeaug.errors import require
 from tubeaug.sim.disturbances import Domain
 from tubeaug.sim.flight import FlightConfig, FlightEnv
 from tubeaug.sim.outcome import Outcome
-from tubeaug.vision.camera.pinhole import ImageSource
+from tubeaug.vision.camera.pinhole import EpisodeImages, ImageSource
 
 
 @dataclass(frozen=True)
@@ -73,7 +73,9 @@ def rollout(agents: Sequence[Agent], seeds: Sequence[int], flight: FlightConfig,
         seeds: episode seeds.
         flight: environment configuration (domain, constraints, noise, wind).
         windows: reference windows (episode_steps + 1, N + 1, 8) of the task.
-        render: optional image source called on the true states of the running episodes.
+        render: optional image source called on the true states of the running episodes; an
+            :class:`~tubeaug.vision.camera.pinhole.EpisodeImages` (a real camera) is started
+            with the seeds and keeps its state per episode.
         on_step: optional progress callback, called with the step index after each step (its
             result is ignored).
         keep_images: store each step's image in :attr:`EpisodeResult.images`.
@@ -102,11 +104,14 @@ def rollout(agents: Sequence[Agent], seeds: Sequence[int], flight: FlightConfig,
                            image=None if images is None else images[row], state=st.x[i].copy())
 
     images: np.ndarray | None = None
+    capture = render.start(seeds) if isinstance(render, EpisodeImages) else None
     for t in range(n_steps):
         active = np.flatnonzero(~st.done)
         if active.size == 0:
             break
-        if render is not None:
+        if capture is not None:
+            images = capture(st.x[active], active)[:, None]
+        elif render is not None:
             images = render(st.x[active])[:, None]
         u = np.zeros((b, NU))
         for row, i in enumerate(map(int, active)):

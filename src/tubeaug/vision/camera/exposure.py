@@ -39,16 +39,20 @@ class AutoExposure:
         self.exposure_s = np.full(n, float(exposure_s))
         self.gain = np.full(n, float(gain))
 
-    def update(self, mean: np.ndarray, dt_s: float) -> None:
-        """Move exposure and gain after frames of mean linear signal ``mean`` (B,), ``dt_s`` [s]
-        before the next frame; nothing when the loop is disabled."""
+    def update(self, mean: np.ndarray, dt_s: float, rows: np.ndarray | None = None) -> None:
+        """Move exposure and gain after frames of mean linear signal ``mean`` (one per row of
+        ``rows``, default all B), ``dt_s`` [s] before the next frame; nothing when the loop is
+        disabled."""
         cfg = self.config
         if not cfg.enabled:
             return
         require(dt_s > 0, "dt_s", f"must be positive, got {dt_s}")
         alpha = 1.0 - np.exp(-dt_s / cfg.time_constant_s)
+        idx = slice(None) if rows is None else np.asarray(rows, dtype=int)
         m = np.maximum(np.asarray(mean, dtype=float), self.floor)
-        log_b = np.log(self.exposure_s * self.gain) + alpha * (np.log(cfg.target_mean) - np.log(m))
+        log_b = (np.log(self.exposure_s[idx] * self.gain[idx])
+                 + alpha * (np.log(cfg.target_mean) - np.log(m)))
         b = np.exp(log_b)
-        self.exposure_s = np.clip(b / cfg.gain_min, cfg.exposure_min_s, cfg.exposure_max_s)
-        self.gain = np.clip(b / self.exposure_s, cfg.gain_min, cfg.gain_max)
+        t = np.clip(b / cfg.gain_min, cfg.exposure_min_s, cfg.exposure_max_s)
+        self.exposure_s[idx] = t
+        self.gain[idx] = np.clip(b / t, cfg.gain_min, cfg.gain_max)

@@ -20,18 +20,19 @@ camera is the ideal camera itself, so frames equal the renders bit for bit. Rand
 only from the numpy Generator passed in: the same seed gives the same frames.
 
 :class:`CameraEpisodes` keeps the per-episode state of B cameras flying at once: the
-auto-exposure loop and the latency FIFO, one Generator.
+auto-exposure loop, the latency FIFO and one Generator per episode, from its seed.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 from tubeaug.errors import require
 from tubeaug.vision.camera.exposure import AutoExposure
-from tubeaug.vision.camera.latency import FrameDelay, delay_steps
+from tubeaug.vision.camera.latency import FrameDelay, delay_steps, latency_remainder
 from tubeaug.vision.camera.lens import pinhole_matrix, vignetting_gain
 from tubeaug.vision.camera.model import CameraModel
 from tubeaug.vision.camera.pinhole import CameraConfig
@@ -122,7 +123,8 @@ class RealCamera:
             self.distort(img, out[i])
         return out
 
-    def expose(self, renders: np.ndarray, rng: np.random.Generator | None,
+    def expose(self, renders: np.ndarray,
+               rng: np.random.Generator | Sequence[np.random.Generator] | None,
                exposure_s: np.ndarray | None = None, gain: np.ndarray | None = None
                ) -> tuple[np.ndarray, np.ndarray]:
         """Frames of B exposures from their sub-frame renders.
@@ -130,7 +132,8 @@ class RealCamera:
         Args:
             renders: (B, S, Hr, Wr) uint8 renders of the render camera at S sub-frame poses
                 during each exposure (S = 1: no motion blur), or (B, Hr, Wr).
-            rng: the noise's Generator (None only for a noise-free sensor).
+            rng: the noise's Generator, or one per frame (B; each frame's noise then depends
+                on its own Generator only), None only for a noise-free sensor.
             exposure_s: (B,) exposure times [s] (default: the sensor's).
             gain: (B,) analogue gains (default: the sensor's).
 
@@ -147,6 +150,8 @@ class RealCamera:
                 f"must have shape (B, S, {cam.height}, {cam.width}), got {renders.shape}")
         b, s = renders.shape[:2]
         sensor, lens = self.model.sensor, self.model.lens
+        rngs = (list(rng) if isinstance(rng, Sequence) else [rng] * b)
+        require(len(rngs) == b, "rng", f"one Generator per frame: got {len(rngs)} for {b}")
         t = np.full(b, sensor.exposure_s) if exposure_s is None else np.asarray(exposure_s)
         g = np.full(b, sensor.analog_gain) if gain is None else np.asarray(gain)
         t = np.asarray(t, dtype=np.float64).reshape(b)
@@ -177,7 +182,7 @@ class RealCamera:
                     average *= np.float32(1.0 / s)
                 if self.map1 is not None:
                     self.distort(average, on_grid)
-                mean[i] = readout(on_grid, float(t[i]), float(g[i]), rng, frames[i])
+                mean[i] = readout(on_grid, float(t[i]), float(g[i]), rngs[i], frames[i])
         finally:
             cv2.setNumThreads(threads)
         mean /= lens.height * lens.width  # as numpy.mean of the DN, then the full scale
@@ -204,31 +209,55 @@ def constant_velocity_states(x: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     return out
 
 
+#: the camera's random stream of an episode (:func:`camera_rng`), apart from the flight's own
+STREAM_CAMERA = 3
+
+
+def camera_rng(seed: int) -> np.random.Generator:
+    """The Generator of the camera noise of the episode with this seed (the flight's streams,
+    ``tubeaug.sim.flight.episode_rng``, are 0-2 of the same seed sequence)."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), STREAM_CAMERA]))
+
+
 class CameraEpisodes:
-    """B cameras flying at once: auto-exposure state, latency FIFO and noise, per episode set.
+    """B cameras flying at once: auto-exposure state, latency FIFO and noise, per episode.
 
     A runner calls :meth:`capture` once per control step with the renders of that step's
-    sub-frame poses; it returns the frames the policy acts on (delayed by the latency) and
-    updates the exposure for the next step. Its ``exposure_s`` gives the sub-frame spread.
+    sub-frame poses of the episodes still flying (``rows``); it returns the frames the policy
+    acts on (delayed by the latency's whole steps) and updates each episode's exposure for its
+    next frame. :meth:`time_offsets` gives the sub-frame times to render: spread over the
+    exposure and shifted back by the latency's remainder below one step, so that the latency
+    is exact at any control period. Each episode's noise comes from its own seed's Generator
+    (:func:`camera_rng`): an episode's frames do not depend on which episodes fly beside it.
     """
 
-    def __init__(self, camera: RealCamera, n: int, period_s: float, seed: int) -> None:
+    def __init__(self, camera: RealCamera, seeds: Sequence[int], period_s: float,
+                 latency: bool = True) -> None:
+        """Episodes with these ``seeds`` at control period ``period_s`` [s]; ``latency``
+        False: frames at their own capture time, undelayed (a flight filmed for its images)."""
         sensor = camera.model.sensor
         self.camera = camera
         self.period_s = period_s
-        self.rng = np.random.default_rng(seed)
+        self.rngs = [camera_rng(s) for s in seeds]
+        n = len(self.rngs)
         self.exposure = AutoExposure(sensor.auto_exposure, sensor.exposure_s,
                                      sensor.analog_gain, n, sensor.dn_max)
-        self.delay = FrameDelay(delay_steps(sensor.latency_s, period_s))
+        latency_s = sensor.latency_s if latency else 0.0
+        steps = delay_steps(latency_s, period_s)
+        self.remainder_s = latency_remainder(latency_s, period_s)
+        self.delay = FrameDelay(steps, n)
 
-    @property
-    def exposure_s(self) -> np.ndarray:
-        """(B,) the exposure times [s] of the next capture."""
-        return self.exposure.exposure_s
+    def time_offsets(self, subframes: int, rows: np.ndarray | None = None) -> np.ndarray:
+        """(n, subframes) times [s], relative to the step, of the sub-frames to render for the
+        episodes ``rows`` (default all): the exposure's spread minus the latency's remainder."""
+        t = self.exposure.exposure_s if rows is None else self.exposure.exposure_s[rows]
+        return subframe_offsets(t, subframes) - self.remainder_s
 
-    def capture(self, renders: np.ndarray) -> np.ndarray:
-        """Frames (B, H, W) uint8 for the policy from this step's renders (B, S, Hr, Wr)."""
-        frames, mean = self.camera.expose(renders, self.rng, self.exposure.exposure_s,
-                                          self.exposure.gain)
-        self.exposure.update(mean, self.period_s)
-        return self.delay.push(frames)
+    def capture(self, renders: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """Frames (n, H, W) for the policy from this step's renders (n, S, Hr, Wr) of the
+        episodes ``rows`` (default all)."""
+        idx = np.arange(len(self.rngs)) if rows is None else np.asarray(rows, dtype=int)
+        frames, mean = self.camera.expose(renders, [self.rngs[i] for i in idx],
+                                          self.exposure.exposure_s[idx], self.exposure.gain[idx])
+        self.exposure.update(mean, self.period_s, idx)
+        return self.delay.push(frames, idx)

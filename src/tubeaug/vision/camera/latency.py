@@ -1,48 +1,69 @@
-"""Capture-to-command latency: a FIFO of frames between the camera and the policy.
+"""Capture-to-command latency: whole control steps in a FIFO, the rest in the render time.
 
-The latency L [s] is applied by the runner at its control period T [s] as a delay of
-d = round(L / T) control steps (:func:`delay_steps`): at step k the policy acts on the frame
-captured at step k - d. A runner pushes each step's captured frames and feeds the policy what
-:meth:`FrameDelay.push` returns. Before d frames exist (the episode's first steps) the first
-frame stands in for the older ones, as a camera that was already streaming the same view.
-Latency finer than T (e.g. 30 ms at 10 Hz) is rounded to whole steps; a runner that needs it
-exactly renders the frame at t - L instead (the sub-frame poses of formation.py).
+A latency L [s] at control period T [s] is d = floor(L / T) whole steps (:func:`delay_steps`)
+plus a remainder r = L - d T < T (:func:`latency_remainder`). At step k the policy acts on the
+frame pushed d steps before (:class:`FrameDelay`), and that frame is rendered r seconds before
+its step's state (the runner's sub-frame times, ``formation.CameraEpisodes.time_offsets``): the
+policy sees the world as it was L seconds ago, exactly, at any control period. Before d frames
+exist (an episode's first steps) its first frame stands in for the older ones, as a camera that
+was already streaming the same view.
 """
 
 from __future__ import annotations
-
-from collections import deque
 
 import numpy as np
 
 from tubeaug.errors import require
 
+#: slack of the floor, so that 0.3 s / 0.1 s is 3 steps despite binary fractions
+_EPS = 1e-9
+
 
 def delay_steps(latency_s: float, period_s: float) -> int:
-    """d = round(latency / period) control steps (half rounds to even) for ``latency_s`` [s]
-    at control period ``period_s`` [s]."""
+    """d = floor(latency / period) whole control steps of ``latency_s`` [s] at ``period_s``."""
     require(period_s > 0, "period_s", f"must be positive, got {period_s}")
     require(latency_s >= 0, "sensor.latency_s", f"must be >= 0, got {latency_s}")
-    return int(round(latency_s / period_s))
+    return int(np.floor(latency_s / period_s + _EPS))
+
+
+def latency_remainder(latency_s: float, period_s: float) -> float:
+    """The latency's part below a whole step [s], in [0, period) (0 within rounding)."""
+    r = latency_s - delay_steps(latency_s, period_s) * period_s
+    return 0.0 if r < _EPS * period_s else float(r)
 
 
 class FrameDelay:
-    """A FIFO that returns the frames pushed ``steps`` pushes ago (per episode batch)."""
+    """Per-episode FIFOs that return the frames pushed ``steps`` pushes ago.
 
-    def __init__(self, steps: int) -> None:
+    Episodes are rows 0 .. n-1; each :meth:`push` carries the frames of the rows still flying,
+    so an episode that ended is simply not pushed any more.
+    """
+
+    def __init__(self, steps: int, n: int = 1) -> None:
         require(steps >= 0, "steps", f"must be >= 0, got {steps}")
-        self.steps = steps
-        self._queue: deque[np.ndarray] = deque()
+        require(n >= 1, "episodes", f"must be >= 1, got {n}")
+        self.steps, self.n = steps, n
+        self._ring: np.ndarray | None = None  # (n, steps, H, W)
+        self._head = np.zeros(n, dtype=int)
+        self._started = np.zeros(n, dtype=bool)
 
-    def reset(self) -> None:
-        """Forget the frames (a new episode)."""
-        self._queue.clear()
-
-    def push(self, frames: np.ndarray) -> np.ndarray:
-        """Push this step's frames (B, H, W); return those of ``steps`` steps ago."""
+    def push(self, frames: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """Push this step's frames (n_rows, H, W) of ``rows`` (default all); return those
+        pushed ``steps`` steps ago by the same rows."""
         if self.steps == 0:
             return frames
-        if not self._queue:
-            self._queue.extend([frames] * self.steps)
-        self._queue.append(frames)
-        return self._queue.popleft()
+        rows = np.arange(self.n) if rows is None else np.asarray(rows, dtype=int)
+        require(len(rows) == len(frames), "frames", f"one frame per row: {len(frames)} frames "
+                                                    f"for {len(rows)} rows")
+        if self._ring is None:
+            self._ring = np.empty((self.n, self.steps, *frames.shape[1:]), frames.dtype)
+        ring = self._ring
+        fresh = ~self._started[rows]
+        if fresh.any():  # a new stream: its first frame stands in for the older ones
+            ring[rows[fresh]] = frames[fresh][:, None]
+            self._started[rows[fresh]] = True
+        head = self._head[rows]
+        out = ring[rows, head].copy()
+        ring[rows, head] = frames
+        self._head[rows] = (head + 1) % self.steps
+        return out

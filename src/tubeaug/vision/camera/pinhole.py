@@ -26,8 +26,9 @@ a projection ``P_cv F``. The y flip reverses triangle winding, so the renderer d
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -45,6 +46,23 @@ ImageSource = Callable[[np.ndarray], np.ndarray]
 """What the camera sees from linear states: true states (B, 8) [p, v, roll, pitch] to images
 (B, H, W) uint8 (a renderer's ``render_states``, possibly seen through
 :func:`tubeaug.vision.camera.photometric.photometric_source`)."""
+
+
+
+@runtime_checkable
+class EpisodeImages(Protocol):
+    """An :data:`ImageSource` whose images depend on each episode's past: a real camera's
+    auto-exposure, latency and noise stream (``tubeaug.vision.onboard``). A rollout calls
+    :meth:`start` with its episodes' seeds and then, at every step, the capture it returned with
+    the true states (n, 8) of the episodes still flying and their rows (n,) among the seeds.
+    Called directly (``source(x)``) it images independent states from a fresh camera."""
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        ...
+
+    def start(self, seeds: Sequence[int]) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+        ...
+
 
 #: Downward-facing mounting: x_C = -y_B, y_C = -x_B, z_C = -z_B, no offset.
 T_BC_DOWNWARD: Matrix4 = (

@@ -1,4 +1,5 @@
-"""The policy's input from a raw frame: undistortion, crop and resize with precomputed maps.
+"""The policy's input from a raw frame (undistortion, crop and resize with precomputed maps), and
+the photogrammetry input from raw frames (:class:`Undistortion`: flat-field and undistortion).
 
 The policy sees an ideal pinhole ``policy`` (e.g. 64 x 64 at 100 deg, the project's
 :class:`~tubeaug.vision.camera.pinhole.CameraConfig`) looking along the raw camera's axis. A
@@ -83,4 +84,67 @@ class PolicyView:
                              borderMode=cv2.BORDER_REPLICATE)
             out[i] = view if self.scale == 1 else cv2.resize(view, (p.width, p.height),
                                                              interpolation=cv2.INTER_AREA)
+        return out
+
+
+class Undistortion:
+    """Raw frames of a calibrated camera to pinhole frames for photogrammetry.
+
+    What a photogrammetry user does with a calibrated camera's images: (1) flat-field: the
+    calibrated vignetting divided out in the linear signal (the response curve inverted, the
+    gain map of the raw pixels, formation.py, undone, the curve applied again), so that a
+    surface's texture does not depend on where in the frame it was seen; (2) undistortion onto
+    the widest centred pinhole of the sensor's size whose every pixel sees inside the raw frame
+    (``cv2.getOptimalNewCameraMatrix`` with alpha 0; for the fisheye
+    ``cv2.fisheye.estimateNewCameraMatrixForUndistortRectify`` with balance 0), bilinear.
+    ``K`` is that pinhole's matrix: the reconstruction's intrinsics.
+    """
+
+    def __init__(self, lens: Lens, gain_map: np.ndarray | None, lut: np.ndarray) -> None:
+        import cv2
+
+        self.lens = lens
+        size = (lens.width, lens.height)
+        if lens.fisheye:
+            k_new = cv2.fisheye.estimateNewCameraMatrixForUndistortRectify(
+                lens.K, lens.D, size, np.eye(3), balance=0.0)
+            mx, my = cv2.fisheye.initUndistortRectifyMap(lens.K, lens.D, np.eye(3), k_new, size,
+                                                         cv2.CV_32FC1)
+        else:
+            k_new, _ = cv2.getOptimalNewCameraMatrix(lens.K, lens.D, size, 0.0, size, True)
+            mx, my = cv2.initUndistortRectifyMap(lens.K, lens.D, np.eye(3), k_new, size,
+                                                 cv2.CV_32FC1)
+        self.K = np.asarray(k_new, dtype=float)
+        self.map1, self.map2 = cv2.convertMaps(mx, my, cv2.CV_16SC2)
+        # grey -> linear signal (the response inverted on its own codes) -> / gain -> grey
+        # each grey level's linear value is the middle of the codes that read out as it (the
+        # bin's first code would bias dark corners low once divided by their small gain)
+        codes = np.arange(len(lut), dtype=float) / (len(lut) - 1)
+        count = np.bincount(lut, minlength=256)
+        seen = count > 0
+        middle = np.bincount(lut, weights=codes, minlength=256)[seen] / count[seen]
+        to_linear = np.interp(np.arange(256.0), np.flatnonzero(seen), middle)
+        to_linear[0], to_linear[255] = 0.0, 1.0  # black stays black, saturated saturated
+        self._to_linear = to_linear.astype(np.float32)
+        self._lut = lut
+        self._gain = None if gain_map is None else gain_map.astype(np.float32)
+
+    def __call__(self, frames: np.ndarray) -> np.ndarray:
+        """Pinhole frames (T, H, W) uint8 of raw frames (T, H, W) uint8."""
+        import cv2
+
+        frames = np.asarray(frames)
+        lens = self.lens
+        require(frames.ndim == 3 and frames.shape[1:] == (lens.height, lens.width), "frames",
+                f"must have shape (T, {lens.height}, {lens.width}), got {frames.shape}")
+        out = np.empty_like(frames)
+        n = len(self._lut) - 1
+        for i, frame in enumerate(frames):
+            flat = frame
+            if self._gain is not None:
+                lin = self._to_linear[frame] / self._gain
+                dn = np.clip(np.rint(lin * n), 0, n).astype(np.intp)
+                flat = self._lut[dn]
+            out[i] = cv2.remap(flat, self.map1, self.map2, cv2.INTER_LINEAR,
+                               borderMode=cv2.BORDER_REPLICATE)
         return out

@@ -47,7 +47,8 @@ def _finite_nonneg(value: float, name: str, positive: bool = False) -> None:
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
     require(ok and (value > 0 if positive else value >= 0), f"sensor.{name}",
             f"must be a finite {'positive' if positive else 'non-negative'} number, got "
-            f"{value!r}")
+            f"{value!r}" + (" (YAML reads 1.5e6 as text: write 1.5e+6 or 1500000.0)"
+                            if isinstance(value, str) else ""))
 
 
 @dataclass(frozen=True)
