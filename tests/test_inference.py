@@ -242,3 +242,33 @@ def test_bench_reports_every_candidate_with_its_error() -> None:
     assert table[DEFAULT]["within_bound"] and table["torch_eager"]["max_abs_du"] == 0.0
     assert out["fastest_within_bound"] in table and out["repeats"] == 10
     assert "policy_speedup_vs_expert" not in out  # no expert given
+
+
+def test_policy_files_carry_their_camera_and_run_on_raw_frames(tmp_path: Path) -> None:
+    from tubeaug.learning.deployment.frames import FramePolicy, policy_camera
+    from tubeaug.learning.networks.policy import camera_text, load_policy, save_policy
+    from tubeaug.vision.camera.model import CameraModel
+    from tubeaug.vision.camera.pinhole import CameraConfig
+    from tubeaug.vision.camera.rectify import PolicyView
+
+    old = _policy(VisuomotorPolicy, PolicyConfig())
+    save_policy(old, tmp_path / "old.pt")
+    assert policy_camera(tmp_path / "old.pt") is None  # a file from before real cameras
+    assert "ideal pinhole" in camera_text(None, 64)
+    with pytest.raises(ConfigError, match="ideal pinhole images"):
+        FramePolicy(TorchPolicy(old), None)
+    p = _policy(VisuomotorPolicy, PolicyConfig())
+    model = CameraModel()
+    p.camera = {"model": model.to_mapping(),
+                "policy_view": {"fov_deg": 100.0, "width": 64, "height": 64}}
+    save_policy(p, tmp_path / "p.pt")
+    onnx = export_onnx(load_policy(tmp_path / "p.pt"), tmp_path / "p.onnx")
+    assert policy_camera(tmp_path / "p.pt") == p.camera == policy_camera(onnx)
+    assert "raw 320 x 240 frames" in camera_text(p.camera, 64)
+    frame = np.random.default_rng(0).integers(0, 256, (240, 320), dtype=np.uint8)
+    rest = {k: v for k, v in _observations(p, 1)[0].items() if k != "image"}
+    on_frames = FramePolicy(OnnxPolicy(onnx), policy_camera(onnx))
+    assert on_frames.input_keys[0] == "frame"
+    image = PolicyView(model.lens, CameraConfig())(frame[None])
+    np.testing.assert_array_equal(on_frames.predict({**rest, "frame": frame}),
+                                  OnnxPolicy(onnx).predict({**rest, "image": image}))

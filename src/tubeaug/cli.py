@@ -515,6 +515,32 @@ def _export_formats() -> Any:
         choices=names())
 
 
+@app.command(name="camera")
+def camera_cmd(policy: Annotated[Path, tyro.conf.Positional, tyro.conf.arg(metavar="POLICY")],
+               out: Path | None = None) -> None:
+    """Say which camera a policy file (policy.pt or policy.onnx) expects; --out writes that
+    camera's file (ROS camera_info layout with its sensor: block) for the vehicle's runner
+    (tubeaug.learning.deployment.frames.FramePolicy).
+
+    Args:
+        policy: the policy file.
+        out: write the camera file here (a policy trained on ideal images has none).
+    """
+    from tubeaug.errors import require
+    from tubeaug.learning.deployment.frames import policy_camera
+    from tubeaug.learning.networks.policy import camera_text
+    from tubeaug.vision.camera.model import CameraModel, save_camera
+
+    camera = policy_camera(policy)
+    size = int(camera["policy_view"]["width"]) if camera is not None else 64
+    print(f"{policy}: expects {camera_text(camera, size)}")
+    if out is not None:
+        require(camera is not None, "out", f"{policy} expects the ideal pinhole: no camera file")
+        assert camera is not None
+        save_camera(CameraModel.from_mapping(camera["model"]), out)
+        print(f"wrote {out}")
+
+
 @app.command(name="export")
 def export_cmd(
     dataset: Annotated[Path, tyro.conf.Positional, tyro.conf.arg(metavar="DATASET")],

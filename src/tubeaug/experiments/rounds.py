@@ -23,6 +23,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import torch
 
@@ -51,6 +52,7 @@ from tubeaug.learning.training.board import Board
 from tubeaug.learning.training.trainer import TrainConfig, TrainResult, train
 from tubeaug.sim.disturbances import Domain
 from tubeaug.vision.camera.pinhole import ImageSource
+from tubeaug.vision.onboard.camera import OnboardCamera
 
 ROUND_FILE = "round.json"
 DATA_FILE = "data.h5"
@@ -206,7 +208,8 @@ def run_method(method: Method, seed: int, task: Task, cfg: RunConfig, out: Path,
             f"({sum(len(d) for d in demos)} steps, {violations} with violations), "
             f"{n_samples} augmented samples, {t_collect:.1f} s")
         t1 = time.perf_counter()
-        result = _train(method, seed, m, task, cfg, out, rows)
+        result = _train(method, seed, m, task, cfg, out, rows,
+                        render.spec() if isinstance(render, OnboardCamera) else None)
         policy, t_train = result.policy, time.perf_counter() - t1
         evaluation = None
         if cfg.evaluate_every_round or m == cfg.rounds - 1:
@@ -303,13 +306,15 @@ def _epochs(cfg: RunConfig, rows: int) -> int:
 
 
 def _train(method: Method, seed: int, m: int, task: Task, cfg: RunConfig, out: Path,
-           rows: int) -> TrainResult:
+           rows: int, camera: dict[str, Any] | None) -> TrainResult:
     """(iii) Train: from scratch on all data so far (baselines) or incrementally on the new
-    round's data from the previous round's policy (VSA/SA)."""
+    round's data from the previous round's policy (VSA/SA); ``camera``: the camera its images
+    came from (:attr:`~tubeaug.learning.networks.policy.PolicyNet.camera`)."""
     pcfg = dataclasses.replace(cfg.policy, u_lower=task.plant.input_lower,
                                u_upper=task.plant.input_upper, window=task.horizon + 1)
     torch.manual_seed(seed * 1000 + m)
     fresh = VisuomotorPolicy(pcfg) if method.uses_images else StatePolicy(pcfg)
+    fresh.camera = camera
     data = [round_dir(out, k) / DATA_FILE for k in range(m + 1)]
     init = None
     if method.incremental:

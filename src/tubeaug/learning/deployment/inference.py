@@ -322,6 +322,8 @@ def export_onnx(policy: PolicyNet, path: str | Path, opset: int = 17,
                     "tubeaug.u_upper": json.dumps(list(policy.config.u_upper)),
                     "tubeaug.normalization": "folded" if fold_normalization else "explicit",
                     "tubeaug.version": metadata.version("tubeaug")}
+            if policy.camera is not None:
+                meta["tubeaug.camera"] = json.dumps(policy.camera)
             for key, value in meta.items():
                 entry = model.metadata_props.add()
                 entry.key, entry.value = key, value

@@ -186,6 +186,9 @@ class PolicyNet(nn.Module, ABC):
         super().__init__()
         require(isinstance(config, PolicyConfig), "policy.config", "expected a PolicyConfig")
         self.config = config
+        #: the camera its images come from (:func:`camera_text`): a camera file's mapping and
+        #: the policy's view of its frames; None: the ideal pinhole of the image itself
+        self.camera: dict[str, Any] | None = None
         self.normalizer = Normalizer()
         self.register_buffer("u_lower", torch.tensor(config.u_lower, dtype=torch.float32))
         self.register_buffer("u_upper", torch.tensor(config.u_upper, dtype=torch.float32))
@@ -330,7 +333,20 @@ def policy_payload(policy: PolicyNet) -> dict[str, Any]:
         "architecture": policy.architecture, "config": dataclasses.asdict(policy.config),
         "state_dict": {k: v.detach().to("cpu").clone() for k, v in policy.state_dict().items()},
         "tubeaug_version": metadata.version("tubeaug"),
+        **({} if policy.camera is None else {"camera": policy.camera}),
     }
+
+
+def camera_text(camera: Mapping[str, Any] | None, image_size: int) -> str:
+    """Which camera a policy expects, in one sentence (``camera``: :attr:`PolicyNet.camera`)."""
+    if camera is None:
+        return (f"the ideal pinhole camera: {image_size} x {image_size} images that already are "
+                "its view (no camera file; a policy file from before real cameras)")
+    model, view = camera["model"], camera["policy_view"]
+    return (f"raw {model['image_width']} x {model['image_height']} frames of the camera "
+            f"{model.get('camera_name', '?')!r} ({model.get('distortion_model', 'plumb_bob')} "
+            f"lens), undistorted to a {view['width']} x {view['height']} pinhole of "
+            f"{view['fov_deg']:g} deg")
 
 
 def atomic_torch_save(obj: Any, path: Path) -> None:
@@ -390,6 +406,11 @@ def policy_from_payload(blob: Any, source: str,
         why = state_dict_mismatch(policy.state_dict(), weights) or one_line(exc)
         raise ConfigError(source, f"weights do not fit a {name} with its stored config: "
                                   f"{why}") from exc
+    camera = blob.get("camera")
+    require(camera is None
+            or (isinstance(camera, dict) and {"model", "policy_view"} <= set(camera)),
+            source, "its camera entry is not a camera file's mapping and a policy view")
+    policy.camera = camera
     return policy.eval()
 
 

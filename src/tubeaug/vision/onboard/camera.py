@@ -22,6 +22,7 @@ the figure-eight are below 1 rad/s: < 0.1 px at 4 ms and 105 px/rad), its 3.5 m/
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -69,6 +70,13 @@ class OnboardCamera:
         self.view = PolicyView(model.lens, policy)
         self.period_s, self.subframes = period_s, subframes
         self._direct_calls = 0
+
+    def spec(self) -> dict[str, Any]:
+        """What a policy trained on these images expects (stored in its files): the camera
+        file's mapping and the policy's view of the frames."""
+        p = self.policy
+        return {"model": self.model.to_mapping(),
+                "policy_view": {"fov_deg": p.fov_deg, "width": p.width, "height": p.height}}
 
     def _frames(self, x: np.ndarray, cams: CameraEpisodes, rows: np.ndarray,
                 offsets: np.ndarray) -> np.ndarray:
