@@ -20,6 +20,7 @@ from tubeaug.vision.camera.formation import (
 )
 from tubeaug.vision.camera.latency import FrameDelay, delay_steps, latency_remainder
 from tubeaug.vision.camera.lens import Lens
+from tubeaug.vision.camera.look import CameraLook
 from tubeaug.vision.camera.model import CameraModel, load_camera, save_camera
 from tubeaug.vision.camera.pinhole import CameraConfig
 from tubeaug.vision.camera.rectify import PolicyView
@@ -374,3 +375,42 @@ def test_policy_view_outside_the_frame_is_refused() -> None:
     narrow = Lens(320, 240, ((300.0, 0.0, 159.5), (0.0, 300.0, 119.5), (0.0, 0.0, 1.0)))
     with pytest.raises(ConfigError, match="leaves the sensor's frame"):
         PolicyView(narrow, CameraConfig())
+
+
+# -- the camera's look on ideal policy images ----------------------------------------------------
+
+def _look(binning: int = 1, **sensor: object) -> CameraLook:
+    from tubeaug.vision.camera.look import LookConfig
+    s = dataclasses.replace(SensorConfig(), **sensor)  # type: ignore[arg-type]
+    model = dataclasses.replace(CameraModel(), sensor=s)
+    return CameraLook(model, CameraConfig(), LookConfig(exposure_stops=0.0,
+                                                        vignetting_scale=(1.0, 1.0)), binning)
+
+
+def test_look_exposes_to_the_auto_exposure_target_and_vignettes_like_the_lens() -> None:
+    ae = AutoExposureConfig(enabled=True, target_mean=0.3)
+    flat = np.full((2, 64, 64), 200, np.uint8)
+    rng = np.random.default_rng(0)
+    out = _look(shot_noise="none", read_noise_e=0.0, vignetting=0.0, adc_bits=12,
+                auto_exposure=ae)(flat, rng)
+    assert np.all(np.abs(out.astype(float) - 0.3 * 255) <= 0.5)  # the target, whatever 200
+    out = _look(shot_noise="none", read_noise_e=0.0, vignetting=0.5, adc_bits=12,
+                auto_exposure=ae)(flat, rng).astype(float)
+    look = _look(vignetting=0.5)
+    g = np.cos(np.arctan(np.hypot(*np.moveaxis(look.rays, -1, 0)))) ** 2
+    # the fall-off of the lens's cos^(4 s) law, the mean kept on target
+    np.testing.assert_allclose(out[0] / out[0].mean(), g / g.mean(), atol=0.02)
+    assert abs(out.mean() - 0.3 * 255) < 1.0
+
+
+def test_look_noise_is_the_sensors_averaged_over_the_binned_pixels() -> None:
+    flat = np.full((8, 64, 64), 128, np.uint8)
+    kw = dict(shot_noise="gaussian", read_noise_e=20.0, vignetting=0.0, adc_bits=16,
+              full_well_e=5000.0, white_rate_e_per_s=5.0e5, exposure_s=0.005)
+    mu = 128 / 255 * 5.0e5 * 0.005
+    k = 255 / 5000.0  # grey per electron
+    # (noise of at least a grey level, so that the 8-bit rounding adds its 1/12)
+    for b in (1, 2):
+        out = _look(binning=b, **kw)(flat, np.random.default_rng(b)).astype(float)
+        assert out.mean() == pytest.approx(mu * k, rel=0.01)
+        assert out.var() == pytest.approx((mu + 400.0) / b ** 2 * k ** 2 + 1 / 12, rel=0.1)

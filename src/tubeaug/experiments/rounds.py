@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
 from tubeaug.agent import Agent
@@ -51,6 +52,7 @@ from tubeaug.learning.networks.policy import (
 from tubeaug.learning.training.board import Board
 from tubeaug.learning.training.trainer import TrainConfig, TrainResult, train
 from tubeaug.sim.disturbances import Domain
+from tubeaug.vision.camera.look import CameraLook, LookConfig
 from tubeaug.vision.camera.pinhole import ImageSource
 from tubeaug.vision.onboard.camera import OnboardCamera
 
@@ -77,6 +79,10 @@ class RunConfig:
             not under-trained compared with an augmented one; 0 keeps ``train.epochs``.
         fill_unseen: fill the tube samples' pixels without a surface with random texture
             (:func:`tubeaug.learning.imitation.augment.fill_unseen`), for meshes with holes.
+        camera_look: with a real camera (``render`` an
+            :class:`~tubeaug.vision.onboard.camera.OnboardCamera`), give the tube samples
+            rendered from another world (the reconstruction) the calibrated camera's look,
+            drawn around it per image (:mod:`tubeaug.vision.camera.look`); None: ideal renders.
         tube_scale: VSA/SA sample a box of the sampling tube's section scaled by this factor
             about x_bar (None: the tube itself; see ``AugmentConfig.tube_scale``).
         tensorboard: write per-round scalars (success, expert gap, MSE, times; step: the
@@ -94,6 +100,7 @@ class RunConfig:
     fill_unseen: bool = False
     tensorboard: bool = True
     tube_scale: float | None = None
+    camera_look: LookConfig | None = None
 
     def __post_init__(self) -> None:
         require(self.rounds >= 1, "run.rounds", f"must be >= 1, got {self.rounds}")
@@ -200,7 +207,7 @@ def run_method(method: Method, seed: int, task: Task, cfg: RunConfig, out: Path,
         t0 = time.perf_counter()
         demos, violations = _collect(method, seed, m, task, cfg, policy, render)
         n_samples = _augment_and_store(method, seed, m, task, cfg, demos, rdir / DATA_FILE,
-                                       augment_render)
+                                       _looked(augment_render, render, cfg, seed, m))
         t_collect = time.perf_counter() - t0
         new_rows = n_samples + sum(len(d) for d in demos)
         rows = new_rows if method.incremental else new_rows + sum(r.new_rows for r in records)
@@ -298,6 +305,27 @@ def _augment_and_store(method: Method, seed: int, m: int, task: Task, cfg: RunCo
                 n_samples += len(block)
     partial.replace(path)
     return n_samples
+
+
+#: the random stream of the tube samples' camera look (with the method seed and the round)
+STREAM_LOOK = 0x100C
+
+
+def _looked(augment: ImageSource | None, render: ImageSource | None, cfg: RunConfig, seed: int,
+            m: int) -> ImageSource | None:
+    """``augment`` seen through ``render``'s camera look (``cfg.camera_look``), when the tube
+    samples come from another world than the real camera's own; else ``augment``."""
+    if (augment is None or cfg.camera_look is None or not isinstance(render, OnboardCamera)
+            or augment is render):
+        return augment
+    look = CameraLook(render.model, render.policy, cfg.camera_look, render.view.scale)
+    rng = np.random.default_rng([seed, m, STREAM_LOOK])
+    source = augment
+
+    def seen(x: np.ndarray) -> np.ndarray:
+        return look(source(x), rng)
+
+    return seen
 
 
 def _epochs(cfg: RunConfig, rows: int) -> int:
