@@ -52,6 +52,7 @@ from tubeaug.learning.networks.policy import (
 from tubeaug.learning.training.board import Board
 from tubeaug.learning.training.trainer import TrainConfig, TrainResult, train
 from tubeaug.sim.disturbances import Domain
+from tubeaug.vision.camera.formation import constant_velocity_states
 from tubeaug.vision.camera.look import CameraLook, LookConfig
 from tubeaug.vision.camera.pinhole import ImageSource
 from tubeaug.vision.onboard.camera import OnboardCamera
@@ -313,17 +314,22 @@ STREAM_LOOK = 0x100C
 
 def _looked(augment: ImageSource | None, render: ImageSource | None, cfg: RunConfig, seed: int,
             m: int) -> ImageSource | None:
-    """``augment`` seen through ``render``'s camera look (``cfg.camera_look``), when the tube
-    samples come from another world than the real camera's own; else ``augment``."""
+    """``augment`` seen through ``render``'s camera (``cfg.camera_look``: its look, and its
+    latency as a shift of the state back along the velocity), when the tube samples come from
+    another world than the real camera's own; else ``augment``."""
     if (augment is None or cfg.camera_look is None or not isinstance(render, OnboardCamera)
             or augment is render):
         return augment
     look = CameraLook(render.model, render.policy, cfg.camera_look, render.view.scale)
     rng = np.random.default_rng([seed, m, STREAM_LOOK])
-    source = augment
+    source, latency = augment, render.model.sensor.latency_s
 
     def seen(x: np.ndarray) -> np.ndarray:
-        return look(source(x), rng)
+        # as in flight, the image a tube sample's label acts on shows the room the camera's
+        # latency before: its state moved back along its velocity
+        x = np.asarray(x, dtype=float)
+        back = constant_velocity_states(x, np.full((len(x), 1), -latency))[:, 0]
+        return look(source(back), rng)
 
     return seen
 
