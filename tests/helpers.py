@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
-import numpy as np
+from collections.abc import Sequence
+from typing import Any
 
-from tubeaug.agent import Observation
+import numpy as np
+import pytest
+
+from tubeaug.agent import Agent, Observation
 from tubeaug.control.config import ExpertConfig
 from tubeaug.control.expert import RTMPCExpert
 from tubeaug.control.plant import Plant, plant_of
 from tubeaug.envs.task import Task, TaskConfig, build_task
 from tubeaug.sim.flight import FlightConfig
+from tubeaug.sim.loop import EpisodeResult
 from tubeaug.trajectories.config import LemniscateParams, TrajectoryConfig
 
 PLANT: Plant = plant_of(FlightConfig())
@@ -36,3 +41,23 @@ def short(seconds: float) -> TaskConfig:
 def short_task(seconds: float) -> Task:
     """The default task with episodes of ``seconds`` (the figure-eight cut short)."""
     return build_task(short(seconds))
+
+
+def record_flights(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, tuple[int, ...]]]:
+    """Spy on every :meth:`Task.fly` from now on: the list it returns fills with (the agents'
+    class name, the seeds flown), one entry per call."""
+    flights: list[tuple[str, tuple[int, ...]]] = []
+    fly = Task.fly
+
+    def spy(self: Task, agents: Sequence[Agent], seeds: Sequence[int], *args: Any,
+            **kwargs: Any) -> list[EpisodeResult]:
+        flights.append((type(agents[0]).__name__, tuple(int(s) for s in seeds)))
+        return fly(self, agents, seeds, *args, **kwargs)
+
+    monkeypatch.setattr(Task, "fly", spy)
+    return flights
+
+
+def seeds_flown(flights: list[tuple[str, tuple[int, ...]]], agent: str) -> set[int]:
+    """The seeds the agents of class ``agent`` flew in ``flights`` (:func:`record_flights`)."""
+    return {s for name, seeds in flights if name == agent for s in seeds}

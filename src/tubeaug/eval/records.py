@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tubeaug.control.cost import StageCost
-from tubeaug.eval.metrics import TimingSummary, expert_gap, tracking_mse
+from tubeaug.eval.metrics import TimingSummary, expert_gap, tracking_mse, wilson_interval
 from tubeaug.sim.disturbances import Domain
 from tubeaug.sim.loop import EpisodeResult
 
@@ -58,6 +58,11 @@ class EpisodeStats:
             ms_per_action=TimingSummary.of(np.concatenate([e.action_ms for e in episodes])),
             outcomes=dict(sorted(outcomes.items())), fallbacks=int(fallbacks))
 
+    def success_interval(self, level: float = 0.95) -> tuple[float, float, float]:
+        """(rate, lower, upper) success rate with its Wilson interval at confidence ``level``
+        [0, 1] (:func:`tubeaug.eval.metrics.wilson_interval`; NaN for no episodes)."""
+        return wilson_interval(self.outcomes.get("success", 0), self.episodes, level)
+
 
 @dataclass(frozen=True)
 class DomainMetrics:
@@ -87,9 +92,17 @@ class DomainMetrics:
 
 @dataclass(frozen=True)
 class PolicyEvaluation:
-    """A policy's metrics per deployment domain (paper Tables I-III)."""
+    """A policy's metrics per deployment domain (paper Tables I-III).
+
+    Attributes:
+        domains: the metrics per domain.
+        seed_block: the seed block the policy and the expert flew (``"validation"`` or
+            ``"test"``, :data:`tubeaug.eval.evaluate.SEED_BLOCKS`); None in a record written
+            before the blocks were named, flown on the seeds that are now the validation block.
+    """
 
     domains: dict[Domain, DomainMetrics]
+    seed_block: str | None = None
 
     def __getitem__(self, domain: str) -> DomainMetrics:
         return self.domains[Domain(domain)]

@@ -29,7 +29,7 @@ import torch
 from tubeaug.agent import Agent
 from tubeaug.envs.task import Task
 from tubeaug.errors import require
-from tubeaug.eval.evaluate import ExpertBaseline, evaluate_policy
+from tubeaug.eval.evaluate import SEED_BLOCKS, ExpertBaseline, evaluate_policy
 from tubeaug.eval.pair import EpisodePair
 from tubeaug.eval.records import PolicyEvaluation
 from tubeaug.io import read_json, to_jsonable, write_json
@@ -64,7 +64,11 @@ class RunConfig:
     Attributes:
         rounds: M, rounds of collection + training + evaluation.
         demos_per_round: K, demonstrations collected per round.
-        eval_episodes: episodes per deployment domain (paper: 20).
+        eval_episodes: episodes per deployment domain on the validation seed block (paper:
+            20; :data:`tubeaug.eval.evaluate.SEED_BLOCKS`).
+        test_episodes: episodes per deployment domain on the test seed block, flown by the
+            main job's policy once it is trained (0: none; the sweeps fly the validation block
+            only, the study the one its ``seed_block`` names).
         steps_per_block: demonstration steps per augmentation block (memory bound).
         train: training hyperparameters.
         policy: network architecture (its U and window are replaced by the task's).
@@ -84,6 +88,7 @@ class RunConfig:
     rounds: int = 1
     demos_per_round: int = 1
     eval_episodes: int = 20
+    test_episodes: int = 0
     steps_per_block: int = 20
     train: TrainConfig = field(default_factory=TrainConfig)
     policy: PolicyConfig = field(default_factory=PolicyConfig)
@@ -99,6 +104,8 @@ class RunConfig:
                 f"must be >= 1, got {self.demos_per_round}")
         require(self.eval_episodes >= 1, "run.eval_episodes",
                 f"must be >= 1, got {self.eval_episodes}")
+        require(self.test_episodes >= 0, "run.test_episodes",
+                f"must be >= 0 (0: no test episodes), got {self.test_episodes}")
         require(self.steps_per_block >= 1, "run.steps_per_block", "must be >= 1")
         require(self.min_train_samples >= 0, "run.min_train_samples", "must be >= 0")
         require(self.tube_scale is None or self.tube_scale > 0, "run.tube_scale",
@@ -143,8 +150,18 @@ class RoundRecord:
 
 
 def collection_seeds(method_seed: int, round_index: int, k: int) -> list[int]:
-    """Seeds of the K demonstrations of a round (disjoint across rounds and method seeds)."""
-    return [method_seed * 10_000 + round_index * 100 + i for i in range(k)]
+    """Seeds of the K demonstrations of a round (disjoint across rounds and method seeds, and
+    below every evaluation seed block).
+
+    Raises:
+        ConfigError: a method seed whose collection seeds would reach the evaluation seeds.
+    """
+    seeds = [method_seed * 10_000 + round_index * 100 + i for i in range(k)]
+    first_eval = min(SEED_BLOCKS.values())
+    require(method_seed >= 0 and all(s < first_eval for s in seeds), "seed",
+            f"method seed {method_seed} gives collection seeds that reach the evaluation seeds "
+            f"(from {first_eval}); use a method seed in 0..{first_eval // 10_000 - 1}")
+    return seeds
 
 
 def round_dir(out: Path, round_index: int) -> Path:
@@ -160,6 +177,32 @@ def make_agent_factory(method: Method, policy: PolicyNet, task: Task, onnx_path:
     if method.uses_images:
         return lambda: PolicyAgent(runner)
     return lambda: PolicyAgent(runner, task.design.observer())
+
+
+def final_agent_factory(method: Method, task: Task, out: Path, rounds: int
+                        ) -> Callable[[], Agent]:
+    """Agents flying the final policy (round ``rounds - 1``, its ONNX file) of the run in
+    ``out``."""
+    final = round_dir(out, rounds - 1)
+    return make_agent_factory(method, load_policy(final / "train" / "policy.pt"), task,
+                              final / "policy.onnx")
+
+
+def evaluate_run(method: Method, task: Task, out: Path, rounds: int, baseline: ExpertBaseline,
+                 render: ImageSource | None) -> PolicyEvaluation:
+    """The final policy of the finished run in ``out`` against the expert on ``baseline``'s seed
+    block in both deployment domains, kept as ``evaluation_<block>.json`` in ``out``: a rerun
+    reads it back instead of flying again (unless it holds another number of episodes)."""
+    path = Path(out) / f"evaluation_{baseline.block}.json"
+    if path.exists():
+        stored = read_json(path, PolicyEvaluation)
+        if all(m.policy.episodes == baseline.n_episodes for m in stored.domains.values()):
+            return stored
+    factory = final_agent_factory(method, task, out, rounds)
+    metrics = evaluate_policy(task, factory, baseline,
+                              render if method.uses_images else None).metrics
+    write_json(path, metrics)
+    return metrics
 
 
 def run_method(method: Method, seed: int, task: Task, cfg: RunConfig, out: Path,

@@ -99,6 +99,9 @@ class SweepConfig:
         require(len(self.seeds) > 0, "seeds", "need at least one seed")
         require(all(s >= 0 for s in self.seeds), "seeds", "must be non-negative integers")
         require(len(set(self.seeds)) == len(self.seeds), "seeds", f"listed twice: {self.seeds}")
+        require(self.run.test_episodes == 0, "run.test_episodes",
+                "a sweep flies the validation seed block only (the test block is the main "
+                "job's)")
         require(self.backend in BACKENDS, "backend",
                 f"must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
         require(self.ray_address is None or self.backend == "ray", "ray_address",
