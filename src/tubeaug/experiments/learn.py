@@ -2,8 +2,14 @@
 and evaluate the policy against the expert in both deployment domains; write the policy, its
 ONNX file, plots, ``results.json`` and ``report.md`` into the output folder.
 
-Rerunning the same command in the same folder resumes: finished rounds are read back, an
-interrupted training continues from its last epoch (see :mod:`tubeaug.experiments.rounds`).
+Every method is evaluated on the validation seed block (``run.eval_episodes`` per domain); with
+``run.test_episodes`` > 0 the job's policy (the first method's; the others are baselines) also
+flies the test seed block, which no design choice sees, the expert on the same seeds
+(:data:`tubeaug.eval.evaluate.SEED_BLOCKS`).
+
+Rerunning the same command in the same folder resumes: finished rounds and a finished test
+evaluation are read back, an interrupted training continues from its last epoch (see
+:mod:`tubeaug.experiments.rounds`).
 """
 
 from __future__ import annotations
@@ -20,9 +26,9 @@ import numpy as np
 
 from tubeaug.envs.task import TaskConfig, build_task
 from tubeaug.errors import ConfigError, require
-from tubeaug.eval.evaluate import ExpertBaseline
+from tubeaug.eval.evaluate import ExpertBaseline, seed_block_text
 from tubeaug.eval.pair import EpisodePair
-from tubeaug.eval.records import DomainMetrics
+from tubeaug.eval.records import DomainMetrics, EpisodeStats, PolicyEvaluation
 from tubeaug.experiments.demo_flight import DemoConfig, reconstruct_demonstration
 from tubeaug.experiments.replay import replay
 from tubeaug.experiments.rounds import (
@@ -30,6 +36,7 @@ from tubeaug.experiments.rounds import (
     RoundRecord,
     RunConfig,
     collection_seeds,
+    evaluate_run,
     round_dir,
     run_method,
 )
@@ -136,12 +143,15 @@ class LearnResult:
     Attributes:
         preset: the preset's name.
         method: the job's policy (the first method).
-        rounds: the final round record of each method.
+        rounds: the final round record of each method (their evaluations: the validation
+            seed block).
         wall_time_s: wall time of this run of the job [s].
         machine: where it ran.
         augment_world: the mesh the tube samples were rendered from (None: the deployment
             world).
         reconstruction: the reconstruction's report, when the job made one.
+        test: the job's policy against the expert on the test seed block (None: not flown, as
+            in a ``results.json`` written before the blocks were named).
     """
 
     preset: str
@@ -151,6 +161,7 @@ class LearnResult:
     machine: MachineInfo
     augment_world: str | None = None
     reconstruction: ReconstructionReport | None = None
+    test: PolicyEvaluation | None = None
 
 
 COLUMNS = (("success %", "success_rate", 100.0), ("expert gap %", "expert_gap", 1.0),
@@ -194,6 +205,32 @@ def results_table(rounds: dict[str, RoundRecord]) -> str:
         cells.append(_fmt(ev[DEPLOYMENT_DOMAINS[0]].expert.ms_per_action.mean))
         rows.append(cells)
     return markdown_table(head, rows)
+
+
+def _success(stats: EpisodeStats) -> str:
+    rate, lo, hi = stats.success_interval()
+    return f"{100 * rate:.1f} ({100 * lo:.1f}–{100 * hi:.1f})"
+
+
+def success_table(result: LearnResult) -> str:
+    """Markdown table of the success rates with their 95 % Wilson intervals on each seed block:
+    every method and the expert on the validation block, the job's policy and the expert on the
+    test block (when flown)."""
+    evaluations: list[tuple[str, str, PolicyEvaluation]] = [
+        ("validation", name, rec.evaluation) for name, rec in result.rounds.items()
+        if rec.evaluation is not None]
+    if result.test is not None:
+        evaluations.append(("test", result.method, result.test))
+    rows: list[list[str]] = []
+    for block in dict.fromkeys(b for b, _, _ in evaluations):
+        mine = [(name, ev) for b, name, ev in evaluations if b == block]
+        rows += [[block, name, _fmt(ev[DEPLOYMENT_DOMAINS[0]].policy.episodes),
+                  *(_success(ev[d].policy) for d in DEPLOYMENT_DOMAINS)] for name, ev in mine]
+        ev = mine[0][1]
+        rows.append([block, "expert (RTMPC)", _fmt(ev[DEPLOYMENT_DOMAINS[0]].expert.episodes),
+                     *(_success(ev[d].expert) for d in DEPLOYMENT_DOMAINS)])
+    return markdown_table(["seed block", "method", "episodes per domain",
+                           *(f"success % ({d}, 95 % Wilson)" for d in DEPLOYMENT_DOMAINS)], rows)
 
 
 def _claim(cfg: LearnConfig) -> Path:
@@ -248,6 +285,7 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
     elif augment_world is not None:
         augment = _renderer(augment_world, cfg)
     rounds: dict[str, RoundRecord] = {}
+    test: PolicyEvaluation | None = None
     try:
         for name in cfg.methods:
             parsed = Method.parse(name)
@@ -261,6 +299,11 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
             rounds[f"{first}, true room"] = run_method(
                 parsed, cfg.seed, task, run_cfg, out / f"{first}-true-room", baseline,
                 renderer.render_states, log=log)[-1]
+        if cfg.run.test_episodes > 0:
+            test = evaluate_run(Method.parse(cfg.methods[0]), task, out / first, cfg.run.rounds,
+                                ExpertBaseline(task, cfg.run.test_episodes, "test"),
+                                renderer.render_states)
+            log(f"[{first}] test seed block:{_test_summary(test)}")
         final_dir = round_dir(out / first, cfg.run.rounds - 1)
         shutil.copyfile(final_dir / "train" / "policy.pt", out / "policy.pt")
         shutil.copyfile(final_dir / "policy.onnx", out / "policy.onnx")
@@ -275,12 +318,17 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
             augment.close()
     result = LearnResult(cfg.preset, first, rounds, time.perf_counter() - t_start,
                          MachineInfo.here(),
-                         None if augment_world is None else augment_world.source, report)
+                         None if augment_world is None else augment_world.source, report, test)
     table = results_table(rounds)
     write_json(out / "results.json", result)
     atomic_write_text(out / "report.md", _report(cfg, table, result))
-    log("\n".join(["", *_augmentation_lines(result)[1:], "", table]))
+    log("\n".join(["", *_augmentation_lines(result)[1:], "", table, "", success_table(result)]))
     return result
+
+
+def _test_summary(ev: PolicyEvaluation) -> str:
+    return " " + "; ".join(f"success {d} {_success(ev[d].policy)} %, expert "
+                           f"{_success(ev[d].expert)} %" for d in DEPLOYMENT_DOMAINS)
 
 
 def require_augmentation_coverage(world: WorldConfig, windows: np.ndarray,
@@ -378,14 +426,26 @@ def archive_learn(out: Path, dest: Path) -> Path:
     return make_learn_report(dest)
 
 
+def _test_text(result: LearnResult) -> str:
+    """The report's clause on the test block ('' when it was not flown)."""
+    if result.test is None:
+        return ""
+    n = result.test[DEPLOYMENT_DOMAINS[0]].policy.episodes
+    return (f"; {result.method} also flew {n} episodes per domain on "
+            f"{seed_block_text('test', n)}, which no design choice saw, the expert the same seeds")
+
+
 def _report(cfg: LearnConfig, table: str, result: LearnResult) -> str:
     return "\n".join([
         f"# tubeaug learn — preset `{cfg.preset}`", "",
         f"Methods {', '.join(cfg.methods)}; {cfg.run.demos_per_round} demonstration(s) per round, "
         f"{cfg.run.rounds} round(s); {cfg.run.train.epochs} epochs; "
-        f"{cfg.run.eval_episodes} evaluation episodes per domain on seeds shared with the expert."
-        f" Reference: {_trajectory_text(cfg)}.",
+        f"{cfg.run.eval_episodes} evaluation episodes per domain on "
+        f"{seed_block_text('validation', cfg.run.eval_episodes)}, shared with the expert"
+        f"{_test_text(result)}. Reference: {_trajectory_text(cfg)}.",
         *_augmentation_lines(result), "", table, "",
+        "Success per seed block with its 95 % Wilson interval (episodes treated as "
+        "independent):", "", success_table(result), "",
         "Success: no state-constraint violation at any physics step. Expert gap: relative "
         "stage-cost difference to the expert on the same episodes, both successful. MSE over "
         "successful episodes.", "",
