@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import short
+from helpers import record_flights, seeds_flown, short
 
 from tubeaug.cli import main
 from tubeaug.configs import apply_overrides, load_config, preset_names
@@ -20,14 +20,18 @@ from tubeaug.experiments.envelope import (
     ENVELOPE_FILE,
     FAMILIES,
     EnvelopeConfig,
+    EnvelopeGrid,
     EnvelopeLevels,
     EnvelopeRecord,
+    EnvelopeTask,
     level_overrides,
     perturbed_flight,
     perturbed_task,
     run_envelope,
+    run_envelope_task,
 )
 from tubeaug.experiments.envelope_report import make_envelope_report
+from tubeaug.io import write_json
 from tubeaug.learning.networks.policy import PolicyConfig, StatePolicy, save_policy
 from tubeaug.runner.grid import read_records
 
@@ -154,6 +158,31 @@ def test_a_tiny_envelope_runs_resumes_and_its_report_regenerates(tmp_path: Path)
     assert {n: (out / n).read_bytes() for n in names} == first
     table = first["table.csv"].decode().splitlines()
     assert table[0].startswith("family,level,method") and len(table) == 7
+
+
+def test_the_envelope_flies_the_seed_block_it_names_and_says_so(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    flights = record_flights(monkeypatch)
+    for block in ("validation", "test"):
+        cfg = _cfg(tmp_path / block, families=("wind",), levels=EnvelopeLevels(wind=(0.25,)),
+                   seed_block=block)
+        record = run_envelope_task(EnvelopeTask(cfg, "expert", "wind", 0.25, None, None))
+        assert record.seed_block == block
+        assert seeds_flown(flights, "RTMPCExpert") == set(eval_seeds(2, block))
+        flights.clear()
+        grid = EnvelopeGrid(cfg)
+        grid.write_protocol()
+        write_json(grid.cfg.record_path("expert", "wind", 0.25), record)
+        first, last = eval_seeds(2, block)
+        assert (f"2 episodes per (method, family, level) on the {block} seed block (seeds "
+                f"{first}–{last}) every method shares") in make_envelope_report(
+                    grid.out).read_text()
+    with pytest.raises(ConfigError, match="seed_block"):  # a folder flies one block
+        run_envelope(_cfg(tmp_path / "test", families=("wind",),
+                          levels=EnvelopeLevels(wind=(0.25,))), say=lambda _m: None)
+    with pytest.raises(ConfigError) as err:
+        _cfg(tmp_path, seed_block="tset")
+    assert err.value.field == "seed_block"
 
 
 def test_the_cli_refuses_a_bad_level_with_one_line(capsys: pytest.CaptureFixture[str],

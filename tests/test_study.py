@@ -10,15 +10,24 @@ from typing import Any
 
 import pytest
 import torch
-from helpers import short
+from helpers import record_flights, seeds_flown, short
 
 from tubeaug.cli import main
 from tubeaug.errors import ConfigError
+from tubeaug.eval.evaluate import eval_seeds
 from tubeaug.experiments.rounds import ROUND_FILE, RunConfig, round_dir
-from tubeaug.experiments.study import Condition, StudyConfig, StudyRecord, run_study
+from tubeaug.experiments.study import (
+    Condition,
+    StudyConfig,
+    StudyGrid,
+    StudyRecord,
+    StudyTask,
+    run_study,
+    run_study_task,
+)
 from tubeaug.experiments.study_report import archive_study, make_study_report
 from tubeaug.experiments.tube_images import TubeImages
-from tubeaug.io import read_json
+from tubeaug.io import read_json, write_json
 from tubeaug.learning.data.store import dataset_info
 from tubeaug.learning.networks.policy import load_policy
 from tubeaug.learning.training.trainer import TrainConfig
@@ -92,7 +101,10 @@ def test_a_tiny_study_trains_re_evaluates_resumes_and_reports(tmp_path: Path) ->
     assert scales == {"holes-30": 1.5, "true-room": None}
     for r in records.values():
         assert r.evaluation[Domain.NOISE].policy.episodes == 2
+        assert r.evaluation.seed_block == "validation"
     report = make_study_report(tmp_path / "study")
+    assert ("2 evaluation episodes per domain on the validation seed block (seeds "
+            "1000000–1000001) shared with the expert") in report.read_text()
     table = (tmp_path / "study" / "table.csv").read_text().splitlines()
     assert len(table) == 4 and table[1].startswith("true room,reference")
     assert "dark camera" in report.read_text()
@@ -131,3 +143,33 @@ def test_a_condition_names_a_known_schedule() -> None:
 def test_a_condition_method_is_an_augmented_visuomotor_one() -> None:
     with pytest.raises(ConfigError, match=r"fast\.overrides\.method"):
         _one(Condition("fast", "reference", overrides={"method": "bc"}))
+
+
+def test_a_study_on_the_test_block_flies_its_seeds_and_says_so(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    cfg = StudyConfig(
+        out=tmp_path / "study", method="vsa-2+bc", seeds=(0,), task=short(2.0), workers=1,
+        seed_block="test", conditions=(Condition("true room", "reference"),),
+        run=RunConfig(eval_episodes=2, train=TrainConfig(epochs=1, progress=False)))
+    flights = record_flights(monkeypatch)
+    record = run_study_task(StudyTask(cfg, "true room", 0, None))  # in this process: spied on
+    assert record.training is not None and record.training.evaluation is not None
+    assert record.evaluation.seed_block == record.training.evaluation.seed_block == "test"
+    test = set(eval_seeds(2, "test"))
+    assert seeds_flown(flights, "PolicyAgent") == seeds_flown(flights, "RTMPCExpert") == test
+    StudyGrid(cfg).write_protocol()
+    write_json(cfg.record_paths()[0], record)
+    assert ("2 evaluation episodes per domain on the test seed block (seeds 3000000–3000001) "
+            "shared with the expert") in make_study_report(cfg.out).read_text()
+
+
+@pytest.mark.parametrize(("kwargs", "field"), [
+    ({"seed_block": "tset"}, "seed_block"),
+    ({"run": RunConfig(test_episodes=5)}, "run.test_episodes"),
+    ({"conditions": (Condition("a", "b", overrides={"run.test_episodes": 5}),)},
+     "condition a.overrides.run.test_episodes"),
+])
+def test_a_study_flies_one_named_seed_block(kwargs: dict[str, Any], field: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        StudyConfig(**kwargs)
+    assert err.value.field == field

@@ -4,7 +4,8 @@ definition on the job grid (:mod:`tubeaug.runner.grid`).
 
 A job is one (method, family, level), id ``<family>/<level>/<method>``: the method (the expert,
 or a policy file trained elsewhere and only flown here) flies ``eval_episodes`` seeded episodes
-(the evaluation seeds every method shares) in the deployment domain of the family, on a plant
+(the first seeds of ``seed_block``, the validation block unless told, which every method
+shares) in the deployment domain of the family, on a plant
 perturbed by the level; the expert flies the same seeds on the same plant for the expert gap
 (:func:`tubeaug.eval.evaluate.evaluate_policy`). Its record is ``record.json``
 (:class:`EnvelopeRecord`) in the job's folder; the protocol is ``envelope.json``.
@@ -55,8 +56,7 @@ from tubeaug.agent import Agent, Observation
 from tubeaug.configs import apply_overrides
 from tubeaug.envs.task import Task, TaskConfig, build_task
 from tubeaug.errors import ConfigError, require
-from tubeaug.eval.evaluate import ExpertBaseline, evaluate_policy
-from tubeaug.eval.metrics import wilson_interval
+from tubeaug.eval.evaluate import ExpertBaseline, SeedBlock, check_seed_block, evaluate_policy
 from tubeaug.eval.records import DomainMetrics
 from tubeaug.experiments.replay import policy_runner
 from tubeaug.experiments.rounds import round_dir
@@ -280,7 +280,10 @@ class EnvelopeConfig:
         families: the families to fly (a subset of wind, wind_period, mass, drag,
             attitude_tau, noise).
         levels: the levels of each family.
-        eval_episodes: episodes per (method, family, level), on the shared evaluation seeds.
+        eval_episodes: episodes per (method, family, level), on the seeds of ``seed_block``
+            every method shares.
+        seed_block: the seed block flown (:data:`tubeaug.eval.evaluate.SEED_BLOCKS`): the
+            validation block design choices are made on, or the test block none sees.
         mismatch_domain: the domain of the model-mismatch families (mass, drag,
             attitude_tau, noise); the wind families fly noise+wind.
         task: the nominal task (the expert's design is built from it, never perturbed).
@@ -295,6 +298,7 @@ class EnvelopeConfig:
     families: tuple[str, ...] = FAMILIES
     levels: EnvelopeLevels = field(default_factory=EnvelopeLevels)
     eval_episodes: int = 20
+    seed_block: SeedBlock = "validation"
     mismatch_domain: Domain = Domain.NOISE
     task: TaskConfig = field(default_factory=TaskConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
@@ -306,6 +310,7 @@ class EnvelopeConfig:
                            check_domain(self.mismatch_domain, "mismatch_domain"))
         require(self.eval_episodes >= 1, "eval_episodes",
                 f"must be >= 1, got {self.eval_episodes}")
+        check_seed_block(self.seed_block)
         require(self.workers is None or self.workers >= 1, "workers", "must be >= 1")
         for f in self.families:
             require(f in FAMILIES, "families", f"unknown family {f!r}; valid: "
@@ -352,6 +357,8 @@ class EnvelopeRecord:
         success: success rate with its 95 % Wilson interval (rate, low, high) [0, 1].
         wall_time_s: wall time of the job [s].
         machine: where it ran.
+        seed_block: the seed block flown (None: a record written before the blocks were named,
+            flown on the seeds that are now the validation block).
     """
 
     method: str
@@ -364,6 +371,7 @@ class EnvelopeRecord:
     success: tuple[float, float, float]
     wall_time_s: float
     machine: MachineInfo
+    seed_block: str | None = None
 
 
 @dataclass(frozen=True)
@@ -392,7 +400,7 @@ def run_envelope_task(job: EnvelopeTask) -> EnvelopeRecord:
     cfg = job.config
     task = perturbed_task(build_task(cfg.task), job.family, job.level)
     domain = cfg.domain(job.family)
-    baseline = ExpertBaseline(task, cfg.eval_episodes)
+    baseline = ExpertBaseline(task, cfg.eval_episodes, cfg.seed_block)
     if job.policy is None:
         flown = [e.episode for e in baseline.episodes(domain)]
         metrics = DomainMetrics.of(flown, flown, task.cost)
@@ -406,10 +414,10 @@ def run_envelope_task(job: EnvelopeTask) -> EnvelopeRecord:
             ev = evaluate_policy(task, make_agent, baseline, None, (domain,))
         metrics = ev.metrics[domain]
     stats = metrics.policy
-    success = wilson_interval(stats.outcomes.get("success", 0), stats.episodes)
     return EnvelopeRecord(job.method, job.family, float(job.level), domain,
                           None if job.policy is None else str(job.policy), job.policy_sha256,
-                          metrics, success, time.perf_counter() - t0, MachineInfo.here())
+                          metrics, stats.success_interval(), time.perf_counter() - t0,
+                          MachineInfo.here(), baseline.block)
 
 
 def _protocol(cfg: EnvelopeConfig, hashes: dict[str, str]) -> dict[str, Any]:

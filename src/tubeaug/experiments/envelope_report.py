@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tubeaug.eval.evaluate import records_block_text
 from tubeaug.experiments.envelope import (
     ENVELOPE_FILE,
     LEVEL_LABELS,
@@ -97,6 +98,10 @@ def family_figure(records: list[EnvelopeRecord], family: str, methods: list[str]
         return _save(fig, stem)
 
 
+def _seeds(records: list[EnvelopeRecord], n: int) -> str:
+    return records_block_text((r.seed_block for r in records), n, "the evaluation seeds")
+
+
 def make_envelope_report(out: Path) -> Path:
     """Write ``table.md``/``table.csv``, ``envelope_<family>.png/.svg`` and ``report.md`` of
     the envelope in ``out`` from ``out/envelope.json`` and the records."""
@@ -117,7 +122,8 @@ def make_envelope_report(out: Path) -> Path:
     report = "\n".join([
         "# The robustness envelope", "",
         f"Methods: {', '.join(cfg.methods)}; {cfg.eval_episodes} episodes per (method, family, "
-        "level) on the evaluation seeds every method shares, the expert flying the same seeds "
+        f"level) on {_seeds(records, cfg.eval_episodes)} every method shares, the expert flying "
+        "the same seeds "
         "on the same perturbed plant (its design is the nominal one). Success in % with its "
         "95 % Wilson interval; expert gap in % over the episodes both succeeded.", "",
         md, "", *figures,

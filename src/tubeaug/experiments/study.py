@@ -34,21 +34,19 @@ from typing import Any
 from tubeaug.configs import apply_overrides
 from tubeaug.envs.task import TaskConfig, build_task
 from tubeaug.errors import require
-from tubeaug.eval.evaluate import ExpertBaseline, evaluate_policy
+from tubeaug.eval.evaluate import ExpertBaseline, SeedBlock, check_seed_block, evaluate_policy
 from tubeaug.eval.records import PolicyEvaluation
 from tubeaug.experiments.demo_flight import DemoConfig, reconstruct_demonstration
 from tubeaug.experiments.rounds import (
     RoundRecord,
     RunConfig,
     collection_seeds,
-    make_agent_factory,
-    round_dir,
+    final_agent_factory,
     run_method,
 )
 from tubeaug.experiments.tube_images import TubeImages, from_old_keys
 from tubeaug.io import read_json, to_jsonable, write_json
 from tubeaug.learning.imitation.methods import Method
-from tubeaug.learning.networks.policy import load_policy
 from tubeaug.machine import MachineInfo
 from tubeaug.reconstruction.config import ReconstructionSetup
 from tubeaug.reconstruction.frames.folder import load_frame_renderer
@@ -227,7 +225,11 @@ class StudyConfig:
         out: results folder.
         method: the trained method (a tube-augmented visuomotor one, e.g. vsa-100+bc).
         seeds: method seeds; each has its own demonstration and reconstruction.
-        run: rounds, evaluation episodes, training (as the main job's).
+        run: rounds, evaluation episodes, training (as the main job's; ``run.eval_episodes``
+            episodes per domain on ``seed_block``, and no ``run.test_episodes``).
+        seed_block: the seed block every evaluation flies (:data:`SEED_BLOCKS
+            <tubeaug.eval.evaluate.SEED_BLOCKS>`): the validation block design choices are made
+            on, or the test block none sees (a study of its own, to confirm a choice).
         task: the task.
         world: the deployment world (the true room).
         camera: the onboard camera.
@@ -241,6 +243,7 @@ class StudyConfig:
     method: str = "vsa-100+bc"
     seeds: tuple[int, ...] = (0, 1)
     run: RunConfig = field(default_factory=RunConfig)
+    seed_block: SeedBlock = "validation"
     task: TaskConfig = field(default_factory=TaskConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
@@ -250,6 +253,10 @@ class StudyConfig:
 
     def __post_init__(self) -> None:
         _require_augmented_visuomotor(self.method, "method")
+        check_seed_block(self.seed_block)
+        require(self.run.test_episodes == 0, "run.test_episodes",
+                "the study flies one seed block, run.eval_episodes per domain: set seed_block: "
+                "test instead")
         names = [c.name for c in self.conditions]
         require(len(set(names)) == len(names), "conditions", f"names repeat: {names}")
         slugs = [c.slug for c in self.conditions]
@@ -263,6 +270,9 @@ class StudyConfig:
             if c.trains:
                 _require_augmented_visuomotor(self.settings(c).method,
                                               f"condition {c.name}.overrides.method")
+                require(self.settings(c).run.test_episodes == 0,
+                        f"condition {c.name}.overrides.run.test_episodes",
+                        "the study flies one seed block: set the study's seed_block instead")
 
     def condition(self, name: str) -> Condition:
         return next(c for c in self.conditions if c.name == name)
@@ -298,7 +308,8 @@ class StudyRecord:
     Attributes:
         condition: the condition.
         seed: the method seed.
-        evaluation: the policy's metrics in both deployment domains.
+        evaluation: the policy's metrics in both deployment domains (on the study's seed
+            block, which it names).
         training: the final round's record (None for an evaluation-only condition).
         augment_world: the mesh the tube samples came from (None: the deployment world).
         wall_time_s: wall time of this (condition, seed) [s].
@@ -353,7 +364,7 @@ def run_study_task(task: StudyTask) -> StudyRecord:
     t0 = time.perf_counter()
     cfg, c = task.config, task.config.condition(task.condition)
     tsk = build_task(cfg.task)
-    baseline = ExpertBaseline(tsk, cfg.run.eval_episodes)
+    baseline = ExpertBaseline(tsk, cfg.run.eval_episodes, cfg.seed_block)
     source = cfg.condition(c.trained_as) if c.trained_as is not None else c
     settings = cfg.settings(source)
     parsed = Method.parse(settings.method)
@@ -376,9 +387,7 @@ def run_study_task(task: StudyTask) -> StudyRecord:
             evaluation = training.evaluation
         else:
             assert c.deploy_camera is not None
-            final = round_dir(run_dir, cfg.run.rounds - 1)
-            factory = make_agent_factory(parsed, load_policy(final / "train" / "policy.pt"), tsk,
-                                         final / "policy.onnx")
+            factory = final_agent_factory(parsed, tsk, run_dir, cfg.run.rounds)
             render = photometric_source(deploy.render_states, c.deploy_camera)
             evaluation = evaluate_policy(tsk, factory, baseline, render).metrics
     record = StudyRecord(c, task.seed, evaluation, training,

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tubeaug.eval.evaluate import records_block_text
 from tubeaug.eval.metrics import confidence_interval, wilson_interval
 from tubeaug.eval.plots import save_figure
 from tubeaug.eval.records import EpisodeStats
@@ -195,12 +196,14 @@ def make_study_report(out: Path) -> Path:
     machines = sorted({f"{r.machine.cpu} ({', '.join(r.machine.isa)})" for r in records})
     failed = [f"- **FAILED** `{f.job}`: {f.error.type}: {f.error.message}"
               for f in read_failures(cfg)]
+    seeds = records_block_text((r.evaluation.seed_block for r in records), cfg.run.eval_episodes,
+                               "seeds")
     report = "\n".join([
         "# The reconstruction study", "",
         f"Method `{cfg.method}` from one demonstration per seed; seeds "
         f"{', '.join(map(str, cfg.seeds))}; {cfg.run.train.epochs} epochs"
         f"{_own_training(cfg)}; "
-        f"{cfg.run.eval_episodes} evaluation episodes per domain on seeds shared with the "
+        f"{cfg.run.eval_episodes} evaluation episodes per domain on {seeds} shared with the "
         "expert. Success in % over every seed's episodes with its 95 % Wilson interval "
         "(episodes treated as independent, so the seed-to-seed spread of training is not in "
         "it); expert gap in % (mean over seeds).",
