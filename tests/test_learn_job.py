@@ -75,9 +75,10 @@ def test_the_main_job_with_an_augmentation_world_and_the_true_room_beside_it(
     assert not {s for _, seeds in flights for s in seeds} & test  # nothing flown again
     assert json.dumps(to_jsonable(again.rounds)) == json.dumps(to_jsonable(result.rounds))
     assert dumps(again.test) == dumps(result.test)
-    # a results.json from before the seed blocks still reads and reports, without a test row
+    # a results.json from before the seed blocks still reads, and reports in its old words
     old = _without_blocks(json.loads((out / "results.json").read_text()))
     (out / "results.json").write_text(json.dumps(old))
     assert read_json(out / "results.json", LearnResult).test is None
     report = make_learn_report(out).read_text()
-    assert "test seed block" not in report and "| validation | vsa-2+bc | 2 |" in report
+    assert "2 evaluation episodes per domain on seeds shared with the expert." in report
+    assert "seed block" not in report and "Wilson" not in report

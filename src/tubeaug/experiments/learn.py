@@ -26,7 +26,7 @@ import numpy as np
 
 from tubeaug.envs.task import TaskConfig, build_task
 from tubeaug.errors import ConfigError, require
-from tubeaug.eval.evaluate import ExpertBaseline, seed_block_text
+from tubeaug.eval.evaluate import ExpertBaseline, records_block_text, seed_block_text
 from tubeaug.eval.pair import EpisodePair
 from tubeaug.eval.records import DomainMetrics, EpisodeStats, PolicyEvaluation
 from tubeaug.experiments.demo_flight import DemoConfig, reconstruct_demonstration
@@ -436,16 +436,21 @@ def _test_text(result: LearnResult) -> str:
 
 
 def _report(cfg: LearnConfig, table: str, result: LearnResult) -> str:
+    """The report; one of a ``results.json`` whose records name no seed block (written before
+    the blocks were named) keeps the words and tables it was written with."""
+    validation = [r.evaluation.seed_block for r in result.rounds.values()
+                  if r.evaluation is not None]
+    named = result.test is not None or any(b is not None for b in validation)
     return "\n".join([
         f"# tubeaug learn — preset `{cfg.preset}`", "",
         f"Methods {', '.join(cfg.methods)}; {cfg.run.demos_per_round} demonstration(s) per round, "
         f"{cfg.run.rounds} round(s); {cfg.run.train.epochs} epochs; "
         f"{cfg.run.eval_episodes} evaluation episodes per domain on "
-        f"{seed_block_text('validation', cfg.run.eval_episodes)}, shared with the expert"
-        f"{_test_text(result)}. Reference: {_trajectory_text(cfg)}.",
+        f"{records_block_text(validation, cfg.run.eval_episodes, 'seeds')} shared with the "
+        f"expert{_test_text(result)}. Reference: {_trajectory_text(cfg)}.",
         *_augmentation_lines(result), "", table, "",
-        "Success per seed block with its 95 % Wilson interval (episodes treated as "
-        "independent):", "", success_table(result), "",
+        *(["Success per seed block with its 95 % Wilson interval (episodes treated as "
+           "independent):", "", success_table(result), ""] if named else []),
         "Success: no state-constraint violation at any physics step. Expert gap: relative "
         "stage-cost difference to the expert on the same episodes, both successful. MSE over "
         "successful episodes.", "",
