@@ -45,6 +45,8 @@ def test_the_reconstruction_preset_runs_the_whole_chain() -> None:
     assert cfg.compare_true_room and cfg.methods[0].startswith("vsa-")
     quick = load_config(LearnConfig, "learn", "quick")
     assert quick.methods[0] == "vsa-100+bc" and quick.run.train.batch_size == 32
+    # its headline rests on 100 test-block episodes per domain, the baselines on validation
+    assert (quick.run.eval_episodes, quick.run.test_episodes) == (20, 100)
     # the main job is the chain; the true-room variant is one preset away
     assert quick.tube_images.kind == "reconstruction" and quick.run.train.photometric is not None
     true_room = load_config(LearnConfig, "learn", "true_room")

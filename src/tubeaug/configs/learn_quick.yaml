@@ -5,7 +5,9 @@
 # reconstruction, the pixels where it has no surface (what no demonstration frame saw) filled
 # with random texture (fill_unseen: left white, they teach the policy that seeing more floor
 # than the demonstration means flying lower, docs/results.md) -> plain BC on the same
-# demonstration beside it -> both evaluated in the TRUE room on 20 seeded episodes per domain.
+# demonstration beside it -> both evaluated in the TRUE room on 20 seeded episodes per domain
+# of the validation seed block, and the VSA policy (the job's) on 100 more per domain of the
+# test seed block, which no design choice saw (docs/evaluation.md, "Seed blocks").
 # The shipped network (per-image standardisation, conv 8-16-16 with a stride-4 first layer and
 # a 1x1 bottleneck to 8 channels, the dense layer over the last 8x8 map) trained with random
 # cameras (train.photometric) and a cosine learning rate. Reduced relative to the paper's VSA
@@ -24,6 +26,7 @@ run:
   rounds: 1
   demos_per_round: 1
   eval_episodes: 20
+  test_episodes: 100
   min_train_samples: 30000
   tube_scale: 1.5
   fill_unseen: true
