@@ -61,6 +61,8 @@ from tubeaug.runner.grid import (
 from tubeaug.sim.disturbances import Domain
 from tubeaug.vision.camera.photometric import Photometric, photometric_source
 from tubeaug.vision.camera.pinhole import CameraConfig
+from tubeaug.vision.onboard.camera import CameraSession
+from tubeaug.vision.onboard.config import CameraModelConfig
 from tubeaug.vision.render.base import ViewRenderer
 from tubeaug.vision.render.renderer import Renderer
 from tubeaug.vision.worlds.world import WorldConfig
@@ -232,7 +234,10 @@ class StudyConfig:
             on, or the test block none sees (a study of its own, to confirm a choice).
         task: the task.
         world: the deployment world (the true room).
-        camera: the onboard camera.
+        camera: the policy's camera (its pinhole view).
+        camera_model: the camera the vehicle carries (none: the policy's ideal pinhole): the
+            demonstrations' frames, the reconstruction's input and every evaluation come
+            through it (:class:`~tubeaug.vision.onboard.config.CameraModelConfig`).
         reconstruct: how each seed's demonstration is reconstructed.
         conditions: the conditions (see :class:`Condition`).
         workers: jobs at once (None: all cores).
@@ -247,6 +252,7 @@ class StudyConfig:
     task: TaskConfig = field(default_factory=TaskConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
+    camera_model: CameraModelConfig = field(default_factory=CameraModelConfig)
     reconstruct: ReconstructionSetup = field(default_factory=ReconstructionSetup)
     conditions: tuple[Condition, ...] = ()
     workers: int | None = None
@@ -264,6 +270,10 @@ class StudyConfig:
                 f"names must give distinct folders other than {MESH_DIR!r}: {slugs}")
         trained = {c.name for c in self.conditions if c.trains}
         for c in self.conditions:
+            require(c.deploy_camera is None or self.camera_model.ideal,
+                    f"conditions.{c.name}.deploy_camera",
+                    "photometric deployment cameras re-grade the ideal pinhole's images; with a "
+                    "real camera (camera_model.file) fly its settings in the envelope instead")
             require(c.trained_as is None or c.trained_as in trained,
                     f"condition {c.name}.trained_as",
                     f"names no trained condition ({sorted(trained)})")
@@ -370,14 +380,14 @@ def run_study_task(task: StudyTask) -> StudyRecord:
     parsed = Method.parse(settings.method)
     deploy_world, augment_world = _worlds(cfg, source, task.reconstruction)
     run_dir = Path(cfg.out) / source.slug / f"seed_{task.seed}"
-    with Renderer(deploy_world, cfg.camera) as deploy:
+    with CameraSession(deploy_world, cfg.camera_model, cfg.camera, tsk.flight.dt) as deploy:
         training = None
         if c.trains:
             run = settings.run
             augment = _augment_renderer(cfg, c, augment_world, task.reconstruction)
             try:
                 training = run_method(
-                    parsed, task.seed, tsk, run, run_dir, baseline, deploy.render_states,
+                    parsed, task.seed, tsk, run, run_dir, baseline, deploy.source,
                     log=lambda msg: print(msg, flush=True),
                     augment_render=None if augment is None else augment.render_states)[-1]
             finally:
@@ -388,7 +398,7 @@ def run_study_task(task: StudyTask) -> StudyRecord:
         else:
             assert c.deploy_camera is not None
             factory = final_agent_factory(parsed, tsk, run_dir, cfg.run.rounds)
-            render = photometric_source(deploy.render_states, c.deploy_camera)
+            render = photometric_source(deploy.source, c.deploy_camera)
             evaluation = evaluate_policy(tsk, factory, baseline, render).metrics
     record = StudyRecord(c, task.seed, evaluation, training,
                          None if augment_world is None else augment_world.source
@@ -459,7 +469,7 @@ class StudyGrid(RecordFileGrid[StudyTask]):
             return
         for seed in cfg.seeds:
             demo = DemoConfig(task=cfg.task, domain=Domain.NOISE, world=cfg.world,
-                              policy_camera=cfg.camera,
+                              policy_camera=cfg.camera, camera_model=cfg.camera_model,
                               seed=collection_seeds(seed, 0, cfg.run.demos_per_round)[0])
             report = reconstruct_demonstration(cfg.reconstruct, demo,
                                                self.out / MESH_DIR / f"seed_{seed}")
