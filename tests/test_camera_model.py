@@ -12,6 +12,7 @@ import pytest
 
 from tubeaug.errors import ConfigError
 from tubeaug.vision.camera.exposure import AutoExposure
+from tubeaug.vision.camera.families import CAMERA_FAMILIES
 from tubeaug.vision.camera.formation import (
     CameraEpisodes,
     RealCamera,
@@ -414,3 +415,38 @@ def test_look_noise_is_the_sensors_averaged_over_the_binned_pixels() -> None:
         out = _look(binning=b, **kw)(flat, np.random.default_rng(b)).astype(float)
         assert out.mean() == pytest.approx(mu * k, rel=0.01)
         assert out.var() == pytest.approx((mu + 400.0) / b ** 2 * k ** 2 + 1 / 12, rel=0.1)
+
+
+# -- defocus and the deployment camera families --------------------------------------------------
+
+def test_defocus_blurs_the_optical_image_by_its_gaussian() -> None:
+    sensor = flat_sensor(shot_noise="none", read_noise_e=0.0, dark_current_e_per_s=0.0,
+                         adc_bits=12, defocus_px=2.0)
+    ideal = CameraModel.ideal(CameraConfig(fov_deg=90.0, width=64, height=48))
+    cam = RealCamera(dataclasses.replace(ideal, sensor=dataclasses.replace(
+        sensor, exposure_s=1.0, white_rate_e_per_s=255.0, full_well_e=255.0)))
+    step = np.zeros((1, 1, 48, 64), np.uint8)
+    step[..., 32:] = 200
+    frames, _ = cam.expose(step, None)
+    expect = cv2.GaussianBlur(step[0, 0].astype(np.float32), (0, 0), 2.0,
+                              borderType=cv2.BORDER_REPLICATE)
+    assert np.abs(frames[0].astype(float) - expect).max() <= 1.0
+
+
+@pytest.mark.parametrize("family", sorted(CAMERA_FAMILIES))
+def test_camera_families_change_one_thing_more_at_level_2(family: str) -> None:
+    base = CameraModel(sensor=dataclasses.replace(
+        SensorConfig(), auto_exposure=AutoExposureConfig(enabled=True)))
+    one, two = (CAMERA_FAMILIES[family](base, k) for k in (1, 2))
+    assert one != base and two != one
+    changed = {f.name for f in dataclasses.fields(CameraModel)
+               if getattr(one, f.name) != getattr(base, f.name)}
+    assert changed <= {"sensor", "T_BC"} and len(changed) == 1
+    if family == "mounting":
+        r = np.asarray(two.T_BC)[:3, :3]
+        assert np.allclose(r @ r.T, np.eye(3))  # still a rotation
+        axis = np.asarray(base.T_BC)[:3, :3] @ [0, 0, 1.0]
+        tilted = r @ [0, 0, 1.0]
+        assert np.degrees(np.arccos(axis @ tilted)) == pytest.approx(3.0)
+    with pytest.raises(ConfigError, match="levels"):
+        CAMERA_FAMILIES[family](base, 3)

@@ -9,6 +9,7 @@ The renderer draws ideal pinhole images. A real camera's frame is made from them
 2. Motion blur: the caller renders S sub-frame poses spread over the exposure
    (:func:`subframe_offsets`, :func:`constant_velocity_states`); the S renders of a frame are
    averaged in linear radiance (the unlit render's grey is linear), the exposure's integral.
+   Defocus (``sensor.defocus_px``): a Gaussian blur of that optical image.
 3. Distortion: ``cv2.remap`` of the averaged render through maps built once per camera (for
    each sensor pixel, its ray's position in the render, from ``cv2.undistortPoints``), bilinear.
 4. Vignetting: the gain map cos(theta)^(4 s) of each pixel's ray, built once.
@@ -165,6 +166,9 @@ class RealCamera:
         mean = np.empty(b)
         total = (np.empty((cam.height, cam.width), np.uint16)
                  if 1 < s <= 257 and renders.dtype == np.uint8 else None)
+        # defocus sigma in render pixels (the render samples the centre render_oversample x
+        # finer than the sensor)
+        defocus = sensor.defocus_px * self.model.render_oversample
         threads = cv2.getNumThreads()
         # one thread: the remap reads the render this thread just converted, from its own cache
         # (two threads: 1.5x slower per frame here)
@@ -180,6 +184,9 @@ class RealCamera:
                         np.add.reduce(renders[i], axis=0, dtype=np.uint16, out=total)
                         np.copyto(average, total)
                     average *= np.float32(1.0 / s)
+                if defocus > 0:  # the optical image's blur, before the sensor samples it
+                    cv2.GaussianBlur(average, (0, 0), defocus, dst=average,
+                                     borderType=cv2.BORDER_REPLICATE)
                 if self.map1 is not None:
                     self.distort(average, on_grid)
                 mean[i] = readout(on_grid, float(t[i]), float(g[i]), rngs[i], frames[i])

@@ -107,6 +107,8 @@ class SensorConfig:
         response_table: optional curve values in [0, 1], non-decreasing, at equally spaced
             inputs from 0 to 1 (>= 2 values); replaces the gamma.
         vignetting: strength s >= 0 of the fall-off cos(theta)^(4 s) (1: the natural cos^4 law).
+        defocus_px: the lens's defocus as a Gaussian blur of the optical image, sigma in sensor
+            pixels at the image centre (>= 0; 0: in focus).
         jpeg_quality: optional JPEG quality 1..100 (None: raw frames).
         auto_exposure: the auto-exposure loop.
         latency_s: capture-to-command latency [s] (>= 0; the runner's frame FIFO, latency.py).
@@ -123,6 +125,7 @@ class SensorConfig:
     response_gamma: float = 1.0
     response_table: tuple[float, ...] | None = None
     vignetting: float = 0.25
+    defocus_px: float = 0.0
     jpeg_quality: int | None = None
     auto_exposure: AutoExposureConfig = field(default_factory=AutoExposureConfig)
     latency_s: float = 0.0
@@ -132,7 +135,8 @@ class SensorConfig:
         _finite_nonneg(self.analog_gain, "analog_gain", positive=True)
         _finite_nonneg(self.full_well_e, "full_well_e", positive=True)
         _finite_nonneg(self.white_rate_e_per_s, "white_rate_e_per_s", positive=True)
-        for name in ("read_noise_e", "dark_current_e_per_s", "vignetting", "latency_s"):
+        for name in ("read_noise_e", "dark_current_e_per_s", "vignetting", "latency_s",
+                     "defocus_px"):
             _finite_nonneg(getattr(self, name), name)
         require(isinstance(self.adc_bits, int) and not isinstance(self.adc_bits, bool)
                 and 8 <= self.adc_bits <= 16, "sensor.adc_bits",

@@ -147,17 +147,23 @@ class CameraSession:
     ``render_states`` of the policy's pinhole, the project's earlier images bit for bit.
     """
 
-    def __init__(self, world: World | WorldConfig, camera: CameraModelConfig,
-                 policy: CameraConfig, period_s: float, workers: int = 1) -> None:
+    def __init__(self, world: World | WorldConfig, camera: CameraModelConfig | CameraModel,
+                 policy: CameraConfig, period_s: float, workers: int = 1,
+                 subframes: int = 2) -> None:
+        """``camera``: the configuration (its file and sub-frames) or a camera model itself
+        (flown with ``subframes``)."""
         self.onboard: OnboardCamera | None = None
-        if camera.ideal:
-            self.renderer = _renderer(world, policy, workers)
-            self.source: ImageSource = self.renderer.render_states
-            return
-        model = camera.load()
+        if isinstance(camera, CameraModelConfig):
+            if camera.ideal:
+                self.renderer = _renderer(world, policy, workers)
+                self.source: ImageSource = self.renderer.render_states
+                return
+            model, subframes = camera.load(), camera.subframes
+        else:
+            model = camera
         render_camera = RealCamera(model).render_camera
         self.renderer = _renderer(world, render_camera, workers)
-        self.onboard = OnboardCamera(self.renderer, model, policy, period_s, camera.subframes)
+        self.onboard = OnboardCamera(self.renderer, model, policy, period_s, subframes)
         self.source = self.onboard
 
     def close(self) -> None:
