@@ -17,7 +17,10 @@ non-Python parsers reject). :func:`from_dict` builds a dataclass back from such 
 following the field types (nested dataclasses, ``X | None``, tuples, lists, dicts with Enum keys,
 Enums, paths; ``null`` where the type is ``float`` becomes NaN, where it is ``float | None`` it
 stays ``None``) and rejecting unknown keys with a :class:`~tubeaug.errors.ConfigError` that names
-the key, so a typo or a record of another schema never falls back to defaults silently; a class
+the key, so a typo or a record of another schema never falls back to defaults silently (a
+nested class's own validation error is renamed to the whole dotted path, e.g. ``degrade.holes``
+read at ``task.world.degrade`` becomes ``task.world.degrade.holes``; a mapping where the type
+allows one dataclass among other types is that dataclass); a class
 whose layout changed converts the old keys first (its ``upgrade_fields``, see ``UPGRADE_HOOK``). The
 same function loads YAML presets (:mod:`tubeaug.configs`). :func:`read_json` also reads the files
 written before JSON was strict (their ``NaN`` tokens parse as NaN).
@@ -258,6 +261,11 @@ def from_dict(cls: type[T], data: Any, where: str = "") -> T:
         return cls(**kwargs)
     except TypeError as err:  # a required field is missing
         raise ConfigError(where or cls.__name__, str(err)) from err
+    except ConfigError as err:  # a nested class names its field alone: give the whole path
+        last = err.field.rsplit(".", 1)[-1]
+        if where and last in names and err.field != f"{where}.{last}":
+            raise ConfigError(f"{where}.{last}", err.reason) from err
+        raise
 
 
 def _convert(hint: Any, value: Any, where: str) -> Any:
@@ -270,8 +278,10 @@ def _convert(hint: Any, value: Any, where: str) -> Any:
         if value is None and type(None) in args:
             return None
         options = [a for a in args if a is not type(None)]
-        if len(options) == 1:
-            return _convert(options[0], value, where)
+        sections = [a for a in options if dataclasses.is_dataclass(a) and isinstance(a, type)]
+        if len(options) == 1 or (isinstance(value, Mapping) and len(sections) == 1):
+            # a mapping is the one dataclass option's, whose errors name the field
+            return _convert(sections[0] if len(sections) == 1 else options[0], value, where)
         for option in options:  # the first option the value fits
             try:
                 return _convert(option, value, where)

@@ -27,9 +27,9 @@ def build_world(cfg: WorldConfig | None = None) -> World:
             missing texture image), naming ``world.source`` and the reason.
     """
     cfg = cfg if cfg is not None else WorldConfig()
-    if cfg.lighting is not None:
+    if cfg.light is not None:
         return dataclasses.replace(build_world(dataclasses.replace(cfg, lighting=None)),
-                                   lighting=cfg.lighting)
+                                   lighting=cfg.light)
     if cfg.degrade is not None:
         return _degraded(cfg)
     if cfg.is_default:

@@ -24,7 +24,7 @@ import numpy.typing as npt
 
 from tubeaug.errors import require
 from tubeaug.vision.textures.mosaic import MosaicConfig
-from tubeaug.vision.worlds.lights import Lighting
+from tubeaug.vision.worlds.lights import Lighting, named_lighting
 from tubeaug.vision.worlds.placement import (
     UP_AXES,
     Matrix4,
@@ -119,7 +119,10 @@ class WorldConfig:
         degrade: imperfections applied to the placed world (holes, vertex noise, texture blur
             or lower resolution, misalignment; :mod:`tubeaug.vision.worlds.world`).
         lighting: the world's light sources (:mod:`tubeaug.vision.worlds.lights`), shaded by the
-            renderer; None (the default): unlit, every surface at its texture value.
+            renderer: a Lighting, or the name of one of
+            :data:`~tubeaug.vision.worlds.lights.NAMED_LIGHTINGS`, made here for ``room_size``
+            (the field then holds that Lighting, so a record of it is explicit); None (the
+            default): unlit, every surface at its texture value.
     """
 
     source: str = "default"
@@ -135,7 +138,7 @@ class WorldConfig:
     warn_triangles: int = 20_000
     mosaic: MosaicConfig = field(default_factory=MosaicConfig)
     degrade: Degradation | None = None
-    lighting: Lighting | None = None
+    lighting: Lighting | str | None = None
 
     def __post_init__(self) -> None:
         require(isinstance(self.source, str) and self.source != "", "world.source",
@@ -164,8 +167,17 @@ class WorldConfig:
         require(16 <= self.max_texture_size <= 16384, "world.max_texture_size",
                 f"must lie in [16, 16384], got {self.max_texture_size}")
         require(self.warn_triangles > 0, "world.warn_triangles", "must be positive")
+        if isinstance(self.lighting, str):
+            object.__setattr__(self, "lighting", named_lighting(self.lighting, self.room_size))
         require(self.lighting is None or isinstance(self.lighting, Lighting), "world.lighting",
-                f"must be a Lighting or None, got {type(self.lighting).__name__}")
+                f"must be a Lighting, a lighting's name or None, got "
+                f"{type(self.lighting).__name__}")
+
+    @property
+    def light(self) -> Lighting | None:
+        """``lighting`` as the Lighting it always is once made (a name was resolved)."""
+        assert not isinstance(self.lighting, str)
+        return self.lighting
 
     @property
     def is_default(self) -> bool:
