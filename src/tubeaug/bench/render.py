@@ -316,6 +316,37 @@ def run_world(world: WorldConfig, n_views: int = 4096, workers: int = 2, repeats
     return result
 
 
+#: The wide camera of the lit-world measurement (~130 deg, as the chain's raw frames).
+WIDE_CAMERA = CameraConfig(fov_deg=130.0, width=360, height=280)
+
+
+def run_lighting(n_narrow: int = 2048, n_wide: int = 256, repeats: int = 5, seed: int = 0
+                 ) -> dict[str, float]:
+    """Images/s of the default room unlit and lit by ``lamps_and_window``, interleaved, in one
+    process: ``lighting_<cam>_unlit``, ``lighting_<cam>_lit`` and ``lighting_<cam>_cost`` (unlit
+    rate / lit rate, what light costs a view) for <cam> ``64`` (64 x 64 batched, ``n_narrow``
+    views) and ``wide`` (:data:`WIDE_CAMERA`, ``n_wide`` views); medians of ``repeats``."""
+    world = build_world(WorldConfig())
+    lit_world = dataclasses.replace(world, lighting=named_lighting("lamps_and_window"))
+    x = sample_states(max(n_narrow, n_wide), seed)
+    result: dict[str, float] = {"load_avg_1min_start": os.getloadavg()[0]}
+    for name, cam, n in (("64", CameraConfig(), n_narrow), ("wide", WIDE_CAMERA, n_wide)):
+        poses = camera_poses(x[:n], cam)
+        rates: dict[str, list[float]] = {"unlit": [], "lit": []}
+        with Renderer(world, cam) as unlit, Renderer(lit_world, cam) as lit:
+            unlit.render(poses)  # warm-up
+            lit.render(poses)
+            for _ in range(repeats):
+                rates["unlit"].append(_rate(unlit.render, poses))
+                rates["lit"].append(_rate(lit.render, poses))
+        med = {k: float(np.median(v)) for k, v in rates.items()}
+        result[f"lighting_{name}_unlit"] = med["unlit"]
+        result[f"lighting_{name}_lit"] = med["lit"]
+        result[f"lighting_{name}_cost"] = med["unlit"] / med["lit"]
+    result["load_avg_1min_end"] = os.getloadavg()[0]
+    return result
+
+
 if __name__ == "__main__":  # pragma: no cover - manual runs
     import json
 

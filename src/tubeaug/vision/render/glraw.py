@@ -98,3 +98,22 @@ def layered_target(ctx: moderngl.Context, width: int, height: int, layers: int) 
     if status != GL_FRAMEBUFFER_COMPLETE:
         raise RuntimeError(f"layered framebuffer incomplete (status 0x{status:x})")
     return LayeredTarget(ctx.detect_framebuffer(fbo.value), color, layers)
+
+
+GL_UNPACK_ALIGNMENT = 0x0CF5
+GL_RED = 0x1903
+GL_UNSIGNED_BYTE = 0x1401
+
+
+def write_array_level(texture: moderngl.TextureArray, level: int, data: bytes) -> None:
+    """Overwrite mipmap ``level`` of an R8 texture array (already mipmapped, so that the level
+    exists) with ``data`` (layers x height x width bytes, row 0 first; moderngl writes level 0
+    only). The texture binding of the active unit is changed."""
+    width, height, layers = texture.size
+    w, h = max(1, width >> level), max(1, height >> level)
+    if len(data) != w * h * layers:
+        raise ValueError(f"level {level} needs {w * h * layers} bytes, got {len(data)}")
+    _fn("glBindTexture", None, _U, _U)(GL_TEXTURE_2D_ARRAY, texture.glo)
+    _fn("glPixelStorei", None, _U, _I)(GL_UNPACK_ALIGNMENT, 1)
+    _fn("glTexSubImage3D", None, _U, _I, _I, _I, _I, _I, _I, _I, _U, _U, ctypes.c_char_p)(
+        GL_TEXTURE_2D_ARRAY, level, 0, 0, 0, w, h, layers, GL_RED, GL_UNSIGNED_BYTE, data)

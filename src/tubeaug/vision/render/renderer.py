@@ -41,7 +41,7 @@ from tubeaug.errors import ConfigError, require
 from tubeaug.vision.camera.pinhole import CameraConfig, clip_from_world
 from tubeaug.vision.render.base import StateRendering, check_poses
 from tubeaug.vision.render.culling import Cells
-from tubeaug.vision.render.glraw import layered_target
+from tubeaug.vision.render.glraw import layered_target, write_array_level
 from tubeaug.vision.render.shading import (
     LIT_FRAGMENT_SHADER,
     LIT_VERTEX_SHADER,
@@ -136,6 +136,7 @@ class RendererOptions(TypedDict, total=False):
         anisotropy: anisotropic texture filtering level (1 = off).
         cull_cell_m: cell size of the frustum culling of large meshes [m]; 0 disables it.
         cull_min_triangles: worlds with more triangles than this are culled.
+        light_map: whether a lit world's irradiance is baked into a light map.
     """
 
     device_index: int
@@ -143,6 +144,7 @@ class RendererOptions(TypedDict, total=False):
     anisotropy: float
     cull_cell_m: float
     cull_min_triangles: int
+    light_map: bool
 
 
 class Renderer(StateRendering):
@@ -157,6 +159,9 @@ class Renderer(StateRendering):
         anisotropy: anisotropic texture filtering level (1 = off; its cost: docs/vision.md).
         cull_cell_m: cell size of the CPU frustum culling of large meshes [m]; 0 disables it.
         cull_min_triangles: worlds with more triangles than this are culled.
+        light_map: a lit world's textured surfaces read their irradiance from a light map baked
+            once (where the world's UVs allow it; :mod:`~tubeaug.vision.render.shading`); False
+            shades every fragment with the shadow maps (the reference the light map matches).
 
     Raises:
         EGLUnavailableError: when no EGL device can be opened.
@@ -166,7 +171,8 @@ class Renderer(StateRendering):
     def __init__(self, world: World | WorldConfig | None = None,
                  camera: CameraConfig | None = None, *, max_batch: int = 1024,
                  device_index: int = 0, layout: str = "auto", anisotropy: float = 1.0,
-                 cull_cell_m: float = 1.0, cull_min_triangles: int = 5000) -> None:
+                 cull_cell_m: float = 1.0, cull_min_triangles: int = 5000,
+                 light_map: bool = True) -> None:
         import moderngl
 
         require(max_batch > 0, "renderer.max_batch", f"must be positive, got {max_batch}")
@@ -197,6 +203,9 @@ class Renderer(StateRendering):
         # A lit world (lighting not None) has its own vertices (one per triangle corner, with
         # the triangle's normal) and programs; an unlit world is drawn exactly as before.
         self._shading = Shading(ctx, wd, faces) if wd.lighting is not None else None
+        stack = _texture_stack(wd, int(ctx.info["GL_MAX_TEXTURE_SIZE"]))
+        baked = self._shading.bake(ctx, stack) if self._shading is not None and light_map \
+            else None
         if self._shading is None:
             vdata = np.zeros(len(wd.vertices), dtype=[("p", "f4", 3), ("uv", "f4", 2),
                                                        ("layer", "i4"), ("shade", "f4")])
@@ -225,10 +234,12 @@ class Renderer(StateRendering):
             self._vao_inst = ctx.vertex_array(self._prog_inst,
                                               [attrs, (self._inst, "16f/i", "in_mvp")], ibo,
                                               index_element_size=4, skip_errors=lit)
-        stack = _texture_stack(wd, int(ctx.info["GL_MAX_TEXTURE_SIZE"]))
-        self._tex = ctx.texture_array((stack.shape[2], stack.shape[1], stack.shape[0]), 1,
-                                      stack.tobytes(), alignment=1)
+        levels = [stack] if baked is None else baked
+        self._tex = ctx.texture_array((levels[0].shape[2], levels[0].shape[1],
+                                       levels[0].shape[0]), 1, levels[0].tobytes(), alignment=1)
         self._tex.build_mipmaps()
+        for n, level in enumerate(levels[1:], 1):  # a light map's own levels (shading.py)
+            write_array_level(self._tex, n, level.tobytes())
         self._tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
         self._tex.anisotropy = anisotropy
         self._targets: dict[int, LayeredTarget] = {}
@@ -255,9 +266,9 @@ class Renderer(StateRendering):
             prog = self._context().program(vertex_shader=head + _VERTEX_SHADER,
                                            fragment_shader=_FRAGMENT_SHADER)
         else:
-            lit = "#version 330\n" + "".join(f"#define {d}\n" for d in self._shading.defines)
             prog = self._context().program(vertex_shader=head + LIT_VERTEX_SHADER,
-                                           fragment_shader=lit + LIT_FRAGMENT_SHADER)
+                                           fragment_shader=self._shading.head
+                                           + LIT_FRAGMENT_SHADER)
             self._shading.configure(prog)
         _uniform(prog, "tex").value = 0
         return prog

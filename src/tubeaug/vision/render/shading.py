@@ -88,8 +88,9 @@ out float v_shade;
 
 LIT_VERTEX_SHADER = vertex_shader(lit=True)
 
-LIT_FRAGMENT_SHADER = """
-uniform sampler2DArray tex;
+#: The light sources' uniforms and ``float irradiance(vec3 n, vec3 p)``: E at the world point p
+#: [m] of a surface with unit normal n (ambient, then every source with its shadow map).
+IRRADIANCE_FUNCTIONS = """
 uniform sampler2D shadow_atlas;
 uniform float ambient;
 #if N_SUNS > 0
@@ -127,19 +128,8 @@ float visibility(int k, vec3 p, float dist, float c) {
     return lit / float((2 * PCF + 1) * (2 * PCF + 1));
 }
 #endif
-in vec2 v_uv;
-flat in int v_layer;
-in float v_shade;
-in vec3 v_pos;
-flat in vec3 v_normal;
-out float f_lum;
-void main() {
-    // Sampled outside the branch so that the mipmap level's derivatives are defined.
-    float t = texture(tex, vec3(v_uv, float(max(v_layer, 0)))).r;
-    float albedo = (v_layer < 0 ? 1.0 : t) * v_shade;
-    // Towards the viewer: the clip matrices mirror the image's y, so the viewer sees the
-    // side of a triangle whose winding is clockwise in the window (not gl_FrontFacing).
-    vec3 n = gl_FrontFacing ? -v_normal : v_normal;
+
+float irradiance(vec3 n, vec3 p) {
     float e = ambient;
 #if N_SUNS > 0
     for (int i = 0; i < N_SUNS; ++i) {
@@ -147,7 +137,7 @@ void main() {
         if (c > 0.0) {
             float vis = 1.0;
 #if N_TILES > 0
-            if (sun_tile[i] >= 0) vis = visibility(sun_tile[i], v_pos, -dot(v_pos, sun_dir[i]), c);
+            if (sun_tile[i] >= 0) vis = visibility(sun_tile[i], p, -dot(p, sun_dir[i]), c);
 #endif
             e += sun_e[i] * c * vis;
         }
@@ -155,7 +145,7 @@ void main() {
 #endif
 #if N_LAMPS > 0
     for (int i = 0; i < N_LAMPS; ++i) {
-        vec3 d = lamp_pos[i] - v_pos;
+        vec3 d = lamp_pos[i] - p;
         float r2 = dot(d, d);
         float r = sqrt(r2);
         vec3 l = d / r;
@@ -168,14 +158,77 @@ void main() {
                 vec3 a = abs(d);
                 int face = a.x >= a.y && a.x >= a.z ? (d.x < 0.0 ? 0 : 1)
                          : (a.y >= a.z ? (d.y < 0.0 ? 2 : 3) : (d.z < 0.0 ? 4 : 5));
-                vis = visibility(lamp_tile[i] + face, v_pos, r, c);
+                vis = visibility(lamp_tile[i] + face, p, r, c);
             }
 #endif
             e += lamp_i[i] * g * c / r2 * vis;
         }
     }
 #endif
-    f_lum = albedo * e;
+    return e;
+}
+"""
+
+#: The lit fragment shader (after a ``#version`` and the :attr:`Shading.defines` head). With
+#: LIGHT_MAP, ``tex`` holds the baked radiance of both sides of every texture (layer 2 k: the side
+#: a view sees where gl_FrontFacing, 2 k + 1: the other) and the sources are not evaluated.
+LIT_FRAGMENT_SHADER = IRRADIANCE_FUNCTIONS + """
+uniform sampler2DArray tex;
+in vec2 v_uv;
+flat in int v_layer;
+in float v_shade;
+in vec3 v_pos;
+flat in vec3 v_normal;
+out float f_lum;
+void main() {
+#ifdef LIGHT_MAP
+    f_lum = texture(tex, vec3(v_uv, float(2 * v_layer + (gl_FrontFacing ? 0 : 1)))).r * v_shade;
+#else
+    // Sampled outside the branch so that the mipmap level's derivatives are defined.
+    float t = texture(tex, vec3(v_uv, float(max(v_layer, 0)))).r;
+    float albedo = (v_layer < 0 ? 1.0 : t) * v_shade;
+    // Towards the viewer: the clip matrices mirror the image's y, so the viewer sees the
+    // side of a triangle whose winding is clockwise in the window (not gl_FrontFacing).
+    f_lum = albedo * irradiance(gl_FrontFacing ? -v_normal : v_normal, v_pos);
+#endif
+}
+"""
+
+#: The bake of one texture: the world's triangles drawn at their texture coordinates into a
+#: target of the texture's size, each texel writing its texture value times E of both sides
+#: (r: the side gl_FrontFacing shows in a view, g: the other; the 8-bit target clips and rounds
+#: them as a view's target does) and 1/255 in b, added up (it counts the triangles on a texel).
+BAKE_VERTEX_SHADER = """
+#version 330
+in vec3 in_pos;
+in vec2 in_uv;
+in int in_layer;
+in vec3 in_normal;
+uniform int layer;
+out vec3 v_pos;
+flat out vec3 v_normal;
+flat out int v_keep;
+void main() {
+    gl_Position = vec4(in_uv * 2.0 - 1.0, 0.0, 1.0);
+    v_pos = in_pos;
+    v_normal = in_normal;
+    v_keep = in_layer == layer ? 1 : 0;
+}
+"""
+
+BAKE_FRAGMENT_SHADER = IRRADIANCE_FUNCTIONS + """
+uniform sampler2DArray tex;
+uniform int layer;
+uniform int level;
+in vec3 v_pos;
+flat in vec3 v_normal;
+flat in int v_keep;
+out vec4 f_lum;
+void main() {
+    if (v_keep == 0) discard;
+    float t = texelFetch(tex, ivec3(ivec2(gl_FragCoord.xy), layer), level).r;
+    f_lum = vec4(t * irradiance(-v_normal, v_pos), t * irradiance(v_normal, v_pos),
+                 1.0 / 255.0, 0.0);
 }
 """
 
@@ -337,12 +390,102 @@ class Shading:
         self.atlas: moderngl.Texture | None = None
         if self.tiles:
             self.atlas = self._draw_maps(ctx, shadow_pts.astype(np.float32))
+        self.baked = False
 
     @property
     def defines(self) -> list[str]:
         """The preprocessor definitions of the lit programs."""
         return [f"N_SUNS {len(self.lighting.suns)}", f"N_LAMPS {len(self.lamps)}",
-                f"N_TILES {len(self.tiles)}", f"PCF {self.lighting.pcf}"]
+                f"N_TILES {len(self.tiles)}", f"PCF {self.lighting.pcf}",
+                *(["LIGHT_MAP"] if self.baked else [])]
+
+    def bake(self, ctx: moderngl.Context, stack: np.ndarray) -> list[np.ndarray] | None:
+        """The textures with the light baked in, every mipmap level (see the module), or None
+        where the world does not allow it: an untextured triangle, UVs outside [0, 1], or two
+        triangles on one texel (the views then shade every fragment with the shadow maps).
+
+        Args:
+            ctx: the context (current).
+            stack: the renderer's textures (L, H, W) uint8, row 0 at v = 0.
+
+        Returns:
+            Per mipmap level n (of GL's chain, level 0 first) a (2 L, H_n, W_n) uint8 stack:
+            layer 2 k the texture k's level n times E on the side a view sees where
+            gl_FrontFacing, 2 k + 1 on the other; uncovered texels copy the nearest covered one.
+        """
+        import moderngl
+
+        v = self.vertices
+        if not np.all(v["layer"] >= 0) or not np.all(np.abs(v["uv"] - 0.5) <= 0.5 + 1e-6):
+            return None
+        layers, h, w = stack.shape
+        prog = ctx.program(vertex_shader=BAKE_VERTEX_SHADER,
+                           fragment_shader=self.head + BAKE_FRAGMENT_SHADER)
+        self.configure(prog)
+        _set(prog, "tex", 0)
+        vbo = ctx.buffer(v.tobytes())
+        vao = ctx.vertex_array(prog, [(vbo, "3f 2f 1i 4x 3f", "in_pos", "in_uv", "in_layer",
+                                       "in_normal")], skip_errors=True)
+        tex = ctx.texture_array((w, h, layers), 1, np.ascontiguousarray(stack).tobytes(),
+                                alignment=1)
+        tex.build_mipmaps()  # the chain a view samples: each level is baked from its own
+        ctx.disable(moderngl.DEPTH_TEST)
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE
+        out: list[np.ndarray] | None = []
+        for level in range(int(np.log2(max(w, h))) + 1):
+            size = (max(1, w >> level), max(1, h >> level))
+            baked = self._bake_level(ctx, prog, vao, tex, layers, level, size,
+                                     out[-1] if out else None)
+            if baked is None:
+                out = None
+                break
+            out.append(baked)
+        ctx.disable(moderngl.BLEND)
+        for obj in (tex, vao, vbo, prog):
+            obj.release()
+        self.baked = out is not None
+        return out
+
+    def _bake_level(self, ctx: moderngl.Context, prog: moderngl.Program,
+                    vao: moderngl.VertexArray, tex: moderngl.TextureArray, layers: int,
+                    level: int, size: tuple[int, int], finer: np.ndarray | None
+                    ) -> np.ndarray | None:
+        """One mipmap level (2 L, H_n, W_n) of :meth:`bake`, or None (level 0 only) where two
+        triangles cover one texel; a layer no triangle covers at this level (a chart smaller
+        than a texel) is the finer level averaged 2 x 2."""
+        w, h = size
+        target = ctx.texture((w, h), 4)
+        fbo = ctx.framebuffer(color_attachments=[target])
+        tex.use(0)
+        self.use()
+        fbo.use()
+        _set(prog, "level", level)
+        out = np.empty((2 * layers, h, w), np.uint8)
+        try:
+            for k in range(layers):
+                fbo.clear(0.0, 0.0, 0.0, 0.0)
+                _set(prog, "layer", k)
+                vao.render()
+                texels = np.frombuffer(fbo.read(components=4, alignment=1), np.uint8)
+                texels = texels.reshape(h, w, 4)
+                if level == 0 and int(texels[..., 2].max()) > 1:  # two triangles on a texel
+                    return None
+                covered = texels[..., 2] >= 1
+                for side in range(2):
+                    if covered.any() or finer is None:
+                        out[2 * k + side] = _fill_uncovered(texels[..., side], covered)
+                    else:
+                        out[2 * k + side] = _halve(finer[2 * k + side], (h, w))
+        finally:
+            fbo.release()
+            target.release()
+        return out
+
+    @property
+    def head(self) -> str:
+        """The ``#version`` line and :attr:`defines` that a lit fragment shader follows."""
+        return "#version 330\n" + "".join(f"#define {d}\n" for d in self.defines)
 
     def _draw_maps(self, ctx: moderngl.Context, points: np.ndarray) -> moderngl.Texture:
         """Pack the tiles into one atlas and draw every shadow map into it."""
@@ -420,6 +563,28 @@ class Shading:
         if self.atlas is not None:
             self.atlas.release()
             self.atlas = None
+
+
+def _fill_uncovered(values: np.ndarray, covered: np.ndarray) -> np.ndarray:
+    """``values`` (H, W) with every texel that no triangle covers set to its nearest covered
+    texel's (so that filtering at a chart's border never mixes in an empty texel)."""
+    if covered.all() or not covered.any():
+        return values
+    from scipy import ndimage
+
+    idx = ndimage.distance_transform_edt(~covered, return_distances=False, return_indices=True)
+    return values[idx[0], idx[1]]
+
+
+def _halve(finer: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """``finer`` (H, W) uint8 averaged over 2 x 2 blocks to ``shape`` (a mipmap level down)."""
+    h, w = shape
+    f = finer.astype(np.float64)
+    if f.shape[0] > h:
+        f = 0.5 * (f[0:2 * h:2] + f[1:2 * h:2])
+    if f.shape[1] > w:
+        f = 0.5 * (f[:, 0:2 * w:2] + f[:, 1:2 * w:2])
+    return np.round(f).astype(np.uint8)
 
 
 def _set(prog: moderngl.Program, name: str, value: object) -> None:
