@@ -18,7 +18,7 @@ from tubeaug.errors import ConfigError
 from tubeaug.eval.evaluate import eval_seeds
 from tubeaug.experiments.envelope import (
     ENVELOPE_FILE,
-    FAMILIES,
+    FLIGHT_FAMILIES,
     EnvelopeConfig,
     EnvelopeLevels,
     EnvelopeRecord,
@@ -66,7 +66,7 @@ def test_a_missing_policy_is_refused_before_work(tmp_path: Path) -> None:
     assert not (tmp_path / "env").exists()
 
 
-@pytest.mark.parametrize("family", FAMILIES)
+@pytest.mark.parametrize("family", FLIGHT_FAMILIES)
 def test_each_family_is_dotted_overrides_of_the_flight_config(family: str) -> None:
     flight = TASK.flight
     level = EnvelopeLevels().of(family)[-1]

@@ -26,11 +26,18 @@ dotted overrides of the task's flight config (:func:`level_overrides`), laid ove
   which makes its tilt time constant (1 + L) times the nominal one (the loop's response is
   time-scaled; the 100 Hz sampling makes it approximate).
 - ``noise``: every sensing-noise sigma times L (V, the expert's sensing set, stays nominal).
+- ``light_<name>`` (noise+wind), one per deployment lighting family of
+  :data:`tubeaug.vision.worlds.lights.FAMILIES` (``light_dimmed``, ``light_lamp_off``,
+  ``light_lamp_added``, ``light_sun_moved``, ``light_shadow_over``): the plant is nominal and
+  the policy flies in ``world`` under the family's lighting at level L in {1, 2} over the
+  world's own (:func:`deployment_world`). They need a lit world: on an unlit one (``world.
+  lighting`` None) they are refused naming ``families``.
 
 The model-mismatch families (mass, drag, attitude_tau, noise) fly in ``mismatch_domain``
 (default "noise": sensing noise, no wind). Levels the model cannot fly (a non-positive mass, a
 hover the thrust limits cannot reach, drag <= 0, a noise scale < 0, a gust the thrust limits
-cannot balance, a period that is not a positive multiple of the control period) are refused
+cannot balance, a period that is not a positive multiple of the control period, a lighting
+level other than 1 and 2 or one the world's lighting lacks the lights for) are refused
 with a :class:`~tubeaug.errors.ConfigError` naming the field before any work; a level the
 expert flies but fails is a result (its outcome counts), not an error.
 
@@ -76,12 +83,17 @@ from tubeaug.sim.flight import FlightConfig
 from tubeaug.sim.loop import EpisodeResult
 from tubeaug.vision.camera.pinhole import CameraConfig, ImageSource
 from tubeaug.vision.render.renderer import Renderer
+from tubeaug.vision.worlds import lights
 from tubeaug.vision.worlds.world import WorldConfig
 
 ENVELOPE_FILE = "envelope.json"
 EXPERT = "expert"
-FAMILIES = ("wind", "wind_period", "mass", "drag", "attitude_tau", "noise")
-WIND_FAMILIES = ("wind", "wind_period")
+FLIGHT_FAMILIES = ("wind", "wind_period", "mass", "drag", "attitude_tau", "noise")
+#: The lighting families: ``light_<name>`` for each deployment lighting family.
+LIGHT_FAMILIES = tuple(f"light_{name}" for name in lights.FAMILIES)
+FAMILIES = FLIGHT_FAMILIES + LIGHT_FAMILIES
+#: The families flown in noise+wind (the others in ``mismatch_domain``).
+WIND_FAMILIES = ("wind", "wind_period", *LIGHT_FAMILIES)
 #: W's bound on the force-like disturbance, as a fraction of the weight (marked in the plots).
 W_BOUND = 0.25
 #: What a level means, per family (axis labels of the report).
@@ -92,6 +104,8 @@ LEVEL_LABELS = {
     "drag": "drag coefficients [x nominal]",
     "attitude_tau": "attitude time-constant mismatch [fraction]",
     "noise": "sensing noise [x V's sigma]",
+    **{f: f"{f.removeprefix('light_').replace('_', ' ')} level (docs/lighting.md)"
+       for f in LIGHT_FAMILIES},
 }
 
 
@@ -106,6 +120,8 @@ class EnvelopeLevels:
         drag: factors on both drag coefficients.
         attitude_tau: relative mismatches of the attitude loop's time constant.
         noise: factors on every sensing-noise sigma.
+        light_dimmed, light_lamp_off, light_lamp_added, light_sun_moved, light_shadow_over:
+            levels (1, 2) of the deployment lighting families.
     """
 
     wind: tuple[float, ...] = (0.0, 0.075, 0.15, 0.20, 0.25, 0.30)
@@ -114,6 +130,11 @@ class EnvelopeLevels:
     drag: tuple[float, ...] = (0.5, 1.0, 1.5, 2.0)
     attitude_tau: tuple[float, ...] = (-0.3, -0.15, 0.0, 0.15, 0.3)
     noise: tuple[float, ...] = (0.5, 0.75, 1.0, 1.25, 1.5)
+    light_dimmed: tuple[float, ...] = (1.0, 2.0)
+    light_lamp_off: tuple[float, ...] = (1.0, 2.0)
+    light_lamp_added: tuple[float, ...] = (1.0, 2.0)
+    light_sun_moved: tuple[float, ...] = (1.0, 2.0)
+    light_shadow_over: tuple[float, ...] = (1.0, 2.0)
 
     def of(self, family: str) -> tuple[float, ...]:
         return tuple(float(v) for v in getattr(self, family))
@@ -147,6 +168,9 @@ def check_level(flight: FlightConfig, family: str, level: float) -> None:
         require(level > -1.0, name, f"a time-constant mismatch must be > -1, got {level}")
     elif family == "noise":
         require(level >= 0, name, f"noise scales must be >= 0, got {level}")
+    elif family in LIGHT_FAMILIES:
+        require(level in lights.LEVELS, name,
+                f"lighting levels are {', '.join(map(str, lights.LEVELS))}, got {level}")
     else:
         raise ConfigError("families", f"unknown family {family!r}; valid: {', '.join(FAMILIES)}")
 
@@ -161,6 +185,8 @@ def level_overrides(flight: FlightConfig, family: str, level: float) -> dict[str
     """
     check_level(flight, family, level)
     v = flight.vehicle
+    if family in LIGHT_FAMILIES:  # the light changes, not the plant
+        return {}
     if family == "wind":
         return {"wind.min_ratio": level, "wind.max_ratio": level}
     if family == "wind_period":
@@ -177,6 +203,25 @@ def level_overrides(flight: FlightConfig, family: str, level: float) -> dict[str
         return {"attitude.natural_frequency": [wn[0] / (1.0 + level), wn[1] / (1.0 + level),
                                                wn[2]]}
     return {"noise.three_sigma": [s * level for s in flight.noise.three_sigma]}
+
+
+def deployment_world(world: WorldConfig, family: str, level: float) -> WorldConfig:
+    """The world a policy flies in for ``family`` at ``level``: ``world`` itself, or for a
+    lighting family ``world`` under :func:`tubeaug.vision.worlds.lights.family_lighting` of
+    its own lighting (ConfigError naming ``families`` on an unlit world, ``levels.<family>``
+    for a level its lighting lacks the lights for)."""
+    if family not in LIGHT_FAMILIES:
+        return world
+    base = world.light
+    require(base is not None, "families",
+            f"{family} changes the world's lighting, but world.lighting is None (unlit): give "
+            "the world a lighting (e.g. world.lighting: lamps_and_window) or drop the family")
+    try:
+        lit = lights.family_lighting(family.removeprefix("light_"), base, int(level),
+                                     world.room_size)
+    except ConfigError as err:
+        raise ConfigError(f"levels.{family}", err.reason) from err
+    return dataclasses.replace(world, lighting=lit)
 
 
 def perturbed_flight(flight: FlightConfig, family: str, level: float
@@ -277,14 +322,16 @@ class EnvelopeConfig:
         out: results folder.
         policies: method name -> policy file (.pt or .onnx) or a run folder (a learn run's or a
             sweep job's, whose final policy is flown); the expert always flies too.
-        families: the families to fly (a subset of wind, wind_period, mass, drag,
-            attitude_tau, noise).
+        families: the families to fly (a subset of :data:`FAMILIES`: wind, wind_period,
+            mass, drag, attitude_tau, noise and the lighting families ``light_<name>``,
+            these on a lit ``world`` only); default the six flight families.
         levels: the levels of each family.
         eval_episodes: episodes per (method, family, level), on the shared evaluation seeds.
         mismatch_domain: the domain of the model-mismatch families (mass, drag,
-            attitude_tau, noise); the wind families fly noise+wind.
+            attitude_tau, noise); the wind and lighting families fly noise+wind.
         task: the nominal task (the expert's design is built from it, never perturbed).
-        world: the deployment world (camera images of visuomotor policies).
+        world: the deployment world (camera images of visuomotor policies); its lighting is
+            the base of the lighting families.
         camera: the onboard camera (as the policies were trained with).
         workers: jobs at once (None: all cores).
     """
@@ -292,7 +339,7 @@ class EnvelopeConfig:
     preset: str = "custom"
     out: Path = Path("runs/envelope")
     policies: dict[str, Path] = field(default_factory=dict)
-    families: tuple[str, ...] = FAMILIES
+    families: tuple[str, ...] = FLIGHT_FAMILIES
     levels: EnvelopeLevels = field(default_factory=EnvelopeLevels)
     eval_episodes: int = 20
     mismatch_domain: Domain = Domain.NOISE
@@ -321,6 +368,7 @@ class EnvelopeConfig:
             require(len(set(keys)) == len(keys), f"levels.{f}", f"levels repeat: {levels}")
             for v in levels:
                 check_level(self.task.flight, f, v)
+                deployment_world(self.world, f, v)
 
     @property
     def methods(self) -> tuple[str, ...]:
@@ -399,7 +447,8 @@ def run_envelope_task(job: EnvelopeTask) -> EnvelopeRecord:
     else:
         make_agent, needs_images = _agents(task, job.policy)
         if needs_images:
-            with Renderer(cfg.world, cfg.camera) as renderer:
+            with Renderer(deployment_world(cfg.world, job.family, job.level),
+                          cfg.camera) as renderer:
                 ev = evaluate_policy(task, make_agent, baseline, renderer.render_states,
                                      (domain,))
         else:
