@@ -213,9 +213,11 @@ def deployment_world(world: WorldConfig, family: str, level: float) -> WorldConf
     if family not in LIGHT_FAMILIES:
         return world
     base = world.light
-    require(base is not None, "families",
-            f"{family} changes the world's lighting, but world.lighting is None (unlit): give "
-            "the world a lighting (e.g. world.lighting: lamps_and_window) or drop the family")
+    if base is None:
+        raise ConfigError("families", f"{family} changes the world's lighting, but "
+                                      "world.lighting is None (unlit): give the world a "
+                                      "lighting (e.g. world.lighting: lamps_and_window) or "
+                                      "drop the family")
     try:
         lit = lights.family_lighting(family.removeprefix("light_"), base, int(level),
                                      world.room_size)

@@ -432,20 +432,19 @@ class Shading:
         ctx.disable(moderngl.DEPTH_TEST)
         ctx.enable(moderngl.BLEND)
         ctx.blend_func = moderngl.ONE, moderngl.ONE
-        out: list[np.ndarray] | None = []
+        out: list[np.ndarray] = []
         for level in range(int(np.log2(max(w, h))) + 1):
             size = (max(1, w >> level), max(1, h >> level))
             baked = self._bake_level(ctx, prog, vao, tex, layers, level, size,
                                      out[-1] if out else None)
             if baked is None:
-                out = None
                 break
             out.append(baked)
         ctx.disable(moderngl.BLEND)
         for obj in (tex, vao, vbo, prog):
             obj.release()
-        self.baked = out is not None
-        return out
+        self.baked = baked is not None
+        return out if self.baked else None
 
     def _bake_level(self, ctx: moderngl.Context, prog: moderngl.Program,
                     vao: moderngl.VertexArray, tex: moderngl.TextureArray, layers: int,
