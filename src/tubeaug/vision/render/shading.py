@@ -1,12 +1,19 @@
 """Lambertian shading with cast shadows for a lit World (:mod:`tubeaug.vision.worlds.lights`).
 
 Design. Lights and world are fixed for the life of a renderer, and Lambertian shading does not
-depend on the viewer, so every shadow map is drawn once, when the renderer is made; each view
-then pays only the shading of its own fragments (a few multiply-adds and one shadow-map fetch
-per light, (2 pcf + 1)^2 with PCF). A light map baked per world would make a view's cost
-independent of the number of lights, but needs a unique texture parametrisation of every
-surface (a mesh file's UVs may repeat or overlap) and a bake whenever the light changes; the
-measured cost of the shadow maps (``docs/lighting.md``) leaves no reason for it.
+depend on the viewer, so every shadow map is drawn once, when the renderer is made, and the
+light is then baked into the textures (:meth:`Shading.bake`): every mipmap level of every
+texture is drawn at its texture coordinates, each texel writing its texture value times E of
+both sides of its surface (the same :data:`IRRADIANCE_FUNCTIONS` as the per-fragment path,
+evaluated at the texel's world position), clipped and rounded to 8 bits; a view then samples one
+texture as the unlit renderer does (layer 2 k or 2 k + 1 by the side it sees), so lit views cost
+what unlit ones do (``docs/lighting.md``). Baking each level from GL's own mipmap of the texture
+keeps the filtered result within a grey level or so of the per-fragment path's (an 8-bit chain
+built from the baked level 0 would drift up by a grey level at 64 x 64). The bake needs a unique
+parametrisation: a world with an untextured triangle, UVs outside [0, 1] (tiling) or two
+triangles on one texel is shaded per fragment instead, and so is every world with
+``Renderer(light_map=False)``: a few multiply-adds and one shadow-map fetch per light per
+fragment ((2 pcf + 1)^2 with PCF), 4-6 times an unlit view's cost on llvmpipe.
 
 Shadow maps. One float (R32F) atlas holds every map: a sun's is an orthographic view along its
 rays over the whole world (``Lighting.shadow_map_px`` texels a side); a lamp's are the six
@@ -18,7 +25,8 @@ maps, and its occluders are drawn only into them.
 
 Radiance. The fragment writes ``albedo * E`` (albedo: texture x vertex shade; E: ambient plus
 each source's irradiance, linear, summed): the R8 target clips it to [0, 1] and rounds it to
-8 bits; there is no tone curve. Normals are the triangles' own (flat), turned towards the
+8 bits; there is no tone curve. Baked, the texel clips before the view filters it and the
+vertex shade multiplies after the clip. Normals are the triangles' own (flat), turned towards the
 viewer, so surfaces are lit on the side the camera sees whatever a mesh file's winding.
 """
 
