@@ -62,7 +62,7 @@ def test_an_override_that_names_no_field_is_refused_naming_condition_and_path(
 
 
 def test_an_override_of_the_wrong_kind_is_refused() -> None:
-    with pytest.raises(ConfigError, match=r"condition c\.overrides\.train\.epochs"):
+    with pytest.raises(ConfigError, match=r"condition c\.overrides\.run\.train\.epochs:"):
         _study(Condition("c", "f", overrides={"run.train.epochs": 0}))
     with pytest.raises(ConfigError, match="valid fields"):
         apply_overrides(RunConfig(), {"nope": 1}, "x")
