@@ -459,14 +459,12 @@ FAMILIES: dict[str, Callable[[Lighting, int], Lighting]] = {
     "dimmed": dimmed, "lamp_off": lamp_off, "lamp_added": lamp_added,
     "sun_moved": sun_moved, "shadow_over": shadow_over}
 LEVELS = (1, 2)
-#: The families whose lights are placed by the room's size.
-ROOM_FAMILIES = ("lamp_added", "shadow_over")
 
 
 def family_lighting(family: str, base: Lighting, level: int,
                     room_size: Vec3 = (12.0, 8.0, 3.5)) -> Lighting:
-    """``FAMILIES[family](base, level)``, in a room of ``room_size`` [m] where the family
-    places its lights by the room (:data:`ROOM_FAMILIES`)."""
+    """``FAMILIES[family](base, level)``, in a room of ``room_size`` [m] for the families that
+    place their lights by the room (lamp_added, shadow_over)."""
     require(family in FAMILIES, "lighting.family",
             f"unknown family {family!r}; known: {', '.join(FAMILIES)}")
     if family == "lamp_added":
