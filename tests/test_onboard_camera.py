@@ -101,10 +101,12 @@ def test_episodes_fly_independently_and_film_gives_the_flown_frames() -> None:
             rows = np.arange(2) if k < 3 else np.array([1])  # episode 11 ends after 3 steps
             pair.append(both(xs[rows], rows)[-1])
             single.append(alone(x[k:k + 1], np.zeros(1, int))[0])
-        raw = cam.film(x, 12)
+        raw, exposure = cam.film(x, 12)
     assert all(np.array_equal(a, b) for a, b in zip(pair, single, strict=True))
     assert np.array_equal(cam.view(raw), np.stack(single))
     assert raw.shape == (6, 240, 320) and raw.std() > 5
+    assert exposure.shape == (6,) and exposure[0] == model.sensor.exposure_s
+    assert len(set(exposure.tolist())) > 1  # the auto-exposure moved
 
 
 def test_undistortion_flattens_the_fall_off_and_is_a_pinhole() -> None:
@@ -121,6 +123,11 @@ def test_undistortion_flattens_the_fall_off_and_is_a_pinhole() -> None:
     # flat again, within the 8-bit rounding of the raw frame's dark corners (0.5 DN there is
     # 0.5 / gain DN once the gain is divided out: 1.1 DN at the corners' 0.45)
     assert np.ptp(out) <= 3
+    # the same scene exposed 2x longer reads as the same surface once compensated
+    longer, _ = real.expose(flat, None, np.array([2 * model.sensor.exposure_s]))
+    both = und(np.concatenate([raw, longer]), np.array([1.0, 2.0]))
+    assert np.abs(both[0].astype(int) - both[1]).max() <= 2 < abs(int(longer.mean())
+                                                                  - int(raw.mean()))
     # a dot seen through the lens lands where the new pinhole K projects its ray
     ray = np.array([0.4, -0.3])
     f = rc.focal_px

@@ -58,9 +58,10 @@ class DemoConfig:
         imaging: the reconstruction camera and the report's tube views.
         camera_model: the vehicle's camera. A real camera (a file) takes the reconstruction's
             images itself: its frames at the imaged steps (every ``imaging.every`` steps, its
-            auto-exposure and noise running as in flight), flat-fielded and undistorted with
-            OpenCV (:class:`~tubeaug.vision.camera.rectify.Undistortion`); ``imaging``'s
-            width, height and field of view are then unused. The ideal camera (no file) keeps
+            auto-exposure and noise running as in flight), flat-fielded, brought to one
+            exposure by their exposure metadata and undistorted with OpenCV
+            (:class:`~tubeaug.vision.camera.rectify.Undistortion`); ``imaging``'s width,
+            height and field of view are then unused. The ideal camera (no file) keeps
             the separate ideal reconstruction camera of ``imaging`` (earlier results).
     """
 
@@ -184,10 +185,10 @@ def _onboard_frames(cfg: DemoConfig, world: World, demo: DemoStates
     period = build_task(cfg.task).flight.dt * cfg.imaging.every
     with CameraSession(world, cfg.camera_model, cfg.policy_camera, period) as session:
         assert session.onboard is not None
-        raw = session.onboard.film(demo.x, cfg.seed)
+        raw, exposure = session.onboard.film(demo.x, cfg.seed)
         real = session.onboard.real
     undistort = Undistortion(model.lens, real.gain_map, real.lut)
-    images = undistort(raw)
+    images = undistort(raw, exposure)
     k = undistort.K
     fov = math.degrees(2 * math.atan(0.5 * model.lens.width / k[0, 0]))
     mount = CameraConfig(fov, model.lens.width, model.lens.height, model.near, model.far,

@@ -129,20 +129,34 @@ class Undistortion:
         self._lut = lut
         self._gain = None if gain_map is None else gain_map.astype(np.float32)
 
-    def __call__(self, frames: np.ndarray) -> np.ndarray:
-        """Pinhole frames (T, H, W) uint8 of raw frames (T, H, W) uint8."""
+    def __call__(self, frames: np.ndarray, exposure: np.ndarray | None = None) -> np.ndarray:
+        """Pinhole frames (T, H, W) uint8 of raw frames (T, H, W) uint8.
+
+        ``exposure``: each frame's exposure time x gain (T,) [s], from the frames' metadata;
+        given, every frame is brought to their median exposure (its linear signal scaled by
+        median / own; saturation where that exceeds full scale), so that a surface has one
+        brightness in all of them whatever the auto-exposure did: what photogrammetry's
+        exposure compensation does with a camera's metadata.
+        """
         import cv2
 
         frames = np.asarray(frames)
         lens = self.lens
         require(frames.ndim == 3 and frames.shape[1:] == (lens.height, lens.width), "frames",
                 f"must have shape (T, {lens.height}, {lens.width}), got {frames.shape}")
+        scale = np.ones(len(frames))
+        if exposure is not None:
+            e = np.asarray(exposure, dtype=float)
+            require(e.shape == (len(frames),) and bool(np.all(np.isfinite(e) & (e > 0))),
+                    "exposure", f"must be {len(frames)} positive exposures, got {e.shape}")
+            scale = float(np.median(e)) / e
         out = np.empty_like(frames)
         n = len(self._lut) - 1
+        gain = np.ones((lens.height, lens.width), np.float32) if self._gain is None else self._gain
         for i, frame in enumerate(frames):
             flat = frame
-            if self._gain is not None:
-                lin = self._to_linear[frame] / self._gain
+            if self._gain is not None or scale[i] != 1.0:
+                lin = self._to_linear[frame] * np.float32(scale[i]) / gain
                 dn = np.clip(np.rint(lin * n), 0, n).astype(np.intp)
                 flat = self._lut[dn]
             out[i] = cv2.remap(flat, self.map1, self.map2, cv2.INTER_LINEAR,

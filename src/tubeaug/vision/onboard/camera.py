@@ -113,20 +113,23 @@ class OnboardCamera:
         offsets = subframe_offsets(cams.exposure.exposure_s, self.subframes)
         return self.view(self._frames(x, cams, rows, offsets))
 
-    def film(self, x: np.ndarray, seed: int) -> np.ndarray:
+    def film(self, x: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
         """Raw frames (T, H, W) uint8 of one flight's states (T, 8), one per control step in
         order, each at its own time stamp (the exposure's middle), the episode's noise stream
-        and auto-exposure as in flight."""
+        and auto-exposure as in flight; and each frame's exposure time x analogue gain (T,)
+        [s], the metadata a camera driver stamps on its frames."""
         x = np.asarray(x, dtype=float)
         require(x.ndim == 2 and x.shape[1] == 8, "states", f"must have shape (T, 8), got {x.shape}")
         cams = CameraEpisodes(self.real, [seed], self.period_s, latency=False)
         row = np.zeros(1, dtype=int)
         lens = self.model.lens
         out = np.empty((len(x), lens.height, lens.width), np.uint8)
+        exposure = np.empty(len(x))
         for t in range(len(x)):
+            exposure[t] = cams.exposure.exposure_s[0] * cams.exposure.gain[0]
             offsets = subframe_offsets(cams.exposure.exposure_s, self.subframes)
             out[t] = self._frames(x[t:t + 1], cams, row, offsets)[0]
-        return out
+        return out, exposure
 
     def close(self) -> None:
         """Release the renderer."""
