@@ -33,6 +33,14 @@ dotted overrides of the task's flight config (:func:`level_overrides`), laid ove
   the policy flies in ``world`` under the family's lighting at level L in {1, 2} over the
   world's own (:func:`deployment_world`). They need a lit world: on an unlit one (``world.
   lighting`` None) they are refused naming ``families``.
+- ``camera_<name>`` (noise+wind), one per camera-setting family of
+  :data:`tubeaug.vision.camera.families.CAMERA_FAMILIES` (``camera_exposure_up``,
+  ``camera_exposure_down``, ``camera_vignetting``, ``camera_defocus``, ``camera_latency``,
+  ``camera_mounting``, ``camera_compression``): the plant is nominal and the policy flies
+  through the camera its file was trained through (``PolicyNet.camera``) changed by the family
+  at level L in {1, 2} (:func:`deployment_camera`), its runner still undistorting with the
+  calibrated lens. Every policy file must carry a camera: one trained on ideal pinhole images is
+  refused naming ``families``. Any policy with a camera flies through it in every family.
 
 The model-mismatch families (mass, drag, attitude_tau, noise) fly in ``mismatch_domain``
 (default "noise": sensing noise, no wind). Levels the model cannot fly (a non-positive mass, a
@@ -69,6 +77,7 @@ from tubeaug.experiments.replay import policy_runner
 from tubeaug.experiments.rounds import round_dir
 from tubeaug.io import read_json, write_json
 from tubeaug.learning.deployment.agents import PolicyAgent
+from tubeaug.learning.deployment.frames import policy_camera
 from tubeaug.machine import MachineInfo
 from tubeaug.runner.grid import (
     RECORD_FILE,
@@ -81,8 +90,12 @@ from tubeaug.runner.grid import (
 from tubeaug.sim.disturbances import Domain, check_domain
 from tubeaug.sim.flight import FlightConfig
 from tubeaug.sim.loop import EpisodeResult
+from tubeaug.vision.camera.families import CAMERA_FAMILIES
+from tubeaug.vision.camera.families import LEVELS as CAMERA_LEVELS
+from tubeaug.vision.camera.model import CameraModel
 from tubeaug.vision.camera.pinhole import CameraConfig, ImageSource
-from tubeaug.vision.render.renderer import Renderer
+from tubeaug.vision.onboard.camera import CameraSession
+from tubeaug.vision.onboard.config import CameraModelConfig
 from tubeaug.vision.worlds import lights
 from tubeaug.vision.worlds.world import WorldConfig
 
@@ -91,9 +104,12 @@ EXPERT = "expert"
 FLIGHT_FAMILIES = ("wind", "wind_period", "mass", "drag", "attitude_tau", "noise")
 #: The lighting families: ``light_<name>`` for each deployment lighting family.
 LIGHT_FAMILIES = tuple(f"light_{name}" for name in lights.FAMILIES)
-FAMILIES = FLIGHT_FAMILIES + LIGHT_FAMILIES
+#: The camera-setting families: ``camera_<name>`` for each of
+#: :data:`tubeaug.vision.camera.families.CAMERA_FAMILIES`.
+CAMERA_SETTING_FAMILIES = tuple(f"camera_{name}" for name in CAMERA_FAMILIES)
+FAMILIES = FLIGHT_FAMILIES + LIGHT_FAMILIES + CAMERA_SETTING_FAMILIES
 #: The families flown in noise+wind (the others in ``mismatch_domain``).
-WIND_FAMILIES = ("wind", "wind_period", *LIGHT_FAMILIES)
+WIND_FAMILIES = ("wind", "wind_period", *LIGHT_FAMILIES, *CAMERA_SETTING_FAMILIES)
 #: W's bound on the force-like disturbance, as a fraction of the weight (marked in the plots).
 W_BOUND = 0.25
 #: What a level means, per family (axis labels of the report).
@@ -106,6 +122,8 @@ LEVEL_LABELS = {
     "noise": "sensing noise [x V's sigma]",
     **{f: f"{f.removeprefix('light_').replace('_', ' ')} level (docs/lighting.md)"
        for f in LIGHT_FAMILIES},
+    **{f: f"{f.removeprefix('camera_').replace('_', ' ')} level (docs/camera.md)"
+       for f in CAMERA_SETTING_FAMILIES},
 }
 
 
@@ -122,6 +140,9 @@ class EnvelopeLevels:
         noise: factors on every sensing-noise sigma.
         light_dimmed, light_lamp_off, light_lamp_added, light_sun_moved, light_shadow_over:
             levels (1, 2) of the deployment lighting families.
+        camera_exposure_up, camera_exposure_down, camera_vignetting, camera_defocus,
+        camera_latency, camera_mounting, camera_compression: levels (1, 2) of the camera-setting
+            families (:mod:`tubeaug.vision.camera.families`).
     """
 
     wind: tuple[float, ...] = (0.0, 0.075, 0.15, 0.20, 0.25, 0.30)
@@ -135,6 +156,13 @@ class EnvelopeLevels:
     light_lamp_added: tuple[float, ...] = (1.0, 2.0)
     light_sun_moved: tuple[float, ...] = (1.0, 2.0)
     light_shadow_over: tuple[float, ...] = (1.0, 2.0)
+    camera_exposure_up: tuple[float, ...] = (1.0, 2.0)
+    camera_exposure_down: tuple[float, ...] = (1.0, 2.0)
+    camera_vignetting: tuple[float, ...] = (1.0, 2.0)
+    camera_defocus: tuple[float, ...] = (1.0, 2.0)
+    camera_latency: tuple[float, ...] = (1.0, 2.0)
+    camera_mounting: tuple[float, ...] = (1.0, 2.0)
+    camera_compression: tuple[float, ...] = (1.0, 2.0)
 
     def of(self, family: str) -> tuple[float, ...]:
         return tuple(float(v) for v in getattr(self, family))
@@ -171,6 +199,9 @@ def check_level(flight: FlightConfig, family: str, level: float) -> None:
     elif family in LIGHT_FAMILIES:
         require(level in lights.LEVELS, name,
                 f"lighting levels are {', '.join(map(str, lights.LEVELS))}, got {level}")
+    elif family in CAMERA_SETTING_FAMILIES:
+        require(level in CAMERA_LEVELS, name,
+                f"camera-setting levels are {', '.join(map(str, CAMERA_LEVELS))}, got {level}")
     else:
         raise ConfigError("families", f"unknown family {family!r}; valid: {', '.join(FAMILIES)}")
 
@@ -185,7 +216,7 @@ def level_overrides(flight: FlightConfig, family: str, level: float) -> dict[str
     """
     check_level(flight, family, level)
     v = flight.vehicle
-    if family in LIGHT_FAMILIES:  # the light changes, not the plant
+    if family in LIGHT_FAMILIES or family in CAMERA_SETTING_FAMILIES:  # not the plant
         return {}
     if family == "wind":
         return {"wind.min_ratio": level, "wind.max_ratio": level}
@@ -224,6 +255,22 @@ def deployment_world(world: WorldConfig, family: str, level: float) -> WorldConf
     except ConfigError as err:
         raise ConfigError(f"levels.{family}", err.reason) from err
     return dataclasses.replace(world, lighting=lit)
+
+
+def deployment_camera(policy: Path, family: str, level: float) -> CameraModel | None:
+    """The camera a policy file flies with for ``family`` at ``level``: the camera stored in
+    the file (None: a policy of the ideal pinhole), changed by a camera-setting family; a
+    camera-setting family for a file without a camera is a ConfigError naming ``families``."""
+    stored = policy_camera(policy)
+    if stored is None:
+        require(family not in CAMERA_SETTING_FAMILIES, "families",
+                f"{family} changes the policy's camera, but {policy} was trained on ideal "
+                "pinhole images (no camera in the file)")
+        return None
+    model = CameraModel.from_mapping(stored["model"])
+    if family in CAMERA_SETTING_FAMILIES:
+        model = CAMERA_FAMILIES[family.removeprefix("camera_")](model, int(level))
+    return model
 
 
 def perturbed_flight(flight: FlightConfig, family: str, level: float
@@ -457,10 +504,12 @@ def run_envelope_task(job: EnvelopeTask) -> EnvelopeRecord:
     else:
         make_agent, needs_images = _agents(task, job.policy)
         if needs_images:
-            with Renderer(deployment_world(cfg.world, job.family, job.level),
-                          cfg.camera) as renderer:
-                ev = evaluate_policy(task, make_agent, baseline, renderer.render_states,
-                                     (domain,))
+            world = deployment_world(cfg.world, job.family, job.level)
+            model = deployment_camera(job.policy, job.family, job.level)
+            camera: CameraModelConfig | CameraModel = (CameraModelConfig() if model is None
+                                                       else model)
+            with CameraSession(world, camera, cfg.camera, task.flight.dt) as session:
+                ev = evaluate_policy(task, make_agent, baseline, session.source, (domain,))
         else:
             ev = evaluate_policy(task, make_agent, baseline, None, (domain,))
         metrics = ev.metrics[domain]
@@ -513,6 +562,11 @@ class EnvelopeGrid(RecordFileGrid[EnvelopeTask]):
 
     def __init__(self, cfg: EnvelopeConfig) -> None:
         resolved = {m: resolve_policy(p, f"policies.{m}") for m, p in cfg.policies.items()}
+        for f in cfg.families:  # a camera family needs a camera in every policy file
+            if f in CAMERA_SETTING_FAMILIES:
+                for p in resolved.values():
+                    if p.suffix in (".pt", ".onnx"):
+                        deployment_camera(p, f, 1)
         self.cfg = dataclasses.replace(cfg, out=Path(cfg.out).resolve(), policies=resolved)
         self.out = self.cfg.out
         self.workers = cfg.workers
