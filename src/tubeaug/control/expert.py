@@ -9,6 +9,9 @@ Per step (``act``), for the default ``observer_form = "filter"``:
 2. solve the condensed RTMPC QP for (x_bar*_0, u_bar*_0) given x_hat and X_des_t;
 3. u = clip(u_bar*_0 + K (x_hat - x_bar*_0), U).
 
+Steps 2 and 3 are :meth:`RTMPCExpert.decide`, for any estimate and previous plan: the expert's
+own labels of tube samples use it (:mod:`tubeaug.learning.imitation.expert_labels`).
+
 If the QP is infeasible or the solver fails the expert does not raise: it shifts its previous
 plan by one step (or, with no plan yet, uses LQR on the reference with a least-squares
 feed-forward), counts the fallback and marks the step in the record.
@@ -25,12 +28,32 @@ from tubeaug.agent import Observation
 from tubeaug.control.config import ExpertConfig
 from tubeaug.control.design import ExpertDesign, design_expert
 from tubeaug.control.plant import Plant
-from tubeaug.control.rtmpc import CondensedRTMPC
+from tubeaug.control.rtmpc import CondensedRTMPC, QPSolution
 from tubeaug.control.tube import Tube
 from tubeaug.dynamics.state import NU, NX
 from tubeaug.errors import ConfigError, require
 
-__all__ = ["ExpertRecord", "RTMPCExpert"]
+__all__ = ["Decision", "ExpertRecord", "Plan", "RTMPCExpert"]
+
+#: A nominal plan: states x_bar (N+1, 8) and inputs u_bar (N, 3).
+Plan = tuple[np.ndarray, np.ndarray]
+
+
+@dataclass(frozen=True, eq=False)
+class Decision:
+    """One decision of the expert (:meth:`RTMPCExpert.decide`).
+
+    Attributes:
+        u: (3,) command u = clip(u_bar_0 + K (x_hat - x_bar_0), U).
+        plan: the nominal plan it used, the QP's or the fallback one.
+        solution: the QP's solve (its status, time and iterations).
+        fallback: True where the QP failed and the fallback plan was used.
+    """
+
+    u: np.ndarray
+    plan: Plan
+    solution: QPSolution
+    fallback: bool
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,7 +150,7 @@ class RTMPCExpert:
     def reset(self, obs: Observation) -> None:
         """Start an episode: x_hat_0 = C^-1 o_0, clear the plan and the record."""
         self.observer.reset(obs.o)
-        self._plan: tuple[np.ndarray, np.ndarray] | None = None
+        self._plan: Plan | None = None
         self._started = True
         self.n_fallbacks = 0
         self.qp.reset_working_set()
@@ -143,18 +166,11 @@ class RTMPCExpert:
             raise ConfigError("expert.act", f"the reference window must have shape "
                               f"({self.horizon + 1}, {NX}), got {x_des.shape}")
         x_hat = self.observer.update(obs.o)
-        sol = self.qp.solve(x_hat, x_des)
-        if sol.ok:
-            x_plan, u_plan = self.qp.plan(sol.z)
-            fallback = False
-        else:
-            x_plan, u_plan = self._fallback_plan(x_des)
-            fallback = True
-            self.n_fallbacks += 1
-            self.qp.reset_working_set()
-        self._plan = (x_plan, u_plan)
-        u = u_plan[0] + self.design.K @ (x_hat - x_plan[0])
-        np.clip(u, self._u_lo, self._u_hi, out=u)
+        step = self.decide(x_hat, x_des, self._plan)
+        sol, u, fallback = step.solution, step.u, step.fallback
+        self._plan = step.plan
+        x_plan, u_plan = step.plan
+        self.n_fallbacks += int(fallback)
         self.observer.applied(u)
         log = self._log
         log["t_index"].append(obs.t_index)
@@ -176,14 +192,34 @@ class RTMPCExpert:
         self.observer.applied(np.clip(np.asarray(u, dtype=float).reshape(NU), self._u_lo,
                                       self._u_hi))
 
-    def _fallback_plan(self, x_des: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Previous plan shifted by one step (tail extended with LQR towards x_des[N]); with no
-        previous plan, the reference itself with its least-squares feed-forward input."""
+    def decide(self, x_hat: np.ndarray, x_des: np.ndarray, previous: Plan | None) -> Decision:
+        """What the expert commands at the estimate ``x_hat`` (8,) for the window ``x_des``
+        (N+1, 8) when its plan of the step before was ``previous``: the QP's plan, or the
+        fallback plan where the QP fails, and u = clip(u_bar_0 + K (x_hat - x_bar_0), U).
+
+        Touches neither the observer nor the record nor the expert's own plan; only the QP's
+        working set (the next solve is hot-started from it; forgotten after a failed solve).
+        :meth:`act` is this after the observer's update.
+        """
+        sol = self.qp.solve(x_hat, x_des)
+        if sol.ok:
+            plan = self.qp.plan(sol.z)
+        else:
+            plan = self._fallback_plan(x_des, previous)
+            self.qp.reset_working_set()
+        x_plan, u_plan = plan
+        u = u_plan[0] + self.design.K @ (x_hat - x_plan[0])
+        np.clip(u, self._u_lo, self._u_hi, out=u)
+        return Decision(u=u, plan=plan, solution=sol, fallback=not sol.ok)
+
+    def _fallback_plan(self, x_des: np.ndarray, previous: Plan | None) -> Plan:
+        """The ``previous`` plan shifted by one step (tail extended with LQR towards x_des[N]);
+        with no previous plan, the reference itself with its least-squares feed-forward input."""
         a, b, k = self.design.model.A, self.design.model.B, self.design.K
-        if self._plan is None:
+        if previous is None:
             u_ff = (x_des[1:] - x_des[:-1] @ a.T) @ self._b_pinv.T
             return x_des.copy(), np.clip(u_ff, self.design.U_bar.lower, self.design.U_bar.upper)
-        xp, up = self._plan
+        xp, up = previous
         u_last = k @ (xp[-1] - x_des[-1])
         x_next = a @ xp[-1] + b @ u_last
         return np.vstack([xp[1:], x_next]), np.vstack([up[1:], u_last])
