@@ -133,7 +133,8 @@ class AugmentedSamples:
     Attributes:
         other: (M, 5) o_other = [v, roll, pitch]; noise-free S C x+ for tube samples.
         reference: (M, N+1, 8) reference window of the source step, world frame.
-        u: (M, 3) label, u+ = u_bar*_t + K (x+ - x_bar*_t) clipped to U.
+        u: (M, 3) label, u+ = u_bar*_t + K (x+ - x_bar*_t) clipped to U (the ancillary law;
+            or the expert's own command from x+, ``AugmentConfig.label``).
         x_target: (M, 8) auxiliary target (x+ for tube samples); input of the state policy.
         source_step: (M,) index t of the demonstration step each sample was drawn around.
         image: (M, 1, H, W) uint8 rendered views of x+, or None for SA.

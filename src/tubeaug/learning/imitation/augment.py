@@ -2,9 +2,11 @@
 
 For each step t of a demonstration, S states are drawn uniformly in the tube section around the
 nominal plan, x+ ~ U(x_bar*_t + Z), labelled by the ancillary controller,
-u+ = clip(u_bar*_t + K (x+ - x_bar*_t), U), and observed through the observation model without
-noise: o_other+ = S C x+ = [v+, roll+, pitch+] and, for VSA, the camera image rendered at
-T_IB(x+) T_BC. The auxiliary target of each sample is x+ itself.
+u+ = clip(u_bar*_t + K (x+ - x_bar*_t), U) (or, with ``AugmentConfig.label = "expert"``, by
+the expert's own QP from x+: :mod:`tubeaug.learning.imitation.expert_labels`), and observed
+through the observation model without noise: o_other+ = S C x+ = [v+, roll+, pitch+] and, for
+VSA, the camera image rendered at T_IB(x+) T_BC. The auxiliary target of each sample is x+
+itself.
 
 Everything is vectorised over the S samples of a block of steps and seeded: the same
 demonstration, S and seed give the same samples (the renderer is deterministic for a pose).
@@ -21,7 +23,12 @@ from tubeaug.control.design import ExpertDesign
 from tubeaug.dynamics.state import NX, OTHER_INDEX
 from tubeaug.errors import require
 from tubeaug.learning.data.records import AugmentedSamples, Demonstration
+from tubeaug.learning.imitation.expert_labels import ExpertLabeller
 from tubeaug.vision.camera.pinhole import ImageSource
+
+#: Who labels the tube samples: the ancillary law about the demonstration's tube centre, or the
+#: expert's own QP from each sample (``AugmentConfig.label``).
+TUBE_LABELS = ("ancillary", "expert")
 
 
 @dataclass(frozen=True)
@@ -40,7 +47,11 @@ class AugmentConfig:
         tube_scale: the sampling box is the tube section Z scaled by this factor about x_bar
             (1: Z itself). A factor > 1 covers states the closed-loop flights reach beyond Z
             (the nonlinear plant's attitude, gusts at W's bound); the labels stay the
-            ancillary law's, clipped to U.
+            ancillary law's, clipped to U, unless ``label`` is "expert".
+        label: who labels the samples (:data:`TUBE_LABELS`): "ancillary", the ancillary law
+            u_bar + K (x+ - x_bar) about the demonstration's tube centre (outside Z an
+            extrapolation: the expert would re-plan there); "expert", the expert's own command
+            from x+, its QP solved with x+ as its estimate (needs ``TubeLaw.expert``).
     """
 
     samples_per_step: int = 100
@@ -48,6 +59,7 @@ class AugmentConfig:
     steps_per_block: int = 20
     fill_unseen: bool = False
     tube_scale: float = 1.0
+    label: str = "ancillary"
 
     def __post_init__(self) -> None:
         require(self.samples_per_step > 0, "augment.samples_per_step",
@@ -56,16 +68,21 @@ class AugmentConfig:
         require(self.steps_per_block > 0, "augment.steps_per_block", "must be positive")
         require(self.tube_scale > 0, "augment.tube_scale",
                 f"must be a positive factor, got {self.tube_scale}")
+        require(self.label in TUBE_LABELS, "augment.label",
+                f"must be one of {TUBE_LABELS}, got {self.label!r}")
 
 
 @dataclass(frozen=True)
 class TubeLaw:
-    """What the augmentation needs from the expert: the tube box Z and the ancillary law.
+    """What the augmentation needs from the expert: the tube box Z and the ancillary law, and
+    for expert labels the expert itself.
 
     Attributes:
         z_lower, z_upper: (8,) the tube section Z as a box around 0.
         K: (3, 8) ancillary gain, u = u_bar + K (x - x_bar).
         u_lower, u_upper: (3,) the input set U the labels are clipped to.
+        expert: the labeller of ``AugmentConfig.label = "expert"`` (None: ancillary labels
+            only); its ``stats`` count the labels and the QP fallbacks.
     """
 
     z_lower: np.ndarray
@@ -73,14 +90,17 @@ class TubeLaw:
     K: np.ndarray
     u_lower: np.ndarray
     u_upper: np.ndarray
+    expert: ExpertLabeller | None = None
 
     @classmethod
-    def of_design(cls, d: ExpertDesign) -> TubeLaw:
+    def of_design(cls, d: ExpertDesign, expert: ExpertLabeller | None = None) -> TubeLaw:
         """The tube law of the expert's design: its sampling tube (``ExpertConfig.sampling_tube``:
-        by default the tube that tightens its constraints)."""
+        by default the tube that tightens its constraints); ``expert`` labels the samples of
+        ``AugmentConfig.label = "expert"`` (an :class:`ExpertLabeller` of an expert with this
+        design, e.g. ``ExpertLabeller(task.new_expert())``)."""
         z = d.sampling_tube.z
         return cls(z_lower=z.lower.copy(), z_upper=z.upper.copy(), K=d.K.copy(),
-                   u_lower=d.U.lower.copy(), u_upper=d.U.upper.copy())
+                   u_lower=d.U.lower.copy(), u_upper=d.U.upper.copy(), expert=expert)
 
     def label(self, x: np.ndarray, x_bar: np.ndarray, u_bar: np.ndarray) -> np.ndarray:
         """u+ = clip(u_bar + K (x - x_bar), U) for x (..., 8), x_bar (..., 8), u_bar (..., 3)."""
@@ -137,10 +157,16 @@ def iter_tube_samples(demo: Demonstration, law: TubeLaw, cfg: AugmentConfig,
 
     Args:
         demo: a demonstration with its nominal plan (x_bar, u_bar) per step.
-        law: the expert's tube and ancillary law.
-        cfg: S, seed and block size.
+        law: the expert's tube and ancillary law (and its labeller for expert labels).
+        cfg: S, seed, block size, scale and who labels.
         render: state renderer for VSA; None gives state-only SA samples (no images).
+
+    Raises:
+        ConfigError: expert labels asked of a law without the expert's labeller.
     """
+    expert = law.expert if cfg.label == "expert" else None
+    require(cfg.label != "expert" or expert is not None, "augment.label",
+            "expert labels need the expert: TubeLaw.of_design(design, ExpertLabeller(expert))")
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, demo.seed]))
     fill_rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, demo.seed, 1]))
     s = cfg.samples_per_step
@@ -150,7 +176,11 @@ def iter_tube_samples(demo: Demonstration, law: TubeLaw, cfg: AugmentConfig,
         # those of the stored states
         x_plus = sample_tube(demo.x_bar[t], law, s, rng, cfg.tube_scale)
         x_plus = x_plus.astype(np.float32).astype(float)
-        u_plus = law.label(x_plus, demo.x_bar[t][:, None], demo.u_bar[t][:, None])
+        if expert is None:
+            u_plus = law.label(x_plus, demo.x_bar[t][:, None], demo.u_bar[t][:, None])
+        else:
+            u_plus = np.stack([expert.label(demo, int(k), xk) for k, xk in zip(t, x_plus,
+                                                                                strict=True)])
         flat = x_plus.reshape(-1, NX)
         image = None
         if render is not None:

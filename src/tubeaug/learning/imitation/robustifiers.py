@@ -116,7 +116,8 @@ class StateInput(Robustifier):
 @dataclass(frozen=True)
 class TubeAugmentation(Robustifier):
     """SA-S: S states drawn in the tube around each demonstration step, labelled by the
-    ancillary law, state input (``sa-50+bc``); trained incrementally, as the paper does.
+    ancillary law (or the expert's own QP, ``AugmentConfig.label``), state input
+    (``sa-50+bc``); trained incrementally, as the paper does.
 
     Attributes:
         s: S, samples per demonstration step (> 0).
