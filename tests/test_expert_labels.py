@@ -9,9 +9,12 @@ from helpers import short_task
 
 from tubeaug.agent import Observation
 from tubeaug.errors import ConfigError
+from tubeaug.experiments.rounds import RunConfig, _augment_and_store
+from tubeaug.learning.data.store import dataset_info, read_samples
 from tubeaug.learning.imitation.augment import AugmentConfig, TubeLaw, sample_tube, tube_augment
 from tubeaug.learning.imitation.collect import collect
 from tubeaug.learning.imitation.expert_labels import ExpertLabeller
+from tubeaug.learning.imitation.methods import Method
 
 MARGIN = 1e-6  # a bound closer than this to the solution counts as active
 
@@ -144,7 +147,7 @@ def test_ancillary_labels_are_the_default_and_draw_the_same_states(demo, law) ->
     """The default draws exactly the samples of the sampler before the option: the seeded
     uniform stream, block by block, x+ = x_bar + s (lo + u01 (hi - lo)), the ancillary law;
     expert labels draw the same states and change only the labels."""
-    assert AugmentConfig().label == "ancillary"
+    assert AugmentConfig().label == "ancillary" and RunConfig().tube_label == "ancillary"
     cfg = AugmentConfig(samples_per_step=10, seed=3, steps_per_block=7, tube_scale=1.5)
     base = tube_augment(demo, law, cfg)
     rng = np.random.default_rng(np.random.SeedSequence([3, demo.seed]))
@@ -168,8 +171,33 @@ def test_ancillary_labels_are_the_default_and_draw_the_same_states(demo, law) ->
 
 
 def test_a_bad_label_is_a_config_error_naming_the_field(setup, demo) -> None:
+    with pytest.raises(ConfigError, match=r"run\.tube_label"):
+        RunConfig(tube_label="lqr")
     with pytest.raises(ConfigError, match=r"augment\.label"):
         AugmentConfig(label="Expert")
     with pytest.raises(ConfigError, match=r"augment\.label.*expert labels need the expert"):
         tube_augment(demo, TubeLaw.of_design(setup.design), AugmentConfig(label="expert"))
 
+
+@pytest.mark.parametrize("label", ["ancillary", "expert"])
+def test_the_run_config_labels_the_rounds_samples_and_the_dataset_records_it(
+        setup, demo, tmp_path, label) -> None:
+    """``run.tube_label`` reaches the round's augmentation (seed 2 * 1000 + round 1) and the
+    dataset's config records it when it is not the default (as ``tube_scale`` when set)."""
+    cfg = RunConfig(tube_scale=1.5, tube_label=label)
+    path = tmp_path / "data.h5"
+    n, stats = _augment_and_store(Method.parse("sa-3+bc"), 2, 1, setup, cfg, [demo], path, None)
+    stored = read_samples(path)
+    law = TubeLaw.of_design(setup.design, ExpertLabeller(setup.new_expert()))
+    want = tube_augment(demo, law, AugmentConfig(samples_per_step=3, seed=2001,
+                                                 steps_per_block=cfg.steps_per_block,
+                                                 tube_scale=1.5, label=label))
+    np.testing.assert_array_equal(np.concatenate([b.u for b in stored]), want.u)
+    np.testing.assert_array_equal(np.concatenate([b.x_target for b in stored]), want.x_target)
+    config = dataset_info(path).config
+    assert config["tube_scale"] == 1.5 and config.get("tube_label") == (
+        None if label == "ancillary" else "expert")
+    assert n == 3 * len(demo)
+    assert (stats is None) == (label == "ancillary")
+    if stats is not None:
+        assert stats.labels == n and stats.fallbacks == law.expert.stats.fallbacks

@@ -39,8 +39,9 @@ from tubeaug.learning.data.records import Demonstration
 from tubeaug.learning.data.store import DatasetWriter
 from tubeaug.learning.deployment.agents import PolicyAgent
 from tubeaug.learning.deployment.inference import OnnxPolicy, TorchPolicy, export_onnx
-from tubeaug.learning.imitation.augment import AugmentConfig, TubeLaw
+from tubeaug.learning.imitation.augment import TUBE_LABELS, AugmentConfig, TubeLaw
 from tubeaug.learning.imitation.collect import collect
+from tubeaug.learning.imitation.expert_labels import ExpertLabeller, LabelStats
 from tubeaug.learning.imitation.methods import Method
 from tubeaug.learning.networks.policy import (
     PolicyConfig,
@@ -90,6 +91,9 @@ class RunConfig:
             drawn around it per image (:mod:`tubeaug.vision.camera.look`); None: ideal renders.
         tube_scale: VSA/SA sample a box of the sampling tube's section scaled by this factor
             about x_bar (None: the tube itself; see ``AugmentConfig.tube_scale``).
+        tube_label: who labels VSA/SA's tube samples: "ancillary" (the ancillary law about the
+            demonstration's tube centre) or "expert" (the expert's own QP from each sample;
+            see ``AugmentConfig.label``).
         tensorboard: write per-round scalars (success, expert gap, MSE, times; step: the
             demonstrations so far) as TensorBoard events into the run's ``tensorboard/``.
     """
@@ -106,6 +110,7 @@ class RunConfig:
     fill_unseen: bool = False
     tensorboard: bool = True
     tube_scale: float | None = None
+    tube_label: str = "ancillary"
     camera_look: LookConfig | None = None
 
     def __post_init__(self) -> None:
@@ -120,6 +125,8 @@ class RunConfig:
         require(self.min_train_samples >= 0, "run.min_train_samples", "must be >= 0")
         require(self.tube_scale is None or self.tube_scale > 0, "run.tube_scale",
                 f"must be a positive factor (or null), got {self.tube_scale}")
+        require(self.tube_label in TUBE_LABELS, "run.tube_label",
+                f"must be one of {TUBE_LABELS}, got {self.tube_label!r}")
 
 
 @dataclass(frozen=True)
@@ -250,14 +257,16 @@ def run_method(method: Method, seed: int, task: Task, cfg: RunConfig, out: Path,
         rdir.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()
         demos, violations = _collect(method, seed, m, task, cfg, policy, render)
-        n_samples = _augment_and_store(method, seed, m, task, cfg, demos, rdir / DATA_FILE,
-                                       _looked(augment_render, render, cfg, seed, m))
+        n_samples, labels = _augment_and_store(method, seed, m, task, cfg, demos,
+                                               rdir / DATA_FILE,
+                                               _looked(augment_render, render, cfg, seed, m))
         t_collect = time.perf_counter() - t0
         new_rows = n_samples + sum(len(d) for d in demos)
         rows = new_rows if method.incremental else new_rows + sum(r.new_rows for r in records)
         log(f"[{method.name} seed {seed}] round {m}: {len(demos)} demonstrations "
             f"({sum(len(d) for d in demos)} steps, {violations} with violations), "
-            f"{n_samples} augmented samples, {t_collect:.1f} s")
+            f"{n_samples} augmented samples, {t_collect:.1f} s"
+            + ("" if labels is None else f" ({labels.summary()})"))
         t1 = time.perf_counter()
         result = _train(method, seed, m, task, cfg, out, rows,
                         render.spec() if isinstance(render, OnboardCamera) else None)
@@ -324,14 +333,17 @@ def _collect(method: Method, seed: int, m: int, task: Task, cfg: RunConfig,
 
 def _augment_and_store(method: Method, seed: int, m: int, task: Task, cfg: RunConfig,
                        demos: Sequence[Demonstration], path: Path,
-                       render: ImageSource | None) -> int:
+                       render: ImageSource | None) -> tuple[int, LabelStats | None]:
     """(ii) Augment the demonstrations as the robustifier does (tube samples for VSA/SA, none
     for the others) and store everything in the round's dataset, written whole or not at all.
-    Returns the number of augmented samples."""
-    law = TubeLaw.of_design(task.design)
+    Returns the number of augmented samples and, with expert labels, their statistics (the QP
+    fallbacks among them, their cost; None otherwise)."""
+    labeller = ExpertLabeller(task.new_expert()) if cfg.tube_label == "expert" else None
+    law = TubeLaw.of_design(task.design, labeller)
     aug = AugmentConfig(samples_per_step=max(method.samples_per_step, 1), seed=seed * 1000 + m,
                         steps_per_block=cfg.steps_per_block, fill_unseen=cfg.fill_unseen,
-                        tube_scale=1.0 if cfg.tube_scale is None else cfg.tube_scale)
+                        tube_scale=1.0 if cfg.tube_scale is None else cfg.tube_scale,
+                        label=cfg.tube_label)
     partial = path.with_name("partial-" + path.name)
     partial.unlink(missing_ok=True)
     n_samples = 0
@@ -340,6 +352,8 @@ def _augment_and_store(method: Method, seed: int, m: int, task: Task, cfg: RunCo
               "samples_per_step": method.samples_per_step, "tube_z": task.design.tube.z.upper}
     if cfg.tube_scale is not None:
         config["tube_scale"] = cfg.tube_scale
+    if cfg.tube_label != "ancillary":  # absent: the ancillary labels of every earlier dataset
+        config["tube_label"] = cfg.tube_label
     with DatasetWriter(partial, config=config,
                        seeds=collection_seeds(seed, m, cfg.demos_per_round)) as w:
         for d in demos:
@@ -348,7 +362,7 @@ def _augment_and_store(method: Method, seed: int, m: int, task: Task, cfg: RunCo
                 w.add_samples(block, demo=gid)
                 n_samples += len(block)
     partial.replace(path)
-    return n_samples
+    return n_samples, None if labeller is None else labeller.stats
 
 
 #: the random stream of the tube samples' camera look (with the method seed and the round)

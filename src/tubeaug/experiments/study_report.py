@@ -240,13 +240,16 @@ def archive_study(out: Path, dest: Path) -> Path:
 
 
 def _own_training(cfg: StudyConfig) -> str:
-    """The trained conditions that override the method, the epochs or the tube's scale, with
-    the values they train with, as a clause ('' if none)."""
+    """The trained conditions that override the method, the epochs or the tube's scale or
+    labels, with the values they train with, as a clause ('' if none)."""
     own = []
+    keys = {"method", "run.train.epochs", "run.tube_scale", "run.tube_label"}
     for c in cfg.conditions:
-        if c.trains and ({"method", "run.train.epochs", "run.tube_scale"} & set(c.overrides)):
+        if c.trains and (keys & set(c.overrides)):
             s = cfg.settings(c)
             own.append(f"{c.name}: {s.method}, {s.run.train.epochs} epochs"
                        + (f", tube x{s.run.tube_scale:g}" if "run.tube_scale" in c.overrides
-                          and s.run.tube_scale is not None else ""))
+                          and s.run.tube_scale is not None else "")
+                       + (f", {s.run.tube_label} labels" if "run.tube_label" in c.overrides
+                          else ""))
     return f" (conditions of their own: {'; '.join(own)})" if own else ""
