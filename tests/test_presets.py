@@ -53,6 +53,16 @@ def test_the_reconstruction_preset_runs_the_whole_chain() -> None:
     assert true_room.tube_images.kind == "true"
 
 
+def test_the_expert_label_example_is_the_quick_job_with_expert_labels() -> None:
+    """The comparison runs at the main job's budget: only the labels (and its name) differ."""
+    path = Path(__file__).resolve().parents[1] / "examples/configs/learn_expert_labels.yaml"
+    cfg = load_config(LearnConfig, "learn", None, path)
+    quick = load_config(LearnConfig, "learn", "quick")
+    assert cfg.run.tube_label == "expert" and quick.run.tube_label == "ancillary"
+    assert dataclasses.replace(cfg, preset=quick.preset, out=quick.out,
+                               run=dataclasses.replace(cfg.run, tube_label="ancillary")) == quick
+
+
 def write(path: Path, text: str) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text)
