@@ -67,7 +67,7 @@ ALLOWED: dict[str, set[str]] = {
     "bench": {"agent", "control", "dynamics", "envs", "errors", "experiments", "learning",
               "machine", "reconstruction", "sim", "trajectories", "vision"},
     "cli": {"bench", "configs", "envs", "errors", "eval", "experiments", "export", "io",
-            "reconstruction", "vision"},
+            "learning", "reconstruction", "vision"},
 }
 
 
