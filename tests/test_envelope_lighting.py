@@ -82,3 +82,36 @@ def test_a_tiny_envelope_flies_a_policy_under_a_lighting_family(tmp_path: Path) 
     assert (tmp_path / "env" / "light_dimmed" / "2" / "untrained" / "record.json").is_file()
     assert named_lighting("lamps_and_window").scaled(DIM_FACTORS[1]) == \
         deployment_world(LIT, "light_dimmed", 2.0).light
+
+
+def test_camera_families_fly_the_policy_files_own_camera_changed(tmp_path: Path) -> None:
+    from tubeaug.experiments.envelope import CAMERA_SETTING_FAMILIES, deployment_camera
+    from tubeaug.vision.camera.model import CameraModel
+
+    tiny = PolicyConfig(image_size=16, conv_channels=(4, 8, 8, 4), hidden=(16, 16))
+    ideal = save_policy(VisuomotorPolicy(tiny), tmp_path / "ideal.pt")
+    with pytest.raises(ConfigError) as err:
+        deployment_camera(ideal, "camera_latency", 1.0)
+    assert err.value.field == "families" and "ideal pinhole" in err.value.reason
+    assert deployment_camera(ideal, "wind", 0.1) is None
+    real = VisuomotorPolicy(tiny)
+    model = CameraModel()
+    real.camera = {"model": model.to_mapping(),
+                   "policy_view": {"fov_deg": 100.0, "width": 16, "height": 16}}
+    path = save_policy(real, tmp_path / "real.pt")
+    assert deployment_camera(path, "wind", 0.1) == model
+    late = deployment_camera(path, "camera_latency", 2.0)
+    assert late is not None and late.sensor.latency_s == pytest.approx(0.1)
+    assert "camera_compression" in CAMERA_SETTING_FAMILIES
+    with pytest.raises(ConfigError) as err:  # before any work: the ideal file has no camera
+        run_envelope(EnvelopeConfig(out=tmp_path / "e", policies={"ideal": ideal},
+                                    families=("camera_defocus",), task=TASK, camera=CAM),
+                     say=lambda _m: None)
+    assert err.value.field == "families"
+    cfg = EnvelopeConfig(out=tmp_path / "env", policies={"real": path},
+                         families=("camera_mounting",),
+                         levels=EnvelopeLevels(camera_mounting=(2.0,)), eval_episodes=1,
+                         task=TASK, camera=CAM, workers=1)
+    records = run_envelope(cfg, say=lambda _m: None)
+    assert [(r.method, r.family, r.level) for r in records] == [
+        ("expert", "camera_mounting", 2.0), ("real", "camera_mounting", 2.0)]
