@@ -135,7 +135,7 @@ def _one(condition: Condition) -> StudyConfig:
 
 
 def test_a_condition_names_a_known_schedule() -> None:
-    with pytest.raises(ConfigError, match=r"condition fast\.overrides\.train\.lr_schedule: "
+    with pytest.raises(ConfigError, match=r"condition fast\.overrides\.run\.train\.lr_schedule: "
                                           r"must be one of"):
         _one(Condition("fast", "reference", overrides={"run.train.lr_schedule": "linear"}))
 

@@ -40,7 +40,12 @@ from tubeaug.experiments.rounds import (
     round_dir,
     run_method,
 )
-from tubeaug.experiments.tube_images import TubeImages, from_old_keys
+from tubeaug.experiments.tube_images import (
+    TubeImages,
+    augmentation_camera,
+    from_old_keys,
+    image_source,
+)
 from tubeaug.io import atomic_write_text, copy_records, dumps, read_json, write_json
 from tubeaug.learning.imitation.methods import Method
 from tubeaug.machine import MachineInfo
@@ -54,8 +59,6 @@ from tubeaug.vision.camera.pinhole import CameraConfig
 from tubeaug.vision.onboard.camera import CameraSession
 from tubeaug.vision.onboard.config import CameraModelConfig
 from tubeaug.vision.render.base import ViewRenderer
-from tubeaug.vision.render.pool import RendererPool
-from tubeaug.vision.render.renderer import Renderer
 from tubeaug.vision.worlds.coverage import FlightArea, require_flight_area_coverage
 from tubeaug.vision.worlds.loader import build_world
 from tubeaug.vision.worlds.world import WorldConfig
@@ -289,11 +292,13 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
     session = CameraSession(cfg.world, cfg.camera_model, cfg.camera, task.flight.dt,
                             cfg.render_workers)
     seen = session.source
-    augment: ViewRenderer | None = None
+    augment: ViewRenderer | CameraSession | None = None
     if images.views == "frames":
         augment = load_frame_renderer(out / "reconstruction", cfg.camera)
     elif augment_world is not None:
-        augment = _renderer(augment_world, cfg)
+        augment = augmentation_camera(augment_world, cfg.camera_model, cfg.camera,
+                                      task.flight.dt, cfg.render_workers,
+                                      look=cfg.run.camera_look is not None)
     rounds: dict[str, RoundRecord] = {}
     test: PolicyEvaluation | None = None
     try:
@@ -301,7 +306,7 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
             parsed = Method.parse(name)
             rounds[parsed.name] = run_method(
                 parsed, cfg.seed, task, run_cfg, out / parsed.name, baseline, seen, log=log,
-                augment_render=augment.render_states if augment is not None else None)[-1]
+                augment_render=None if augment is None else image_source(augment))[-1]
         first = next(iter(rounds))
         if augment is not None and cfg.compare_true_room:
             parsed = Method.parse(first)
@@ -355,12 +360,6 @@ def require_augmentation_coverage(world: WorldConfig, windows: np.ndarray,
                       height=float(xyz[:, 2].mean()), depth=camera.far)
     require_flight_area_coverage(build_world(world), area=area,
                                  field="tube_images.world.source")
-
-
-def _renderer(world: WorldConfig, cfg: LearnConfig) -> Renderer | RendererPool:
-    if cfg.render_workers > 1:
-        return RendererPool(world, cfg.camera, workers=cfg.render_workers)
-    return Renderer(world, cfg.camera)
 
 
 def _trajectory_text(cfg: LearnConfig) -> str:

@@ -44,7 +44,12 @@ from tubeaug.experiments.rounds import (
     final_agent_factory,
     run_method,
 )
-from tubeaug.experiments.tube_images import TubeImages, from_old_keys
+from tubeaug.experiments.tube_images import (
+    TubeImages,
+    augmentation_camera,
+    from_old_keys,
+    image_source,
+)
 from tubeaug.io import read_json, to_jsonable, write_json
 from tubeaug.learning.imitation.methods import Method
 from tubeaug.machine import MachineInfo
@@ -64,7 +69,6 @@ from tubeaug.vision.camera.pinhole import CameraConfig
 from tubeaug.vision.onboard.camera import CameraSession
 from tubeaug.vision.onboard.config import CameraModelConfig
 from tubeaug.vision.render.base import ViewRenderer
-from tubeaug.vision.render.renderer import Renderer
 from tubeaug.vision.worlds.world import WorldConfig
 
 STUDY_FILE = "study.json"
@@ -358,7 +362,7 @@ def _worlds(cfg: StudyConfig, c: Condition, mesh: str | None
 
 
 def _augment_renderer(cfg: StudyConfig, c: Condition, world: WorldConfig | None,
-                      mesh: str | None) -> ViewRenderer | None:
+                      mesh: str | None, look: bool) -> ViewRenderer | CameraSession | None:
     """The tube samples' renderer: the deployment world's (None), the augmentation mesh's, or
     the demonstration's own frames warped through the reconstruction (``tube_images.views``)."""
     if c.tube_images.views == "frames":
@@ -366,7 +370,10 @@ def _augment_renderer(cfg: StudyConfig, c: Condition, world: WorldConfig | None,
                 "'frames' needs the seed's reconstruction")
         assert mesh is not None
         return load_frame_renderer(Path(mesh).parents[1], cfg.camera)
-    return Renderer(world, cfg.camera) if world is not None else None
+    if world is None:
+        return None
+    return augmentation_camera(world, cfg.camera_model, cfg.camera,
+                               build_task(cfg.task).flight.dt, look=look)
 
 
 def run_study_task(task: StudyTask) -> StudyRecord:
@@ -384,12 +391,13 @@ def run_study_task(task: StudyTask) -> StudyRecord:
         training = None
         if c.trains:
             run = settings.run
-            augment = _augment_renderer(cfg, c, augment_world, task.reconstruction)
+            augment = _augment_renderer(cfg, c, augment_world, task.reconstruction,
+                                        run.camera_look is not None)
             try:
                 training = run_method(
                     parsed, task.seed, tsk, run, run_dir, baseline, deploy.source,
                     log=lambda msg: print(msg, flush=True),
-                    augment_render=None if augment is None else augment.render_states)[-1]
+                    augment_render=None if augment is None else image_source(augment))[-1]
             finally:
                 if augment is not None:
                     augment.close()

@@ -27,6 +27,10 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from tubeaug.errors import ConfigError, require
+from tubeaug.vision.camera.pinhole import CameraConfig, ImageSource
+from tubeaug.vision.onboard.camera import CameraSession
+from tubeaug.vision.onboard.config import CameraModelConfig
+from tubeaug.vision.render.base import ViewRenderer
 from tubeaug.vision.worlds.world import Degradation, WorldConfig
 
 TubeImageKind = Literal["true", "mesh", "reconstruction", "degraded"]
@@ -123,3 +127,21 @@ def from_old_keys(data: Mapping[str, Any], world_key: str, where: str) -> dict[s
     if views == "frames":
         out["views"] = "frames"
     return out
+
+
+def augmentation_camera(world: WorldConfig, camera_model: CameraModelConfig,
+                        policy: CameraConfig, period_s: float, workers: int = 1,
+                        look: bool = False) -> CameraSession:
+    """The camera the tube samples are seen through in an augmentation world (a mesh, the
+    reconstruction): the vehicle's own camera model, as in flight (each sample from a fresh
+    camera: its initial exposure, no latency), or with ``look`` (``run.camera_look`` set) the
+    policy's ideal pinhole, on whose renders the rounds lay the calibrated camera's look
+    (:func:`tubeaug.experiments.rounds.run_method`). With the ideal camera both are the
+    pinhole's renderer, the earlier images bit for bit."""
+    return CameraSession(world, CameraModelConfig() if look else camera_model, policy, period_s,
+                         workers)
+
+
+def image_source(renderer: ViewRenderer | CameraSession) -> ImageSource:
+    """What rollouts and tube samples call: a session's source or a renderer's states view."""
+    return renderer.source if isinstance(renderer, CameraSession) else renderer.render_states
