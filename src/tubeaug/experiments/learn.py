@@ -296,9 +296,8 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
     if images.views == "frames":
         augment = load_frame_renderer(out / "reconstruction", cfg.camera)
     elif augment_world is not None:
-        augment = augmentation_camera(augment_world, cfg.camera_model, cfg.camera,
-                                      task.flight.dt, cfg.render_workers,
-                                      look=cfg.run.camera_look is not None)
+        augment = augmentation_camera(augment_world, images, cfg.camera_model, cfg.camera,
+                                      task.flight.dt, cfg.render_workers)
     rounds: dict[str, RoundRecord] = {}
     test: PolicyEvaluation | None = None
     try:

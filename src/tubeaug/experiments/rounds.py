@@ -55,7 +55,7 @@ from tubeaug.learning.training.trainer import TrainConfig, TrainResult, train
 from tubeaug.sim.disturbances import Domain
 from tubeaug.vision.camera.formation import constant_velocity_states
 from tubeaug.vision.camera.look import CameraLook, LookConfig
-from tubeaug.vision.camera.pinhole import ImageSource
+from tubeaug.vision.camera.pinhole import EpisodeImages, ImageSource
 from tubeaug.vision.onboard.camera import OnboardCamera
 
 ROUND_FILE = "round.json"
@@ -372,10 +372,11 @@ STREAM_LOOK = 0x100C
 def _looked(augment: ImageSource | None, render: ImageSource | None, cfg: RunConfig, seed: int,
             m: int) -> ImageSource | None:
     """``augment`` seen through ``render``'s camera (``cfg.camera_look``: its look, and its
-    latency as a shift of the state back along the velocity), when the tube samples come from
-    another world than the real camera's own; else ``augment``."""
+    latency as a shift of the state back along the velocity), when the tube samples are ideal
+    pinhole renders (``tube_images.camera: pinhole``) and the vehicle carries a real camera;
+    else ``augment``."""
     if (augment is None or cfg.camera_look is None or not isinstance(render, OnboardCamera)
-            or augment is render):
+            or isinstance(augment, EpisodeImages)):  # no look, or a real camera already
         return augment
     look = CameraLook(render.model, render.policy, cfg.camera_look, render.view.scale)
     rng = np.random.default_rng([seed, m, STREAM_LOOK])

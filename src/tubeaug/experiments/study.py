@@ -362,7 +362,7 @@ def _worlds(cfg: StudyConfig, c: Condition, mesh: str | None
 
 
 def _augment_renderer(cfg: StudyConfig, c: Condition, world: WorldConfig | None,
-                      mesh: str | None, look: bool) -> ViewRenderer | CameraSession | None:
+                      mesh: str | None) -> ViewRenderer | CameraSession | None:
     """The tube samples' renderer: the deployment world's (None), the augmentation mesh's, or
     the demonstration's own frames warped through the reconstruction (``tube_images.views``)."""
     if c.tube_images.views == "frames":
@@ -372,8 +372,8 @@ def _augment_renderer(cfg: StudyConfig, c: Condition, world: WorldConfig | None,
         return load_frame_renderer(Path(mesh).parents[1], cfg.camera)
     if world is None:
         return None
-    return augmentation_camera(world, cfg.camera_model, cfg.camera,
-                               build_task(cfg.task).flight.dt, look=look)
+    return augmentation_camera(world, c.tube_images, cfg.camera_model, cfg.camera,
+                               build_task(cfg.task).flight.dt)
 
 
 def run_study_task(task: StudyTask) -> StudyRecord:
@@ -391,8 +391,7 @@ def run_study_task(task: StudyTask) -> StudyRecord:
         training = None
         if c.trains:
             run = settings.run
-            augment = _augment_renderer(cfg, c, augment_world, task.reconstruction,
-                                        run.camera_look is not None)
+            augment = _augment_renderer(cfg, c, augment_world, task.reconstruction)
             try:
                 training = run_method(
                     parsed, task.seed, tsk, run, run_dir, baseline, deploy.source,

@@ -49,12 +49,19 @@ class TubeImages:
             demonstration's frames); "baked" otherwise.
         degrade: with ``kind = "degraded"``: the degradation of the true room (required then,
             else unset).
+        camera: how the samples are imaged in an augmentation world (mesh, reconstruction or
+            degraded room, baked views) when the vehicle carries a real camera: ``vehicle``
+            through its own camera model, as in flight (:func:`augmentation_camera`), or
+            ``pinhole``: ideal renders of the policy's view (the calibrated look of
+            ``run.camera_look`` laid on them when set). With the ideal camera both are the
+            same images; kind ``true`` images through the deployment camera itself.
     """
 
     kind: TubeImageKind = "true"
     world: WorldConfig | None = None
     views: Literal["baked", "frames"] = "baked"
     degrade: Degradation | None = None
+    camera: Literal["vehicle", "pinhole"] = "vehicle"
 
     def __post_init__(self) -> None:
         require(self.kind in KINDS, "tube_images.kind",
@@ -65,6 +72,10 @@ class TubeImages:
                 "is needed with kind mesh, and only then")
         require((self.degrade is not None) == (self.kind == "degraded"), "tube_images.degrade",
                 "is needed with kind degraded, and only then")
+        require(self.camera in ("vehicle", "pinhole"), "tube_images.camera",
+                f"must be vehicle or pinhole, got {self.camera!r}")
+        require(self.camera == "vehicle" or self.kind != "true", "tube_images.camera",
+                "kind true images the tube samples through the deployment camera itself")
         require(self.views == "baked" or self.kind == "reconstruction", "tube_images.views",
                 "'frames' renders from the demonstration's own frames, which only kind "
                 "reconstruction provides")
@@ -129,17 +140,18 @@ def from_old_keys(data: Mapping[str, Any], world_key: str, where: str) -> dict[s
     return out
 
 
-def augmentation_camera(world: WorldConfig, camera_model: CameraModelConfig,
-                        policy: CameraConfig, period_s: float, workers: int = 1,
-                        look: bool = False) -> CameraSession:
+def augmentation_camera(world: WorldConfig, images: TubeImages,
+                        camera_model: CameraModelConfig, policy: CameraConfig, period_s: float,
+                        workers: int = 1) -> CameraSession:
     """The camera the tube samples are seen through in an augmentation world (a mesh, the
-    reconstruction): the vehicle's own camera model, as in flight (each sample from a fresh
-    camera: its initial exposure, no latency), or with ``look`` (``run.camera_look`` set) the
-    policy's ideal pinhole, on whose renders the rounds lay the calibrated camera's look
-    (:func:`tubeaug.experiments.rounds.run_method`). With the ideal camera both are the
+    reconstruction) by ``images.camera``: the vehicle's own camera model, as in flight (each
+    sample from a fresh camera: its initial exposure, no latency), or the policy's ideal
+    pinhole (on whose renders the rounds lay ``run.camera_look``, if set:
+    :func:`tubeaug.experiments.rounds.run_method`). With the ideal camera both are the
     pinhole's renderer, the earlier images bit for bit."""
-    return CameraSession(world, CameraModelConfig() if look else camera_model, policy, period_s,
-                         workers)
+    pinhole = images.camera == "pinhole"
+    return CameraSession(world, CameraModelConfig() if pinhole else camera_model, policy,
+                         period_s, workers)
 
 
 def image_source(renderer: ViewRenderer | CameraSession) -> ImageSource:
