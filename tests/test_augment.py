@@ -142,7 +142,7 @@ def test_collection_in_the_dr_domain_applies_wind(setup) -> None:
 
 
 def test_unseen_pixels_are_filled_and_the_seen_ones_kept() -> None:
-    from tubeaug.learning.imitation.augment import UNSEEN, fill_unseen
+    from tubeaug.vision.textures.unseen import UNSEEN, fill_unseen
 
     rng = np.random.default_rng(0)
     img = rng.integers(0, 240, (6, 1, 64, 64), dtype=np.uint8)

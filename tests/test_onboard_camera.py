@@ -179,3 +179,21 @@ def test_camera_model_config_errors_name_the_field(tmp_path: object) -> None:
     with pytest.raises(ConfigError, match="image_width"):
         with Renderer(WorldConfig(), RealCamera(small).render_camera) as r:
             OnboardCamera(r, small, POLICY, 0.1)
+
+
+def test_fill_puts_texture_where_no_surface_is_before_the_lens() -> None:
+    from tubeaug.vision.textures.unseen import fill_unseen
+
+    near_sighted = dataclasses.replace(CameraModel(), far=0.8)  # most of the floor is beyond
+    real = RealCamera(near_sighted)
+    x = sample_states(3, seed=2)
+    with Renderer(WorldConfig(), real.render_camera) as r:
+        cam = OnboardCamera(r, near_sighted, POLICY, 0.1, subframes=1)
+        white = cam(x)
+        filled = cam(x, fill=np.random.default_rng(4))
+        renders = r.render_states(x)
+    assert (renders == 255).mean() > 0.3
+    direct = fill_unseen(renders, np.random.default_rng(4))  # what the camera was given
+    assert not np.array_equal(filled, white)
+    assert np.percentile(filled, 90) < np.percentile(white, 90)  # no white floor any more
+    assert (direct == 255).mean() == 0

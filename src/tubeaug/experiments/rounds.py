@@ -55,8 +55,9 @@ from tubeaug.learning.training.trainer import TrainConfig, TrainResult, train
 from tubeaug.sim.disturbances import Domain
 from tubeaug.vision.camera.formation import constant_velocity_states
 from tubeaug.vision.camera.look import CameraLook, LookConfig
-from tubeaug.vision.camera.pinhole import EpisodeImages, ImageSource
+from tubeaug.vision.camera.pinhole import ImageSource
 from tubeaug.vision.onboard.camera import OnboardCamera
+from tubeaug.vision.textures.unseen import fill_unseen
 
 ROUND_FILE = "round.json"
 DATA_FILE = "data.h5"
@@ -84,7 +85,7 @@ class RunConfig:
             it), so that a method with little data (plain BC: 300 rows per demonstration) is
             not under-trained compared with an augmented one; 0 keeps ``train.epochs``.
         fill_unseen: fill the tube samples' pixels without a surface with random texture
-            (:func:`tubeaug.learning.imitation.augment.fill_unseen`), for meshes with holes.
+            (:func:`tubeaug.vision.textures.unseen.fill_unseen`), for meshes with holes.
         camera_look: with a real camera (``render`` an
             :class:`~tubeaug.vision.onboard.camera.OnboardCamera`), give the tube samples
             rendered from another world (the reconstruction) the calibrated camera's look,
@@ -257,9 +258,10 @@ def run_method(method: Method, seed: int, task: Task, cfg: RunConfig, out: Path,
         rdir.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()
         demos, violations = _collect(method, seed, m, task, cfg, policy, render)
+        tube_source, fills = _tube_source(augment_render, render, cfg, seed, m)
         n_samples, labels = _augment_and_store(method, seed, m, task, cfg, demos,
-                                               rdir / DATA_FILE,
-                                               _looked(augment_render, render, cfg, seed, m))
+                                               rdir / DATA_FILE, tube_source,
+                                               fill=cfg.fill_unseen and not fills)
         t_collect = time.perf_counter() - t0
         new_rows = n_samples + sum(len(d) for d in demos)
         rows = new_rows if method.incremental else new_rows + sum(r.new_rows for r in records)
@@ -333,15 +335,17 @@ def _collect(method: Method, seed: int, m: int, task: Task, cfg: RunConfig,
 
 def _augment_and_store(method: Method, seed: int, m: int, task: Task, cfg: RunConfig,
                        demos: Sequence[Demonstration], path: Path,
-                       render: ImageSource | None) -> tuple[int, LabelStats | None]:
+                       render: ImageSource | None, fill: bool
+                       ) -> tuple[int, LabelStats | None]:
     """(ii) Augment the demonstrations as the robustifier does (tube samples for VSA/SA, none
     for the others) and store everything in the round's dataset, written whole or not at all.
+    ``fill``: fill the images' pixels without a surface after rendering (:func:`_tube_source`).
     Returns the number of augmented samples and, with expert labels, their statistics (the QP
     fallbacks among them, their cost; None otherwise)."""
     labeller = ExpertLabeller(task.new_expert()) if cfg.tube_label == "expert" else None
     law = TubeLaw.of_design(task.design, labeller)
     aug = AugmentConfig(samples_per_step=max(method.samples_per_step, 1), seed=seed * 1000 + m,
-                        steps_per_block=cfg.steps_per_block, fill_unseen=cfg.fill_unseen,
+                        steps_per_block=cfg.steps_per_block, fill_unseen=fill,
                         tube_scale=1.0 if cfg.tube_scale is None else cfg.tube_scale,
                         label=cfg.tube_label)
     partial = path.with_name("partial-" + path.name)
@@ -369,27 +373,43 @@ def _augment_and_store(method: Method, seed: int, m: int, task: Task, cfg: RunCo
 STREAM_LOOK = 0x100C
 
 
-def _looked(augment: ImageSource | None, render: ImageSource | None, cfg: RunConfig, seed: int,
-            m: int) -> ImageSource | None:
-    """``augment`` seen through ``render``'s camera (``cfg.camera_look``: its look, and its
-    latency as a shift of the state back along the velocity), when the tube samples are ideal
-    pinhole renders (``tube_images.camera: pinhole``) and the vehicle carries a real camera;
-    else ``augment``."""
-    if (augment is None or cfg.camera_look is None or not isinstance(render, OnboardCamera)
-            or isinstance(augment, EpisodeImages)):  # no look, or a real camera already
-        return augment
-    look = CameraLook(render.model, render.policy, cfg.camera_look, render.view.scale)
+def _tube_source(augment: ImageSource | None, render: ImageSource | None, cfg: RunConfig,
+                 seed: int, m: int) -> tuple[ImageSource | None, bool]:
+    """The tube samples' image source and whether it fills the pixels without a surface itself
+    (then the augmentation must not fill its images again).
+
+    With a real camera (``render`` an :class:`~tubeaug.vision.onboard.camera.OnboardCamera`):
+    an augmentation world seen through its camera model fills its renders before the lens
+    (``run.fill_unseen``: the sensor turns white into other grey levels and saturates bright
+    surfaces to white, so the images could not be filled after it); ideal pinhole renders get
+    the fill and then the calibrated camera's look (``run.camera_look``: its vignetting,
+    exposure error and noise, and its latency as a shift of the state back along the
+    velocity); the deployment camera itself (kind ``true``) is not filled (the true room has
+    no holes; white in its frames is saturation). Otherwise ``augment`` as it is, filled
+    after rendering as before.
+    """
+    if augment is None or not isinstance(render, OnboardCamera):
+        return augment, False
     rng = np.random.default_rng([seed, m, STREAM_LOOK])
-    source, latency = augment, render.model.sensor.latency_s
+    if isinstance(augment, OnboardCamera):
+        if augment is render or not cfg.fill_unseen:
+            return augment, True
+        camera = augment
+        return (lambda x: camera(x, fill=rng)), True
+    if cfg.camera_look is None:
+        return augment, False
+    look = CameraLook(render.model, render.policy, cfg.camera_look, render.view.scale)
+    source, latency, fill = augment, render.model.sensor.latency_s, cfg.fill_unseen
 
     def seen(x: np.ndarray) -> np.ndarray:
         # as in flight, the image a tube sample's label acts on shows the room the camera's
         # latency before: its state moved back along its velocity
         x = np.asarray(x, dtype=float)
         back = constant_velocity_states(x, np.full((len(x), 1), -latency))[:, 0]
-        return look(source(back), rng)
+        images = source(back)
+        return look(fill_unseen(images, rng) if fill else images, rng)
 
-    return seen
+    return seen, True
 
 
 def _epochs(cfg: RunConfig, rows: int) -> int:

@@ -25,6 +25,7 @@ from tubeaug.errors import require
 from tubeaug.learning.data.records import AugmentedSamples, Demonstration
 from tubeaug.learning.imitation.expert_labels import ExpertLabeller
 from tubeaug.vision.camera.pinhole import ImageSource
+from tubeaug.vision.textures.unseen import fill_unseen
 
 #: Who labels the tube samples: the ancillary law about the demonstration's tube centre, or the
 #: expert's own QP from each sample (``AugmentConfig.label``).
@@ -105,41 +106,6 @@ class TubeLaw:
     def label(self, x: np.ndarray, x_bar: np.ndarray, u_bar: np.ndarray) -> np.ndarray:
         """u+ = clip(u_bar + K (x - x_bar), U) for x (..., 8), x_bar (..., 8), u_bar (..., 3)."""
         return np.clip(u_bar + (x - x_bar) @ self.K.T, self.u_lower, self.u_upper)
-
-
-UNSEEN = 255  # the renderer's clear colour: no surface in that direction
-
-
-def fill_unseen(images: np.ndarray, rng: np.random.Generator, cells: int = 8) -> np.ndarray:
-    """``images`` (B, 1, H, W) uint8 with their white pixels (no surface) replaced, per image, by
-    a smooth random field: a ``cells`` x ``cells`` grid of uniform values upsampled bilinearly,
-    of random mean (40..220 grey levels) and contrast (standard deviation 5..60).
-
-    Textured surfaces of the worlds used here never render pure white (the default room's
-    brightest texel renders 241), so 255 marks exactly the pixels without a surface.
-    """
-    out = images.copy()
-    mask = out == UNSEEN
-    rows = np.flatnonzero(mask.reshape(len(out), -1).any(axis=1))
-    if rows.size == 0:
-        return out
-    h, w = out.shape[-2:]
-    grid = rng.random((rows.size, cells, cells))
-    yi = np.linspace(0, cells - 1, h)
-    xi = np.linspace(0, cells - 1, w)
-    y0 = np.minimum(yi.astype(int), cells - 2)
-    x0 = np.minimum(xi.astype(int), cells - 2)
-    fy, fx = (yi - y0)[:, None], (xi - x0)[None, :]
-    g = grid[:, y0][:, :, x0] * (1 - fy) * (1 - fx) + grid[:, y0 + 1][:, :, x0] * fy * (1 - fx) \
-        + grid[:, y0][:, :, x0 + 1] * (1 - fy) * fx + grid[:, y0 + 1][:, :, x0 + 1] * fy * fx
-    g = (g - g.mean(axis=(1, 2), keepdims=True)) / (g.std(axis=(1, 2), keepdims=True) + 1e-6)
-    mean = rng.uniform(40.0, 220.0, (rows.size, 1, 1))
-    contrast = rng.uniform(5.0, 60.0, (rows.size, 1, 1))
-    field = np.clip(np.rint(mean + contrast * g), 0, UNSEEN - 1).astype(np.uint8)
-    for k, r in enumerate(rows):
-        m = mask[r, 0]
-        out[r, 0][m] = field[k][m]
-    return out
 
 
 def sample_tube(x_bar: np.ndarray, law: TubeLaw, s: int, rng: np.random.Generator,

@@ -40,6 +40,7 @@ from tubeaug.vision.onboard.config import CameraModelConfig
 from tubeaug.vision.render.base import ViewRenderer
 from tubeaug.vision.render.pool import RendererPool
 from tubeaug.vision.render.renderer import Renderer
+from tubeaug.vision.textures.unseen import fill_unseen
 from tubeaug.vision.worlds.world import World, WorldConfig
 
 #: seeds of the fresh cameras of direct calls (:meth:`OnboardCamera.__call__`), apart from any
@@ -79,10 +80,12 @@ class OnboardCamera:
                 "policy_view": {"fov_deg": p.fov_deg, "width": p.width, "height": p.height}}
 
     def _frames(self, x: np.ndarray, cams: CameraEpisodes, rows: np.ndarray,
-                offsets: np.ndarray) -> np.ndarray:
+                offsets: np.ndarray, fill: np.random.Generator | None = None) -> np.ndarray:
         n, s = offsets.shape
         sub = constant_velocity_states(x, offsets).reshape(n * s, 8)
         renders = self.renderer.render_states(sub)
+        if fill is not None:  # random texture where the world has no surface, before the lens
+            renders = fill_unseen(renders, fill)
         return cams.capture(renders.reshape(n, s, *renders.shape[1:]), rows)
 
     def start(self, seeds: Sequence[int]) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
@@ -98,11 +101,13 @@ class OnboardCamera:
 
         return capture
 
-    def __call__(self, x: np.ndarray) -> np.ndarray:
+    def __call__(self, x: np.ndarray, fill: np.random.Generator | None = None) -> np.ndarray:
         """The policy's images (B, h, w) of independent states (B, 8) (e.g. tube samples):
         each from a fresh camera (initial exposure, no past frame, no latency: a state without
         a past), its noise from its own seed (calls numbered in order, so the same sequence of
-        calls gives the same images)."""
+        calls gives the same images). ``fill``: put random texture where the world has no
+        surface (:func:`~tubeaug.vision.textures.unseen.fill_unseen`, drawn from this
+        Generator) in the renders, before the lens and the sensor."""
         x = np.asarray(x, dtype=float)
         require(x.ndim == 2 and x.shape[1] == 8, "states", f"must have shape (B, 8), got {x.shape}")
         first = DIRECT_SEED_BASE + self._direct_calls
@@ -111,7 +116,7 @@ class OnboardCamera:
                               latency=False)
         rows = np.arange(len(x))
         offsets = subframe_offsets(cams.exposure.exposure_s, self.subframes)
-        return self.view(self._frames(x, cams, rows, offsets))
+        return self.view(self._frames(x, cams, rows, offsets, fill))
 
     def film(self, x: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
         """Raw frames (T, H, W) uint8 of one flight's states (T, 8), one per control step in
