@@ -119,6 +119,7 @@ class LearnConfig:
             Method.parse(name)
         require(self.seed >= 0, "seed", "must be a non-negative integer")
         require(self.render_workers >= 1, "render_workers", "must be >= 1")
+        self.camera_model.check(self.camera)
 
     @staticmethod
     def upgrade_fields(data: Mapping[str, Any]) -> dict[str, Any]:

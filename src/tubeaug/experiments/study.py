@@ -273,6 +273,7 @@ class StudyConfig:
         require(len(set(slugs)) == len(slugs) and MESH_DIR not in slugs, "conditions",
                 f"names must give distinct folders other than {MESH_DIR!r}: {slugs}")
         trained = {c.name for c in self.conditions if c.trains}
+        self.camera_model.check(self.camera)
         for c in self.conditions:
             require(c.deploy_camera is None or self.camera_model.ideal,
                     f"conditions.{c.name}.deploy_camera",

@@ -12,8 +12,10 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from tubeaug.errors import require
+from tubeaug.errors import ConfigError, require
 from tubeaug.vision.camera.model import CameraModel, load_camera
+from tubeaug.vision.camera.pinhole import CameraConfig
+from tubeaug.vision.camera.rectify import PolicyView
 
 
 def shipped_cameras() -> dict[str, Path]:
@@ -51,8 +53,23 @@ class CameraModelConfig:
         """Whether the vehicle carries the policy's ideal pinhole."""
         return self.file is None
 
+    def check(self, policy: CameraConfig) -> None:
+        """Refuse, before any work, a camera file that is bad or whose frames cannot give the
+        policy's view (a sensor smaller than the policy's input, a view that leaves the frame):
+        one ConfigError naming the field."""
+        if not self.ideal:
+            model = self.load()
+            try:
+                PolicyView(model.lens, policy)
+            except ConfigError as err:
+                raise ConfigError(f"camera_model.file {self.file}: {err.field}",
+                                  err.reason) from err
+
     def load(self) -> CameraModel:
         """The camera model of the file (ConfigError naming the field if it is bad)."""
         require(self.file is not None, "camera_model.file", "the ideal camera has no file")
         assert self.file is not None
-        return load_camera(shipped_cameras().get(self.file, Path(self.file)))
+        try:
+            return load_camera(shipped_cameras().get(self.file, Path(self.file)))
+        except ConfigError as err:  # the file and its field
+            raise ConfigError(f"camera_model.file {self.file}: {err.field}", err.reason) from err
