@@ -5,6 +5,7 @@ independent, filmed frames are the flown ones, the photogrammetry input is flat 
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -174,6 +175,14 @@ def test_camera_model_config_errors_name_the_field(tmp_path: object) -> None:
         CameraModelConfig("no_such_camera")
     with pytest.raises(ConfigError, match="camera_model.subframes"):
         CameraModelConfig("downward_wide", subframes=0)
+    from tubeaug.vision.camera.model import save_camera
+    narrow = Path(str(tmp_path)) / "narrow.yaml"
+    save_camera(dataclasses.replace(CameraModel(), lens=Lens(
+        48, 48, ((20.0, 0.0, 23.5), (0.0, 20.0, 23.5), (0.0, 0.0, 1.0)))), narrow)
+    with pytest.raises(ConfigError) as err:  # before any work, naming the file and its field
+        CameraModelConfig(str(narrow)).check(POLICY)
+    assert err.value.field == f"camera_model.file {narrow}: image_width"
+    CameraModelConfig("downward_wide").check(POLICY)
     small = dataclasses.replace(CameraModel(), lens=Lens(
         48, 48, ((20.0, 0.0, 23.5), (0.0, 20.0, 23.5), (0.0, 0.0, 1.0))))
     with pytest.raises(ConfigError, match="image_width"):
