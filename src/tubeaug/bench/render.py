@@ -41,9 +41,9 @@ from tubeaug.vision.camera.formation import (
     constant_velocity_states,
     subframe_offsets,
 )
-from tubeaug.vision.camera.model import CameraModel
 from tubeaug.vision.camera.pinhole import CameraConfig, camera_poses, opengl_matrices
 from tubeaug.vision.camera.rectify import PolicyView
+from tubeaug.vision.onboard.config import CameraModelConfig
 from tubeaug.vision.render.pool import RendererPool
 from tubeaug.vision.render.renderer import Renderer
 from tubeaug.vision.worlds.lights import named_lighting
@@ -236,13 +236,13 @@ def run(n_views: int = 4096, workers: int = 2, repeats: int = 5, n_single: int =
 
 def run_camera(world: World, n_views: int = 256, repeats: int = 5, subframes: int = 4,
                seed: int = 0) -> dict[str, float]:
-    """Images/s of the default real camera (``vision.camera.model.CameraModel()``: 320 x 240,
+    """Images/s of the main job's camera (the shipped ``downward_wide`` camera file: 320 x 240,
     distortion, vignetting, noise) beside the ideal pinhole of the sensor's size, one process,
     interleaved: ``camera_ideal_images_per_s`` (render only), ``camera_full_images_per_s``
     (the wide render + remap + sensor, one sub-frame), ``camera_full_blur_images_per_s``
     (``subframes`` sub-frame renders per frame), ``camera_full_cost_vs_ideal`` (ideal rate /
     full rate), ``camera_policy_view_images_per_s`` (raw frame -> 64 x 64 policy input)."""
-    model = CameraModel()
+    model = CameraModelConfig("downward_wide").load()
     real = RealCamera(model)
     ideal_cam = CameraConfig(fov_deg=real.render_camera.fov_deg, width=model.lens.width,
                              height=model.lens.height)

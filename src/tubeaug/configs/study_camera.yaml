@@ -42,3 +42,8 @@ conditions:
      tube_images: {kind: reconstruction}, overrides: {run.policy.image_norm: local}}
   - {name: vehicle camera + expert labels, family: camera, series: candidate,
      tube_images: {kind: reconstruction}, overrides: {run.tube_label: expert}}
+  # an imperfect augmentation world: the true room with its texture blurred by 8 cm (a real
+  # photogrammetry mesh is blurrier than ours), through the chosen design
+  - {name: "pinhole + camera look, texture blur 8 cm", family: "texture blur [m]", level: 0.08,
+     series: chosen, tube_images: {kind: degraded, degrade: {blur_m: 0.08}, camera: pinhole},
+     overrides: {run.camera_look: {}}}

@@ -46,6 +46,8 @@ from tubeaug.vision.worlds.world import World, WorldConfig
 #: seeds of the fresh cameras of direct calls (:meth:`OnboardCamera.__call__`), apart from any
 #: episode seed of the project (collection and evaluation seeds are below 10^9)
 DIRECT_SEED_BASE = 7_000_000_000
+#: states imaged at once by a direct call (their wide renders and the fill's fields in memory)
+DIRECT_CHUNK = 128
 
 
 class OnboardCamera:
@@ -112,11 +114,16 @@ class OnboardCamera:
         require(x.ndim == 2 and x.shape[1] == 8, "states", f"must have shape (B, 8), got {x.shape}")
         first = DIRECT_SEED_BASE + self._direct_calls
         self._direct_calls += len(x)
-        cams = CameraEpisodes(self.real, range(first, first + len(x)), self.period_s,
-                              latency=False)
-        rows = np.arange(len(x))
-        offsets = subframe_offsets(cams.exposure.exposure_s, self.subframes)
-        return self.view(self._frames(x, cams, rows, offsets, fill))
+        p = self.policy
+        out = np.empty((len(x), p.height, p.width), np.uint8)
+        for start in range(0, len(x), DIRECT_CHUNK):  # bounded memory: renders are wide
+            part = x[start:start + DIRECT_CHUNK]
+            cams = CameraEpisodes(self.real, range(first + start, first + start + len(part)),
+                                  self.period_s, latency=False)
+            offsets = subframe_offsets(cams.exposure.exposure_s, self.subframes)
+            out[start:start + len(part)] = self.view(
+                self._frames(part, cams, np.arange(len(part)), offsets, fill))
+        return out
 
     def film(self, x: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
         """Raw frames (T, H, W) uint8 of one flight's states (T, 8), one per control step in
