@@ -1,27 +1,34 @@
-# The default main job, the paper's whole chain: the expert flies ONE demonstration in the true
-# room (noise domain) -> the room is reconstructed from that flight's own camera images
-# (320x240, the expert's estimated poses; SfM, stereo, TSDF, a 300-triangle textured mesh) ->
-# VSA-100+BC whose tube samples (in 1.5x the tube's section) are rendered from the
-# reconstruction, the pixels where it has no surface (what no demonstration frame saw) filled
-# with random texture (fill_unseen: left white, they teach the policy that seeing more floor
-# than the demonstration means flying lower, docs/results.md) -> plain BC on the same
-# demonstration beside it -> both evaluated in the TRUE room on 20 seeded episodes per domain
-# of the validation seed block, and the VSA policy (the job's) on 100 more per domain of the
-# test seed block, which no design choice saw (docs/evaluation.md, "Seed blocks").
+# The default main job, the paper's whole chain through ONE real camera in a lit room: the
+# expert flies ONE demonstration in the true room (noise domain), lit by ceiling lamps and a
+# window (world.lighting: lamps_and_window, docs/lighting.md), its images taken by the
+# vehicle's one camera (camera_model: the shipped downward_wide file: 320 x 240 behind a wide
+# distorting lens, vignetting, auto-exposure, shot and read noise, 30 ms latency; the policy
+# sees its undistorted 64 x 64 crop; docs/camera.md) -> the room is reconstructed from that
+# flight's own frames (flat-fielded, exposure-compensated, undistorted; the expert's estimated
+# poses; SfM, stereo, TSDF, a 300-triangle textured mesh) -> VSA-100+BC whose tube samples (in
+# 1.5x the tube's section) are rendered from the reconstruction, the pixels where it has no
+# surface filled with random texture (fill_unseen), then given the calibrated camera's look
+# (run.camera_look: its vignetting, an exposure error, its noise, its latency; the camera
+# study's chosen design, docs/results/camera/) -> plain BC on the same demonstration beside it
+# -> both evaluated in the TRUE room through the same camera model (other noise and exposure
+# draws) on 20 seeded episodes per domain of the validation seed block, and the VSA policy (the
+# job's) on 100 more per domain of the test seed block, which no design choice saw
+# (docs/evaluation.md, "Seed blocks").
 # The shipped network (per-image standardisation, conv 8-16-16 with a stride-4 first layer and
 # a 1x1 bottleneck to 8 channels, the dense layer over the last 8x8 map) trained with random
 # cameras (train.photometric) and a cosine learning rate. Reduced relative to the paper's VSA
-# protocol: 16 epochs instead of 50 (the study's chosen design, docs/results/reconstruction/,
-# trains VSA-300 for 10 epochs, about twice these gradient steps), one round instead of 2, BC
-# instead of DAgger; batch 32 as in the paper. Training uses two threads (the jobs run one
-# after the other). Plain BC sees at least 30k samples. Cost and results: docs/results.md.
-# The same job augmented from the true room instead: --preset true_room.
+# protocol: 16 epochs instead of 50, one round instead of 2, BC instead of DAgger; batch 32 as
+# in the paper. Training uses two threads (the jobs run one after the other). Plain BC sees at
+# least 30k samples. Cost and results: docs/results.md. The earlier ideal job (ideal pinhole,
+# unlit room): --preset ideal.
 preset: quick
 methods: [vsa-100+bc, bc]
 seed: 0
 out: runs/learn
 render_workers: 1
-tube_images: {kind: reconstruction}
+camera_model: {file: downward_wide}
+world: {lighting: lamps_and_window}
+tube_images: {kind: reconstruction, camera: pinhole}
 run:
   rounds: 1
   demos_per_round: 1
@@ -30,6 +37,7 @@ run:
   min_train_samples: 30000
   tube_scale: 1.5
   fill_unseen: true
+  camera_look: {}
   train:
     epochs: 16
     lr_schedule: cosine
