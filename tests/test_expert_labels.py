@@ -186,7 +186,8 @@ def test_the_run_config_labels_the_rounds_samples_and_the_dataset_records_it(
     dataset's config records it when it is not the default (as ``tube_scale`` when set)."""
     cfg = RunConfig(tube_scale=1.5, tube_label=label)
     path = tmp_path / "data.h5"
-    n, stats = _augment_and_store(Method.parse("sa-3+bc"), 2, 1, setup, cfg, [demo], path, None)
+    n, stats = _augment_and_store(Method.parse("sa-3+bc"), 2, 1, setup, cfg, [demo], path, None,
+                                  fill=cfg.fill_unseen)
     stored = read_samples(path)
     law = TubeLaw.of_design(setup.design, ExpertLabeller(setup.new_expert()))
     want = tube_augment(demo, law, AugmentConfig(samples_per_step=3, seed=2001,
