@@ -74,3 +74,23 @@ def test_untextured_or_repeating_worlds_are_shaded_by_the_shadow_maps() -> None:
     for world in (untextured, tiled, doubled):
         with Renderer(world, CAM) as r:
             assert r._shading is not None and not r._shading.baked
+
+
+def test_a_second_renderer_of_a_lit_world_reuses_its_bake_and_draws_the_same() -> None:
+    import tubeaug.vision.render.renderer as renderer_module
+    from tubeaug.bench.render import sample_states
+
+    world = WorldConfig(lighting="lamps_and_window")
+    x = sample_states(6, seed=9)
+    renderer_module._BAKED.clear()
+    with Renderer(world, CameraConfig().with_size(32)) as r:
+        first = r.render_states(x)
+    assert len(renderer_module._BAKED) == 1
+    baked = next(iter(renderer_module._BAKED.values()))
+    with Renderer(world, CameraConfig().with_size(32)) as r:
+        again = r.render_states(x)
+    assert next(iter(renderer_module._BAKED.values())) is baked  # not baked again
+    renderer_module._BAKED.clear()
+    with Renderer(world, CameraConfig().with_size(32)) as r:
+        fresh = r.render_states(x)
+    assert np.array_equal(first, again) and np.array_equal(again, fresh)

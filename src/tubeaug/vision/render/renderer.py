@@ -33,6 +33,8 @@ view draws only the cells whose bounding boxes meet its view frustum
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
@@ -127,6 +129,28 @@ def _texture_stack(world: World, max_side: int) -> np.ndarray:
     return np.ascontiguousarray(np.stack(layers))
 
 
+#: light maps baked in this process, by what they depend on (the world's lit vertices, its
+#: textures, its lighting): a job makes several renderers of one lit world (the demonstration's
+#: film, the flights, the video), and each bake costs seconds; at most a few worlds are kept
+_BAKED: OrderedDict[str, list[np.ndarray] | None] = OrderedDict()
+_BAKED_KEEP = 4
+
+
+def _baked(shading: Shading, ctx: moderngl.Context, stack: np.ndarray, world: World
+           ) -> list[np.ndarray] | None:
+    """``shading.bake(ctx, stack)``, computed once per process for the same inputs (the bake
+    is deterministic: the cached arrays are the bytes a new bake gives)."""
+    key = hashlib.sha256(b"".join([shading.vertices.tobytes(), np.ascontiguousarray(stack)
+                                   .tobytes(), repr(world.lighting).encode()])).hexdigest()
+    if key not in _BAKED:
+        _BAKED[key] = shading.bake(ctx, stack)
+        while len(_BAKED) > _BAKED_KEEP:
+            _BAKED.popitem(last=False)
+    _BAKED.move_to_end(key)
+    shading.baked = _BAKED[key] is not None  # as the bake itself sets it
+    return _BAKED[key]
+
+
 class RendererOptions(TypedDict, total=False):
     """The keyword options of :class:`Renderer` besides ``max_batch`` (as a pool passes them on).
 
@@ -204,7 +228,7 @@ class Renderer(StateRendering):
         # the triangle's normal) and programs; an unlit world is drawn exactly as before.
         self._shading = Shading(ctx, wd, faces) if wd.lighting is not None else None
         stack = _texture_stack(wd, int(ctx.info["GL_MAX_TEXTURE_SIZE"]))
-        baked = self._shading.bake(ctx, stack) if self._shading is not None and light_map \
+        baked = _baked(self._shading, ctx, stack, wd) if self._shading is not None and light_map \
             else None
         if self._shading is None:
             vdata = np.zeros(len(wd.vertices), dtype=[("p", "f4", 3), ("uv", "f4", 2),
