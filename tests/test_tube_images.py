@@ -80,13 +80,16 @@ def test_old_keys_that_contradict_each_other_are_refused() -> None:
 
 def test_every_learn_preset_reads_as_its_old_layout_did() -> None:
     quick = load_config(LearnConfig, "learn", "quick")
+    ideal = load_config(LearnConfig, "learn", "ideal")
     true_room = load_config(LearnConfig, "learn", "true_room")
-    assert quick.tube_images == TubeImages(kind="reconstruction")
+    assert quick.tube_images == TubeImages(kind="reconstruction", camera="pinhole")
+    assert ideal.tube_images == TubeImages(kind="reconstruction")
     # a tagged section that names another kind replaces the base's, it does not merge into it
     assert true_room.tube_images == TubeImages()
-    # the old forms users wrote still read, also over a preset in the new one
-    old = from_dict(LearnConfig, _old_layout(quick, reconstruct={}))
-    assert old == quick
+    # the old forms users wrote still read, also over a preset in the new one (the old layout
+    # knew only the ideal camera's images)
+    old = from_dict(LearnConfig, _old_layout(ideal, reconstruct={}))
+    assert old == ideal
 
 
 def test_a_run_folder_written_in_the_old_layout_resumes_and_another_is_refused(
@@ -108,7 +111,7 @@ def test_the_cli_shortcuts_map_onto_tube_images() -> None:
     meshed = _with_augment_world(quick, "room.obj")
     assert meshed.tube_images == TubeImages(kind="mesh", world=MESH)
     assert _with_augment_views(quick, "frames").tube_images == TubeImages(
-        kind="reconstruction", views="frames")
+        kind="reconstruction", views="frames", camera="pinhole")
     assert _with_augment_views(quick, "mesh").tube_images == quick.tube_images
     with pytest.raises(ConfigError, match="tube_images.views"):
         _with_augment_views(meshed, "frames")
