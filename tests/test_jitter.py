@@ -93,3 +93,25 @@ def test_region_gain_refuses_an_empty_range_and_a_single_cell() -> None:
         RegionGain(gain=(0.0, 1.0))
     with pytest.raises(ConfigError, match="jitter.regions.cells"):
         RegionGain(cells=1)
+
+
+def test_sharpen_is_an_unsharp_mask_on_the_images_not_blurred_drawn_last() -> None:
+    plain = PhotometricJitter(p=1.0, gain=(1.0, 1.0), gamma=(1.0, 1.0), offset=(0.0, 0.0),
+                              blur_px=1.0, noise=0.0)
+    jit = dataclasses.replace(plain, sharpen=1.5)
+    draws = jit.sample(16, torch.Generator().manual_seed(5))
+    before = plain.sample(16, torch.Generator().manual_seed(5))
+    assert draws.blurred is not None and draws.sharpen is not None
+    assert torch.equal(draws.blurred, before.blurred)  # the camera's draws are unchanged
+    assert torch.all((draws.sharpen == 0) | (draws.blurred == 0))  # never both
+    assert draws.sharpen.max() <= 1.5 and (draws.sharpen > 0).any()
+    step = torch.zeros((16, 1, 16, 16), dtype=torch.uint8)
+    step[..., 8:] = 200
+    out = jit.apply(step, torch.Generator().manual_seed(5)).to(torch.float32)
+    sharp = draws.sharpen.flatten() > 0.2
+    # sharpened edges overshoot: darker than black clips at 0, brighter than 200 beside the edge
+    assert (out[sharp][..., 8].amax(dim=(1, 2)) > 200).all()
+    blurred = draws.blurred.flatten() == 1
+    assert (out[blurred][..., 8].amax(dim=(1, 2)) < 200).all()  # the blurred ones soften it
+    with pytest.raises(ConfigError, match="jitter.sharpen"):
+        dataclasses.replace(plain, blur_px=0.0, sharpen=1.0)

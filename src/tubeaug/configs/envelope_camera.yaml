@@ -9,8 +9,8 @@
 preset: camera
 out: runs/envelope-camera
 policies:
-  seed 0: runs/study-camera/pinhole-camera-look/seed_0
-  seed 1: runs/study-camera/pinhole-camera-look/seed_1
+  seed-0: runs/study-camera/pinhole-camera-look/seed_0
+  seed-1: runs/study-camera/pinhole-camera-look/seed_1
 world: {lighting: lamps_and_window}
 families: [wind, light_dimmed, light_lamp_off, light_lamp_added, light_sun_moved,
            light_shadow_over, camera_exposure_up, camera_exposure_down, camera_vignetting,

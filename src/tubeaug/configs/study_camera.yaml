@@ -47,3 +47,11 @@ conditions:
   - {name: "pinhole + camera look, texture blur 8 cm", family: "texture blur [m]", level: 0.08,
      series: chosen, tube_images: {kind: degraded, degrade: {blur_m: 0.08}, camera: pinhole},
      overrides: {run.camera_look: {}}}
+  # remedies for the blurred texture: training cameras that also sharpen (an unsharp mask of up
+  # to 1.5 on the jittered images not blurred), and the tube samples through the vehicle camera
+  - {name: "pinhole + camera look + sharpening, texture blur 8 cm", family: "texture blur [m]",
+     level: 0.08, series: remedy,
+     tube_images: {kind: degraded, degrade: {blur_m: 0.08}, camera: pinhole},
+     overrides: {run.camera_look: {}, run.train.photometric.sharpen: 1.5}}
+  - {name: "vehicle camera, texture blur 8 cm", family: "texture blur [m]", level: 0.08,
+     series: remedy, tube_images: {kind: degraded, degrade: {blur_m: 0.08}}}

@@ -70,6 +70,11 @@ class PhotometricJitter:
         regions: a smooth gain field across each jittered image on top of its camera
             (:class:`RegionGain`; None: one gain per image). Its draws follow the others, so
             a jitter without it draws exactly what it did before it existed.
+        sharpen: largest amount a of an unsharp mask x + a (x - blur(x)) (the blur's sigma
+            ``blur_px``) on the jittered images that are not blurred, a drawn uniformly in
+            [0, sharpen] (0: none): a deployment camera sharper than every training image (a
+            reconstruction's texture is a blend of views) is then inside the training
+            cameras, which a blur alone never makes. Drawn last, as ``regions``.
     """
 
     p: float = 0.8
@@ -79,6 +84,7 @@ class PhotometricJitter:
     blur_px: float = 1.0
     noise: float = 6.0
     regions: RegionGain | None = None
+    sharpen: float = 0.0
 
     def __post_init__(self) -> None:
         require(0 <= self.p <= 1, "jitter.p", f"is a fraction, got {self.p}")
@@ -89,6 +95,8 @@ class PhotometricJitter:
                 "gain and gamma must be positive")
         require(self.blur_px >= 0 and self.noise >= 0, "jitter.blur_px",
                 "blur and noise must be >= 0")
+        require(self.sharpen >= 0 and (self.sharpen == 0 or self.blur_px > 0), "jitter.sharpen",
+                f"must be >= 0, and needs blur_px > 0 (its mask's blur), got {self.sharpen}")
 
     def sample(self, b: int, generator: torch.Generator,
                size: tuple[int, int] | None = None) -> CameraDraws:
@@ -109,7 +117,11 @@ class PhotometricJitter:
             require(size is not None, "jitter.regions", "needs the images' size")
             assert size is not None
             gain = gain * self.regions.field(on, size, generator)
-        return CameraDraws(gain, gamma, offset, blurred, noise)
+        sharp = None
+        if self.sharpen > 0:
+            assert blurred is not None
+            sharp = (on - blurred) * uniform(0.0, self.sharpen)
+        return CameraDraws(gain, gamma, offset, blurred, noise, sharp)
 
     def apply(self, images: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
         """``images`` (B, 1, H, W) uint8 through random cameras (a new uint8 tensor)."""
@@ -129,6 +141,7 @@ class CameraDraws:
         offset: added grey levels (0 where not jittered).
         blurred: 1 where the image is blurred, else 0; None when the jitter has no blur.
         noise: standard deviation of the additive noise [grey levels]; None without noise.
+        sharpen: the unsharp mask's amount (0 where not sharpened); None without sharpening.
     """
 
     gain: torch.Tensor
@@ -136,6 +149,7 @@ class CameraDraws:
     offset: torch.Tensor
     blurred: torch.Tensor | None
     noise: torch.Tensor | None
+    sharpen: torch.Tensor | None = None
 
 
 @dataclass(frozen=True)
@@ -158,7 +172,10 @@ class _TorchOps:
         kernel = (k[:, None] * k[None, :])[None, None]
         blurred = F.conv2d(F.pad(x, (r, r, r, r), mode="replicate"), kernel)
         which = self.draws.blurred
-        return which * blurred + (1 - which) * x
+        out = which * blurred + (1 - which) * x
+        if self.draws.sharpen is not None:  # an unsharp mask on the others
+            out = out + self.draws.sharpen * (x - blurred)
+        return out
 
     def add_noise(self, x: torch.Tensor) -> torch.Tensor:
         if self.draws.noise is None:
