@@ -47,11 +47,14 @@ conditions:
   - {name: "pinhole + camera look, texture blur 8 cm", family: "texture blur [m]", level: 0.08,
      series: chosen, tube_images: {kind: degraded, degrade: {blur_m: 0.08}, camera: pinhole},
      overrides: {run.camera_look: {}}}
-  # remedies for the blurred texture: training cameras that also sharpen (an unsharp mask of up
-  # to 1.5 on the jittered images not blurred), and the tube samples through the vehicle camera
+  # a remedy for the blurred texture: training cameras that also sharpen (an unsharp mask of up
+  # to 1.5 on the jittered images not blurred)
   - {name: "pinhole + camera look + sharpening, texture blur 8 cm", family: "texture blur [m]",
      level: 0.08, series: remedy,
      tube_images: {kind: degraded, degrade: {blur_m: 0.08}, camera: pinhole},
      overrides: {run.camera_look: {}, run.train.photometric.sharpen: 1.5}}
-  - {name: "vehicle camera, texture blur 8 cm", family: "texture blur [m]", level: 0.08,
-     series: remedy, tube_images: {kind: degraded, degrade: {blur_m: 0.08}}}
+  # for light that changes across the room at deployment (a lamp off, a shadow): the chosen
+  # design with smooth random gain fields across the training images
+  - {name: pinhole + camera look + light fields, family: camera, series: candidate,
+     tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.train.photometric.regions: {}}}
