@@ -58,3 +58,9 @@ conditions:
   - {name: pinhole + camera look + light fields, family: camera, series: candidate,
      tube_images: {kind: reconstruction, camera: pinhole},
      overrides: {run.camera_look: {}, run.train.photometric.regions: {}}}
+  # after the envelope (docs/results/camera/): the look drawn wider around the calibrated camera
+  # (vignetting 0.5-3x the file's strength, exposure errors of +-1 stop) with light fields
+  - {name: pinhole + wide camera look + light fields, family: camera, series: candidate,
+     tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {exposure_stops: 1.0, vignetting_scale: [0.5, 3.0]},
+                 run.train.photometric.regions: {}}}
