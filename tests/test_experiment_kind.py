@@ -87,11 +87,14 @@ def test_a_folder_without_records_is_refused_naming_what_was_looked_for(tmp_path
                                                                   "envelope.json", "results.json")
                                           for p in RESULTS.glob(f"*/{marker}")),
                          ids=lambda p: p.name)
-def test_committed_folders_without_a_manifest_are_told_by_their_marker(folder: Path) -> None:
-    assert not (folder / MANIFEST_FILE).exists()
+def test_committed_folders_are_told_by_their_manifest_or_their_marker(folder: Path) -> None:
+    # folders archived before the manifest carry only the marker; later ones both, agreeing
     marker = {"sweep.json": "sweep", "study.json": "study", "envelope.json": "envelope",
               "results.json": "learn"}
-    assert kind_of(folder) == next(k for f, k in marker.items() if (folder / f).is_file())
+    kind = next(k for f, k in marker.items() if (folder / f).is_file())
+    assert kind_of(folder) == kind
+    if (folder / MANIFEST_FILE).exists():
+        assert json.loads((folder / MANIFEST_FILE).read_text())["kind"] == kind
 
 
 def test_the_committed_main_job_report_regenerates_from_its_records(tmp_path: Path) -> None:
