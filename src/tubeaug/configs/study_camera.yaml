@@ -64,3 +64,8 @@ conditions:
      tube_images: {kind: reconstruction, camera: pinhole},
      overrides: {run.camera_look: {exposure_stops: 1.0, vignetting_scale: [0.5, 3.0]},
                  run.train.photometric.regions: {}}}
+  # stronger light fields (factors 0.5-2 on a 4 x 4 grid) for the lamp-off and shadow cells
+  - {name: pinhole + camera look + strong light fields, family: camera, series: candidate,
+     tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.train.photometric.regions: {gain: [0.5, 2.0],
+                                                                      cells: 4}}}
