@@ -562,11 +562,10 @@ class EnvelopeGrid(RecordFileGrid[EnvelopeTask]):
 
     def __init__(self, cfg: EnvelopeConfig) -> None:
         resolved = {m: resolve_policy(p, f"policies.{m}") for m, p in cfg.policies.items()}
-        for f in cfg.families:  # a camera family needs a camera in every policy file
-            if f in CAMERA_SETTING_FAMILIES:
-                for p in resolved.values():
-                    if p.suffix in (".pt", ".onnx"):
-                        deployment_camera(p, f, 1)
+        camera_family = next((f for f in cfg.families if f in CAMERA_SETTING_FAMILIES), None)
+        if camera_family is not None:  # a camera family needs a camera in every policy file
+            for p in resolved.values():
+                deployment_camera(p, camera_family, 1)
         self.cfg = dataclasses.replace(cfg, out=Path(cfg.out).resolve(), policies=resolved)
         self.out = self.cfg.out
         self.workers = cfg.workers

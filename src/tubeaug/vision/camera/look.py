@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tubeaug.errors import require
-from tubeaug.vision.camera.lens import vignetting_gain
+from tubeaug.vision.camera.lens import ray_angle
 from tubeaug.vision.camera.model import CameraModel
 from tubeaug.vision.camera.pinhole import CameraConfig
 
@@ -69,6 +69,8 @@ class CameraLook:
         u, v = np.meshgrid(np.arange(policy.width, dtype=float),
                            np.arange(policy.height, dtype=float))
         self.rays = np.stack([(u - cx) / f, (v - cy) / f], axis=-1)
+        # cos(theta) of each pixel's ray, once: the gain of strength k is cos^(4 k) of it
+        self.cos_theta = np.cos(ray_angle(self.rays))
         self.binning = binning
         self.lut = model.sensor.response_lut()
 
@@ -83,7 +85,8 @@ class CameraLook:
         b = len(images)
         lo, hi = cfg.vignetting_scale
         strength = s.vignetting * rng.uniform(lo, hi, b)
-        gain = np.stack([vignetting_gain(self.rays, float(k)) for k in strength])
+        # cos(theta)^(4 k) per image: lens.vignetting_gain's formula on the angles kept above
+        gain = self.cos_theta[None] ** (4.0 * strength[:, None, None])
         radiance = images.astype(np.float64) / 255.0 * gain  # fraction of a white surface's rate
         target = s.auto_exposure.target_mean if s.auto_exposure.enabled else None
         stops = rng.uniform(-cfg.exposure_stops, cfg.exposure_stops, b)
