@@ -143,16 +143,6 @@ class OnboardCamera:
             out[t] = self._frames(x[t:t + 1], cams, row, offsets)[0]
         return out, exposure
 
-    def close(self) -> None:
-        """Release the renderer."""
-        self.renderer.close()
-
-    def __enter__(self) -> OnboardCamera:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
 
 class CameraSession:
     """What a job flies with: the vehicle's camera in a world, as an image source to pass to
