@@ -31,6 +31,7 @@ VARIANTS = {
                                      encoder="keypoints"),
     "pooled, dataset": PolicyConfig(**BASE, encoder="pooled", pool_side=4,
                                     image_norm="dataset"),
+    "dense, log local": PolicyConfig(**BASE, image_norm="log_local", local_norm_px=3.0),
 }
 
 
@@ -68,9 +69,28 @@ def test_standardisation_is_invariant_to_gain_and_offset(mode: str) -> None:
                                    atol=1e-4, rtol=0)
 
 
+def test_log_local_is_invariant_to_a_gain_and_removes_a_smooth_light_field() -> None:
+    from tubeaug.learning.networks.image_layers import LOG_OFFSET
+
+    x = _images(3, 32).to(torch.float32)
+    std = ImageStandardize("log_local", 4.0, eps=1e-3)
+    for gain in (0.5, 1.7):  # a gain on the signal plus the log's offset: exactly invariant
+        torch.testing.assert_close(std(gain * (x + LOG_OFFSET) - LOG_OFFSET), std(x),
+                                   atol=2e-4, rtol=0)
+    # light that falls off across the image (a factor 2.7 from one side to the other, and a
+    # lens's radial fall-off): the per-image form sees it, the retinex hardly
+    v, u = torch.meshgrid(torch.linspace(-1, 1, 32), torch.linspace(-1, 1, 32), indexing="ij")
+    field = torch.exp(0.5 * u) * (1 - 0.3 * (u * u + v * v))
+    lit = field * (x + LOG_OFFSET) - LOG_OFFSET
+    per_image = ImageStandardize("per_image", 4.0, eps=1e-3)
+    change = float((std(lit) - std(x)).pow(2).mean().sqrt())
+    change_per_image = float((per_image(lit) - per_image(x)).pow(2).mean().sqrt())
+    assert change < 0.25 * change_per_image, (change, change_per_image)
+
+
 def test_a_flat_image_standardises_to_zeros() -> None:
     flat = torch.full((1, 1, 16, 16), 77.0)
-    for mode in ("per_image", "local"):
+    for mode in ("per_image", "local", "log_local"):
         out = ImageStandardize(mode, 3.0, eps=1.0)(flat)  # float rounding of the local mean
         torch.testing.assert_close(out, torch.zeros_like(flat), atol=1e-4, rtol=0)
 

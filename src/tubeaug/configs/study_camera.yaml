@@ -69,3 +69,15 @@ conditions:
      tube_images: {kind: reconstruction, camera: pinhole},
      overrides: {run.camera_look: {}, run.train.photometric.regions: {gain: [0.5, 2.0],
                                                                       cells: 4}}}
+  # an input that no smooth light field changes (the log image less its local mean, a
+  # single-scale retinex, sigma 4 px: image_norm log_local), for the lamp-off, shadow,
+  # vignetting and exposure cells of the envelope
+  - {name: pinhole + camera look + retinex input, family: camera, series: candidate,
+     tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 4.0}}
+  - {name: pinhole + camera look + retinex input + strong light fields, family: camera,
+     series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 4.0,
+                 run.train.photometric.regions: {gain: [0.5, 2.0], cells: 4}}}

@@ -3,10 +3,14 @@
 * :class:`GaussianBlur`: a fixed low-pass of the input image.
 * :class:`ImageStandardize`: normalisation of each image by its own statistics, global
   (``per_image``) or in a Gaussian window around each pixel (``local``, local contrast
-  normalisation). A camera whose gain and offset differ from the renders' (exposure, auto-gain,
-  another sensor) changes ``a * I + b``; both forms map ``a * I + b`` and ``I`` to the same
-  input for every a > 0 (``local`` also for a and b that vary smoothly across the image), up to
-  the std floor ``eps``.
+  normalisation), or the log image less its local mean (``log_local``, a single-scale retinex:
+  Land & McCann 1971, Jobson et al. 1997). A camera whose gain and offset differ from the
+  renders' (exposure, auto-gain, another sensor) changes ``a * I + b``; the first two forms map
+  ``a * I + b`` and ``I`` to the same input for every a > 0 (``local`` also for a and b that
+  vary smoothly across the image), up to the std floor ``eps``. ``log_local`` removes a gain
+  field a(u, v) that varies smoothly across the image (light that changes across a room, a
+  lens's fall-off): log(a I) = log a + log I, and log a is its own local mean; it keeps the
+  edges of a shadow, which no smooth normalisation can remove.
 * :class:`SpatialSoftmax`: expected image coordinates of each channel's softmax over the feature
   map (Levine et al., *End-to-End Training of Deep Visuomotor Policies*, JMLR 2016): two numbers
   a channel that say *where* a feature is, without a dense layer over every cell.
@@ -54,12 +58,20 @@ class GaussianBlur(nn.Module):
         return F.conv2d(padded, self.kernel.to(padded.dtype))
 
 
+#: grey levels added before the log of ``log_local``: the log of a dark pixel's shot and read
+#: noise would otherwise dominate (at 8 levels a pixel of 8 +- 2 varies by +-0.12 in log, as
+#: much as a 12 % change of light).
+LOG_OFFSET = 8.0
+
+
 class ImageStandardize(nn.Module):
     """(x - mean) / sqrt(var + eps^2) of each image (B, 1, H, W), float grey levels in.
 
     ``mode="per_image"``: mean and variance over the whole image. ``mode="local"``: over a
-    Gaussian window of ``sigma_px`` around each pixel (edges replicated). ``eps`` [grey levels]
-    keeps a flat image (or a flat window) finite: it maps to zeros.
+    Gaussian window of ``sigma_px`` around each pixel (edges replicated). ``mode="log_local"``:
+    y = log(x + LOG_OFFSET) less its Gaussian local mean (sigma ``sigma_px``, edges
+    replicated), then y by its own mean and std over the image (``eps`` in log units / 255).
+    ``eps`` [grey levels] keeps a flat image (or a flat window) finite: it maps to zeros.
     """
 
     row: torch.Tensor
@@ -69,7 +81,7 @@ class ImageStandardize(nn.Module):
         super().__init__()
         self.mode = mode
         self.eps2 = float(eps) ** 2
-        kernel, self.radius = gaussian_kernel(float(sigma_px) if mode == "local" else 0.0)
+        kernel, self.radius = gaussian_kernel(float(sigma_px) if mode != "per_image" else 0.0)
         g = kernel[0, 0, self.radius]  # the 1-D Gaussian (2r+1,): the 2-D kernel is g g^T
         g = g / g.sum()
         self.register_buffer("row", g.reshape(1, 1, 1, -1).clone(), persistent=False)
@@ -81,6 +93,9 @@ class ImageStandardize(nn.Module):
         return F.conv2d(F.pad(x, (0, 0, r, r), mode="replicate"), self.column.to(x.dtype))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.mode == "log_local":
+            y = torch.log(x + LOG_OFFSET)
+            return F.instance_norm(y - self._local_mean(y), eps=self.eps2 / 255.0 ** 2)
         if self.mode != "local":
             # the same formula as one fused kernel, exported as ONNX InstanceNormalization (one
             # node instead of seven: 7 % of the deployed policy's latency, docs/learning.md)

@@ -51,7 +51,7 @@ POLICY_FORMAT = "tubeaug.policy"
 # read as what it was: dataset image normalisation and the dense encoder.
 POLICY_SCHEMA_VERSION = 2
 _LEGACY_CONFIG = {1: {"image_norm": "dataset", "encoder": "dense"}}
-IMAGE_NORMS = ("dataset", "per_image", "local")
+IMAGE_NORMS = ("dataset", "per_image", "local", "log_local")
 ENCODERS = ("dense", "pooled", "keypoints")
 Batch = Mapping[str, torch.Tensor]
 
@@ -85,8 +85,12 @@ class PolicyConfig:
             (each image by its own mean and std: exactly invariant to a camera's gain and
             offset) or ``"local"`` (local contrast normalisation: each pixel by the mean and
             std of a Gaussian window of sigma ``local_norm_px``, invariant to gain and offset
-            that vary smoothly across the image, e.g. vignetting or uneven light).
-        local_norm_px: sigma of the local window of ``image_norm="local"`` [px].
+            that vary smoothly across the image, e.g. vignetting or uneven light) or
+            ``"log_local"`` (the log image less its local mean, sigma ``local_norm_px``, then by
+            its own mean and std: invariant to a gain field that varies smoothly across the
+            image, i.e. to light that changes across the room; a single-scale retinex).
+        local_norm_px: sigma of the local window of ``image_norm="local"`` and
+            ``"log_local"`` [px].
         encoder: how the conv features reach the fully connected layers: ``"dense"`` (the
             whole last feature map flattened, the paper's), ``"pooled"`` (average-pooled to
             ``pool_side`` x ``pool_side`` cells, then flattened: the position information of a
