@@ -4,7 +4,7 @@
 # strong light fields, both seeds each (run `tubeaug study --preset camera` first), 40
 # noise+wind episodes per (policy, family, level): a lamp off, a shadow, a stop more exposure,
 # stronger vignetting, and gusts at W's bound.
-preset: camera
+preset: camera_light
 out: runs/envelope-camera-light
 policies:
   chosen-seed-0: runs/study-camera/pinhole-camera-look/seed_0
