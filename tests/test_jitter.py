@@ -88,6 +88,40 @@ def test_region_gain_is_a_smooth_field_in_its_range_drawn_after_the_camera() -> 
     assert torch.equal(out, (100.0 * field).round().clamp(0, 255).to(torch.uint8))
 
 
+def test_light_patches_draw_a_shadow_edge_pools_and_a_fall_off_after_the_camera() -> None:
+    from tubeaug.learning.training.jitter import LightPatches
+
+    plain = PhotometricJitter(p=1.0, gain=(1.0, 1.0), gamma=(1.0, 1.0), offset=(0.0, 0.0),
+                              blur_px=0.0, noise=0.0)
+    # a shadow only: a hard edge between 1 and the shadow's factor
+    shadow = LightPatches(p_shadow=1.0, shadow=(0.4, 0.4), penumbra_px=(0.5, 0.5), pools=0,
+                          falloff=(1.0, 1.0))
+    draws = dataclasses.replace(plain, patches=shadow).sample(
+        16, torch.Generator().manual_seed(5), (32, 32))
+    before = plain.sample(16, torch.Generator().manual_seed(5))
+    assert torch.equal(draws.gamma, before.gamma) and torch.equal(draws.offset, before.offset)
+    g = draws.gain
+    assert g.shape == (16, 1, 32, 32)
+    assert g.min() >= 0.4 - 1e-6 and g.max() <= 1.0 + 1e-6
+    lit = ((g > 0.95).flatten(1).float().mean(1))
+    dark = ((g < 0.45).flatten(1).float().mean(1))
+    assert ((lit + dark) > 0.9).all()  # almost every pixel on one side of a sharp edge
+    assert ((lit > 0.05) & (dark > 0.05)).sum() >= 4  # and the edge crosses several images
+    # a fall-off only: the centre keeps its light, the corners get the drawn factor
+    falloff = LightPatches(p_shadow=0.0, pools=0, falloff=(0.5, 0.5))
+    g = dataclasses.replace(plain, patches=falloff).sample(
+        2, torch.Generator().manual_seed(1), (33, 33)).gain
+    assert abs(float(g[0, 0, 16, 16]) - 1.0) < 1e-6 and abs(float(g[0, 0, 0, 0]) - 0.5) < 1e-5
+    # pools only: between the darkest and the brightest peak the pools allow
+    pools = LightPatches(p_shadow=0.0, pools=2, pool=(0.5, 2.0), falloff=(1.0, 1.0))
+    g = dataclasses.replace(plain, patches=pools).sample(
+        8, torch.Generator().manual_seed(2), (32, 32)).gain
+    assert g.min() >= 0.25 - 1e-6 and g.max() <= 4.0 + 1e-6
+    assert (g.amax(dim=(2, 3)) / g.amin(dim=(2, 3))).min() > 1.05
+    with pytest.raises(ConfigError, match="jitter.patches.shadow"):
+        LightPatches(shadow=(0.0, 0.5))
+
+
 def test_region_gain_refuses_an_empty_range_and_a_single_cell() -> None:
     with pytest.raises(ConfigError, match="jitter.regions.gain"):
         RegionGain(gain=(0.0, 1.0))

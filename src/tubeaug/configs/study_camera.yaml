@@ -81,3 +81,10 @@ conditions:
      overrides: {run.camera_look: {}, run.policy.image_norm: log_local,
                  run.policy.local_norm_px: 4.0,
                  run.train.photometric.regions: {gain: [0.5, 2.0], cells: 4}}}
+  # strong light fields plus the shapes real light has: a hard-edged shadow on half of the
+  # images, two pools of light that come or go, another lens fall-off (photometric.patches)
+  - {name: pinhole + camera look + strong light fields + light patches, family: camera,
+     series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.train.photometric.regions: {gain: [0.5, 2.0],
+                                                                      cells: 4},
+                 run.train.photometric.patches: {}}}

@@ -57,6 +57,79 @@ class RegionGain:
 
 
 @dataclass(frozen=True)
+class LightPatches:
+    """Light that changes in patches over each jittered image: a hard-edged shadow, pools of
+    light that appear or go, and a lens fall-off other than the calibrated one.
+
+    A room's lamps and sun light the floor in pools and cast shadows with sharp edges; a lamp
+    switched off takes its pool away, a shadow cuts one in two, another lens darkens the corners
+    more. The smooth fields of :class:`RegionGain` have none of these shapes. Each is drawn in
+    image space, as a factor on the image: log factor = a shadow (a half-plane of random
+    direction and position, its factor log-uniform in ``shadow``, a penumbra of logistic
+    width in ``penumbra_px``) with probability ``p_shadow``, plus ``pools`` Gaussian pools (a
+    centre anywhere over the image or just past its edge, a radius in ``pool_radius`` of the
+    image's half-side, a peak factor log-uniform in ``pool``: below 1 a pool that went away),
+    plus a radial fall-off (the factor at the corners log-uniform in ``falloff``).
+
+    Attributes:
+        p_shadow: fraction of the jittered images with a shadow edge.
+        shadow: (low, high) factor inside the shadow.
+        penumbra_px: (low, high) logistic width of the shadow's edge [px].
+        pools: number of pools on each jittered image.
+        pool: (low, high) factor at a pool's centre.
+        pool_radius: (low, high) standard deviation of a pool, in half image sides.
+        falloff: (low, high) factor at the image's corners relative to its centre.
+    """
+
+    p_shadow: float = 0.5
+    shadow: tuple[float, float] = (0.3, 0.9)
+    penumbra_px: tuple[float, float] = (0.5, 4.0)
+    pools: int = 2
+    pool: tuple[float, float] = (0.4, 2.5)
+    pool_radius: tuple[float, float] = (0.15, 0.6)
+    falloff: tuple[float, float] = (0.5, 1.1)
+
+    def __post_init__(self) -> None:
+        require(0 <= self.p_shadow <= 1, "jitter.patches.p_shadow",
+                f"is a fraction, got {self.p_shadow}")
+        for name in ("shadow", "penumbra_px", "pool", "pool_radius", "falloff"):
+            lo, hi = getattr(self, name)
+            require(0 < lo <= hi, f"jitter.patches.{name}", f"needs 0 < low <= high, got "
+                                                            f"{(lo, hi)}")
+        require(self.pools >= 0, "jitter.patches.pools", f"must be >= 0, got {self.pools}")
+
+    def log_field(self, on: torch.Tensor, size: tuple[int, int],
+                  generator: torch.Generator) -> torch.Tensor:
+        """(B, 1, H, W) log factors, 0 where ``on`` (B, 1, 1, 1) is 0."""
+        b = on.shape[0]
+        h, w = size
+        v, u = torch.meshgrid(torch.linspace(-1.0, 1.0, h), torch.linspace(-1.0, 1.0, w),
+                              indexing="ij")
+        u, v = u[None, None], v[None, None]
+
+        def uniform(lo: float, hi: float, n: int = 1) -> torch.Tensor:
+            return lo + (hi - lo) * torch.rand(b, n, 1, 1, generator=generator)
+
+        def log_uniform(bounds: tuple[float, float], n: int = 1) -> torch.Tensor:
+            return uniform(math.log(bounds[0]), math.log(bounds[1]), n)
+
+        has_shadow = (torch.rand(b, 1, 1, 1, generator=generator) < self.p_shadow).float()
+        angle = uniform(0.0, 2 * math.pi)
+        cut = uniform(-0.8, 0.8)
+        width = uniform(*self.penumbra_px) * 2.0 / max(h, w)  # px -> image coordinates
+        side = (u * torch.cos(angle) + v * torch.sin(angle) - cut) / width
+        field = has_shadow * torch.sigmoid(side) * log_uniform(self.shadow)
+        if self.pools:
+            cu, cv = uniform(-1.2, 1.2, self.pools), uniform(-1.2, 1.2, self.pools)
+            radius = uniform(*self.pool_radius, self.pools)
+            peak = log_uniform(self.pool, self.pools)
+            d2 = (u - cu) ** 2 + (v - cv) ** 2
+            field = field + (peak * torch.exp(-0.5 * d2 / radius ** 2)).sum(1, keepdim=True)
+        field = field + log_uniform(self.falloff) * (u * u + v * v) / 2.0
+        return on * field
+
+
+@dataclass(frozen=True)
 class PhotometricJitter:
     """Ranges of the random camera (uniform draws per image).
 
@@ -74,7 +147,9 @@ class PhotometricJitter:
             ``blur_px``) on the jittered images that are not blurred, a drawn uniformly in
             [0, sharpen] (0: none): a deployment camera sharper than every training image (a
             reconstruction's texture is a blend of views) is then inside the training
-            cameras, which a blur alone never makes. Drawn last, as ``regions``.
+            cameras, which a blur alone never makes. Drawn after ``regions``.
+        patches: shadows, pools of light and another fall-off across each jittered image on
+            top of its camera (:class:`LightPatches`; None: none). Drawn last.
     """
 
     p: float = 0.8
@@ -85,6 +160,7 @@ class PhotometricJitter:
     noise: float = 6.0
     regions: RegionGain | None = None
     sharpen: float = 0.0
+    patches: LightPatches | None = None
 
     def __post_init__(self) -> None:
         require(0 <= self.p <= 1, "jitter.p", f"is a fraction, got {self.p}")
@@ -121,6 +197,10 @@ class PhotometricJitter:
         if self.sharpen > 0:
             assert blurred is not None
             sharp = (on - blurred) * uniform(0.0, self.sharpen)
+        if self.patches is not None:
+            require(size is not None, "jitter.patches", "needs the images' size")
+            assert size is not None
+            gain = gain * torch.exp(self.patches.log_field(on, size, generator))
         return CameraDraws(gain, gamma, offset, blurred, noise, sharp)
 
     def apply(self, images: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
