@@ -121,7 +121,8 @@ def test_table_1_numbers_follow_their_definitions(results: Path) -> None:
         "evaluation"]["domains"]["noise+wind"]["expert_gap"] for s in SEEDS]
     assert float(bc["expert_gap_wind_mean"]) == pytest.approx(np.mean(gaps), rel=1e-5)
     # seed means of noise success per round: 0.5, 0.85, 0.95 -> first >= 0.9 at 6 demos
-    assert bc["demos_to_90_noise"] == "6" and bc["demos_to_90_wind"] == "-"
+    # never >= 0.9 with wind: bounded by the last round's demonstrations
+    assert bc["demos_to_90_noise"] == "6" and bc["demos_to_90_wind"] == "> 6"
     assert bc["easy"] == "Yes" and bc["safe"] == "Yes" and bc["demonstrations"] == "6"
     vsa = t1["vsa-20+bc"]
     assert vsa["demos_to_90_noise"] == "1" and vsa["demos_to_90_wind"] == "2"
@@ -184,3 +185,22 @@ def test_all_files_are_written_and_the_cli_regenerates_them(results: Path, capsy
 def test_a_folder_without_a_sweep_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="not a sweep results folder"):
         make_report(tmp_path)
+
+
+def test_a_partial_folder_gives_every_table_with_missing_cells_marked(tmp_path: Path) -> None:
+    # a sweep run across sessions: bc finished for two seeds, dagger not yet started
+    cfg = SweepConfig(preset="synthetic", methods=("bc", "dagger"), seeds=SEEDS,
+                      augmented=RoundSchedule(2, 1), baselines=RoundSchedule(3, 2), out=tmp_path)
+    claim_results_folder(cfg)
+    for seed in (0, 1):
+        recs = [_round("bc", seed, m, 2, s) for m, s in enumerate(BC[seed])]
+        write_job(cfg.job_dir("bc", seed), JobOutput(_job("bc", seed, recs, 2), None))
+    make_report(tmp_path)
+    t1 = (tmp_path / "report" / "table_1.md").read_text()
+    assert "| dagger | Yes | missing | missing | missing |" in t1 and "0/3 (3 not run)" in t1
+    assert "2/3 (1 not run)" in t1
+    rows = _rows(tmp_path / "report" / "table_1.csv")
+    assert rows["bc"]["demos_to_90_noise"] == "6" and rows["bc"]["not_run"] == "1"
+    assert rows["dagger"]["not_run"] == "3"
+    report = (tmp_path / "report" / "report.md").read_text()
+    assert "| dagger | missing / No | missing / 100.0 |" in report  # beside the paper's

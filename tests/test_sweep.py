@@ -68,7 +68,8 @@ def report_tables(out: Path) -> dict[str, str]:
 
 
 def test_unknown_method_or_preset_is_a_config_error(capsys) -> None:
-    with pytest.raises(ConfigError, match="preset.*unknown preset 'nope'.*paper, quick"):
+    with pytest.raises(ConfigError,
+                       match="preset.*unknown preset 'nope'.*paper, paper_curves, quick"):
         load_config(SweepConfig, "sweep", "nope")
     with pytest.raises(ConfigError, match="method.*unknown method 'gail'"):
         dataclasses.replace(load_config(SweepConfig, "sweep", "quick"), methods=("bc", "gail"))
@@ -111,6 +112,35 @@ def test_presets_follow_the_paper_protocol() -> None:
         assert paper.schedule(m) == RoundSchedule(15, 10)
     quick = load_config(SweepConfig, "sweep", "quick")
     assert quick.schedule("vsa-20+bc") == RoundSchedule(2, 1) and len(quick.seeds) >= 2
+
+
+def test_paper_curves_takes_each_baseline_to_its_paper_90_percent_point() -> None:
+    cfg = load_config(SweepConfig, "sweep", "paper_curves")
+    assert cfg.seeds == (0, 1, 2) and cfg.out == Path("runs/paper-curves")
+    t = cfg.run.train
+    assert (t.epochs, t.lr, t.batch_size, t.precision) == (50, 1e-3, 32, "fp32")
+    for m in ("bc", "dagger", "dr+bc"):
+        assert cfg.schedule(m) == RoundSchedule(5, 10)  # to 50 demonstrations
+    assert cfg.schedule("dr+dagger") == RoundSchedule(12, 10)  # to 120
+    for m in ("vsa-100+bc", "vsa-100+dagger", "sa-100+bc", "sa-100+dagger"):
+        assert cfg.schedule(m) == RoundSchedule(2, 1)
+    assert len(cfg.methods) == 8
+
+
+def test_a_method_schedule_replaces_its_familys_and_is_part_of_the_protocol(
+        tmp_path: Path) -> None:
+    cfg = dataclasses.replace(tiny(tmp_path), schedules={"DR+DAgger": RoundSchedule(3, 2)})
+    assert cfg.schedules == {"dr+dagger": RoundSchedule(3, 2)}  # the canonical name
+    assert cfg.schedule("dr+dagger") == RoundSchedule(3, 2)
+    assert cfg.schedule("dr+bc") == cfg.baselines
+    claim_results_folder(cfg)
+    stored = json.loads((tmp_path / SWEEP_FILE).read_text())
+    assert stored["config"]["schedules"] == {"dr+dagger": {"rounds": 3, "demos_per_round": 2}}
+    with pytest.raises(ConfigError, match=r"schedules"):
+        claim_results_folder(dataclasses.replace(cfg, schedules={}))
+    with pytest.raises(ConfigError, match="schedules"):
+        dataclasses.replace(cfg, schedules={"dagger": RoundSchedule(2, 1),
+                                            "DAgger": RoundSchedule(3, 1)})
 
 
 def test_a_folder_of_another_configuration_is_refused(tmp_path: Path) -> None:

@@ -2,7 +2,11 @@
 
 Every statistic is over seeds (one value per finished job, at the final round unless stated) with
 a Student-t 95 % confidence interval (:func:`tubeaug.eval.metrics.confidence_interval`). Failed
-and missing jobs are left out of the statistics and listed (the "jobs" column counts them).
+and missing jobs are left out of the statistics and listed (the "jobs" column counts them), so a
+partially complete folder (a sweep run across sessions) gives every table: a method without a
+finished job has its cells marked "missing" (or "failed"). Demonstrations to 90 % success: the
+first round whose mean over seeds reaches it, or "> N" when none did by the last round (N
+demonstrations: a lower bound).
 
 Outputs in ``DIR/report/``: ``table_1``, ``table_2``, ``table_3`` and ``curves`` (the data of
 Figures 4 and 5) as ``.md`` and ``.csv``; ``figure_4``, ``figure_5``, ``figure_6`` (and
@@ -24,6 +28,7 @@ from tubeaug.experiments.report_figures import figure_curves, figure_trajectory
 from tubeaug.experiments.report_text import report_markdown
 from tubeaug.experiments.results import (
     DOMAIN_COLUMNS,
+    MISSING,
     MethodResults,
     gap,
     load_results,
@@ -89,8 +94,8 @@ def table_1(methods: list[MethodResults]) -> tuple[str, str]:
     for mr in methods:
         easy = "Yes" if mr.method.easy else "No"
         if not mr.finished:
-            md_rows.append([mr.name, easy, "-", "-"] + ["failed" if mr.failed else "-"] * 6
-                           + [mr.jobs_cell()])
+            mark = "failed" if mr.failed else MISSING
+            md_rows.append([mr.name, easy, mark, mark] + [mark] * 6 + [mr.jobs_cell()])
             csv_rows.append([mr.name, easy, "", ""] + [float("nan")] * 12
                             + ["", "", 0, len(mr.failed), len(mr.missing)])
             continue
@@ -201,7 +206,13 @@ def paper_comparison(methods: list[MethodResults]) -> str:
     rows = []
     for mr in methods:
         paper = PAPER_TABLE_1.get(mr.name)
-        if paper is None or not mr.finished:
+        if paper is None:
+            continue
+        if not mr.finished:
+            mark = "failed" if mr.failed else MISSING
+            rows.append([mr.name, f"{mark} / {paper[1]}",
+                         *(f"{mark} / {p:.1f}" for p in paper[2:6]),
+                         f"{mark} / {paper[6]}", f"{mark} / {paper[7]}"])
             continue
         ours = [nanmean(mr.final(Domain.NOISE, success)) * 100,
                 nanmean(mr.final(Domain.NOISE_WIND, success)) * 100,

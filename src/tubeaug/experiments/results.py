@@ -20,6 +20,8 @@ from tubeaug.sim.disturbances import Domain
 #: (column key, domain) of the two deployment domains in tables and CSV headers.
 DOMAIN_COLUMNS = (("noise", Domain.NOISE), ("wind", Domain.NOISE_WIND))
 SUCCESS_TARGET = 0.9
+#: The cell of a statistic without a finished job to compute it from (a partial folder).
+MISSING = "missing"
 Metric = Callable[[DomainMetrics], float]
 
 
@@ -83,10 +85,16 @@ class MethodResults:
         return rows
 
     def demos_to_target(self, key: str) -> str:
-        for row in self.curve():
+        """The demonstrations of the first round whose mean success over seeds in domain
+        ``key`` reaches :data:`SUCCESS_TARGET`; "> N" when no round reached it (N: the last
+        round's demonstrations, a lower bound); :data:`MISSING` without a finished job."""
+        rows = self.curve()
+        if not rows:
+            return MISSING
+        for row in rows:
             if np.isfinite(row[f"success_{key}"]) and row[f"success_{key}"] >= SUCCESS_TARGET:
                 return str(row["demonstrations"])
-        return "-"
+        return f"> {rows[-1]['demonstrations']}"
 
     def safe(self) -> bool:
         return all(r.collection_violations == 0

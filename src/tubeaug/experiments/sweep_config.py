@@ -51,6 +51,10 @@ class SweepConfig:
         seeds: method seeds; each (method, seed) is one job.
         augmented: rounds of the tube-augmented methods (VSA-S, SA-S), trained incrementally.
         baselines: rounds of all other methods, trained from scratch on all data so far.
+        schedules: rounds of single methods, replacing their family's schedule, by method
+            name (e.g. ``{"dr+dagger": {rounds: 12, demos_per_round: 10}}``: DR+DAgger to
+            its paper 90 % point while the other baselines stop at 50 demonstrations). A
+            method named here need not be among ``methods`` (a rerun may run a subset).
         run: the per-job template: evaluation episodes, training and architecture (its rounds
             and demos_per_round are replaced by the family's schedule).
         task: the task (reference, environment, expert) of collection and evaluation.
@@ -76,6 +80,7 @@ class SweepConfig:
     seeds: tuple[int, ...] = (0,)
     augmented: RoundSchedule = field(default_factory=lambda: RoundSchedule(2, 1))
     baselines: RoundSchedule = field(default_factory=lambda: RoundSchedule(15, 10))
+    schedules: dict[str, RoundSchedule] = field(default_factory=dict)
     run: RunConfig = field(default_factory=RunConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
@@ -96,6 +101,12 @@ class SweepConfig:
         require(len(set(names)) == len(names), "methods", f"listed twice: {names}")
         object.__setattr__(self, "methods", names)
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
+        schedules = {Method.parse(m).name: s for m, s in dict(self.schedules).items()}
+        require(len(schedules) == len(self.schedules), "schedules",
+                f"names one method twice: {sorted(self.schedules)}")
+        require(all(isinstance(s, RoundSchedule) for s in schedules.values()), "schedules",
+                "each value must be a schedule {rounds: M, demos_per_round: K}")
+        object.__setattr__(self, "schedules", schedules)
         require(len(self.seeds) > 0, "seeds", "need at least one seed")
         require(all(s >= 0 for s in self.seeds), "seeds", "must be non-negative integers")
         require(len(set(self.seeds)) == len(self.seeds), "seeds", f"listed twice: {self.seeds}")
@@ -118,8 +129,11 @@ class SweepConfig:
                 f"must be 'cpu' or 'cuda', got {self.device!r}")
 
     def schedule(self, method: str) -> RoundSchedule:
-        """The rounds of ``method``'s family."""
-        return self.augmented if Method.parse(method).augments else self.baselines
+        """The rounds of ``method``: its own (``schedules``), else its family's."""
+        parsed = Method.parse(method)
+        if parsed.name in self.schedules:
+            return self.schedules[parsed.name]
+        return self.augmented if parsed.augments else self.baselines
 
     def job_dir(self, method: str, seed: int) -> Path:
         return Path(self.out) / Method.parse(method).name / f"seed_{seed}"
