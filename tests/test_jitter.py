@@ -5,17 +5,19 @@ parameters, a region gain is a smooth field in its range, and a policy trains wi
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+from torch.nn import functional as F
 
 from tubeaug.errors import ConfigError
 from tubeaug.learning.data.store import write_dataset
 from tubeaug.learning.data.synthetic import regression_samples
 from tubeaug.learning.networks.policy import PolicyConfig, VisuomotorPolicy
-from tubeaug.learning.training.jitter import PhotometricJitter, RegionGain
+from tubeaug.learning.training.jitter import PhotometricJitter, RegionGain, blur_matrix
 from tubeaug.learning.training.trainer import TrainConfig, train
 from tubeaug.vision.camera.photometric import Photometric
 
@@ -115,3 +117,20 @@ def test_sharpen_is_an_unsharp_mask_on_the_images_not_blurred_drawn_last() -> No
     assert (out[blurred][..., 8].amax(dim=(1, 2)) < 200).all()  # the blurred ones soften it
     with pytest.raises(ConfigError, match="jitter.sharpen"):
         dataclasses.replace(plain, blur_px=0.0, sharpen=1.0)
+
+
+@pytest.mark.parametrize("sigma", [0.5, 1.0, 2.3])
+def test_the_blur_is_the_replicate_padded_gaussian_convolution(sigma: float) -> None:
+    # the separable blur as two matrix products equals the 2-D kernel convolved over the
+    # replicate-padded image (the textbook form), to float rounding, edges included
+    r = math.ceil(3 * sigma)
+    k = torch.exp(-0.5 * (torch.arange(-r, r + 1, dtype=torch.float64) / sigma) ** 2)
+    k = k / k.sum()
+    kernel = (k[:, None] * k[None, :])[None, None]
+    x = torch.rand((4, 1, 24, 40), generator=torch.Generator().manual_seed(0),
+                   dtype=torch.float64) * 255
+    expected = F.conv2d(F.pad(x, (r, r, r, r), mode="replicate"), kernel)
+    rows, cols = blur_matrix(sigma, 24), blur_matrix(sigma, 40)
+    got = torch.matmul(rows, torch.matmul(x.float(), cols.T))
+    assert torch.allclose(got.double(), expected, atol=2e-4, rtol=0)
+    assert torch.allclose(rows.sum(dim=1), torch.ones(24))  # a flat image stays flat

@@ -11,6 +11,7 @@ this module draws its parameters per image and supplies torch's blur and noise. 
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -152,6 +153,24 @@ class CameraDraws:
     sharpen: torch.Tensor | None = None
 
 
+@functools.lru_cache(maxsize=16)
+def blur_matrix(sigma_px: float, n: int) -> torch.Tensor:
+    """(n, n) float32 matrix B of the 1-D Gaussian blur of sigma ``sigma_px`` (kernel radius
+    ceil(3 sigma), normalised) along an axis of ``n`` pixels, edges replicated: row i holds
+    the weights of the pixels that blur pixel i, a weight that falls beyond an edge added to
+    the edge pixel. The 2-D blur of an image X is B_rows X B_cols^T (the separable kernel as
+    two matrix products: the same filter as a convolution of the replicate-padded image with
+    the 2-D kernel, to float rounding, at a fraction of its cost for single-channel images)."""
+    r = math.ceil(3 * sigma_px)
+    t = torch.arange(-r, r + 1, dtype=torch.float64)
+    k = torch.exp(-0.5 * (t / sigma_px) ** 2)
+    k = k / k.sum()
+    cols = (torch.arange(n)[:, None] + torch.arange(-r, r + 1)[None, :]).clamp(0, n - 1)
+    b = torch.zeros(n, n, dtype=torch.float64)
+    b.scatter_add_(1, cols, k.expand(n, -1).contiguous())
+    return b.to(torch.float32)
+
+
 @dataclass(frozen=True)
 class _TorchOps:
     """torch's part of the camera model for one batch of drawn cameras."""
@@ -166,11 +185,9 @@ class _TorchOps:
     def blur(self, x: torch.Tensor) -> torch.Tensor:
         if self.draws.blurred is None:
             return x
-        r = int(torch.ceil(torch.tensor(3 * self.blur_px)))
-        k = torch.exp(-0.5 * (torch.arange(-r, r + 1, dtype=torch.float32) / self.blur_px) ** 2)
-        k = k / k.sum()
-        kernel = (k[:, None] * k[None, :])[None, None]
-        blurred = F.conv2d(F.pad(x, (r, r, r, r), mode="replicate"), kernel)
+        rows = blur_matrix(self.blur_px, x.shape[-2])
+        cols = blur_matrix(self.blur_px, x.shape[-1])
+        blurred = torch.matmul(rows, torch.matmul(x, cols.T))
         which = self.draws.blurred
         out = which * blurred + (1 - which) * x
         if self.draws.sharpen is not None:  # an unsharp mask on the others
