@@ -17,6 +17,13 @@ def test_run_reports_both_paths_and_the_profile() -> None:
     assert out["train_speedup"] == pytest.approx(
         out["train_samples_per_s"] / out["train_samples_per_s_fp32_b32"])
     assert out["train_speedup_paired"] > 0
+    for name in ("fast", "fp32_b32"):  # per core: samples/s over the CPU share, block by block
+        rates, shares = out[f"{name}_samples_per_s_all"], [out[f"{name}_cpu_share"]]
+        assert out[f"{name}_samples_per_s_per_core"] == pytest.approx(
+            rates[0] / shares[0], rel=1e-2)
+    assert out["fp32_b32_speedup_per_core"] == 1.0
+    assert out["train_speedup_per_core"] == pytest.approx(
+        out["fast_samples_per_s_per_core"] / out["fp32_b32_samples_per_s_per_core"])
     assert out["precision"] in ("fp32", "bf16") and out["batch_size"] == 64
     fracs = [out[f"profile_{k}_frac"] for k in ("data", "forward", "backward", "optimizer")]
     assert all(0 <= f <= 1 for f in fracs) and sum(fracs) == pytest.approx(1.0)
@@ -44,3 +51,8 @@ def test_every_extra_configuration_is_a_valid_train_config() -> None:
     # the main job's batch in fp32, beside the default (bf16 where the CPU has it)
     assert configs["fast_fp32_b32"] == {"batch_size": 32, "threads": 2, "precision": "fp32"}
     assert configs["fast_fp32"]["precision"] == "fp32" and configs["fast_fp32"]["batch_size"] == 128
+    main = configs["main_job"]  # the main job's training: fp32, batch 32, random cameras
+    assert (main["precision"], main["batch_size"]) == ("fp32", 32) and main["photometric"]
+    # the main job's training: fp32, batch 32, random cameras
+    main = configs["main_job"]
+    assert (main["precision"], main["batch_size"]) == ("fp32", 32) and main["photometric"]

@@ -193,6 +193,38 @@ def bench_policy(json_: Annotated[bool, tyro.conf.arg(name="json")] = False) -> 
     _emit(bpolicy.run(), json_, "bench policy")
 
 
+@bench.command(name="training")
+def bench_training(
+    batch_size: int = 128,
+    threads: int = 1,
+    extra: tuple[str, ...] = ("fast_fp32_b32", "fast_fp32_b128", "main_job"),
+    repeats: int = 5,
+    samples: int = 8192,
+    profile: bool = True,
+    json_: Annotated[bool, tyro.conf.arg(name="json")] = False,
+) -> None:
+    """Training samples/s of the fast path and of the plain fp32 batch-32 reference (one
+    thread, torch's default Adam, contiguous layout), each configuration in its own process,
+    one epoch per block, blocks interleaved, medians; per core (samples/s over CPU share:
+    train_speedup_per_core, <name>_speedup_per_core) and per wall second, with the machine and
+    its load.
+
+    Args:
+        batch_size: batch of the fast path.
+        threads: torch threads of the fast path and its variants (the reference keeps one).
+        extra: more configurations to interleave (names of tubeaug.bench.training.EXTRA).
+        repeats: timed blocks per configuration.
+        samples: rows of the synthetic dataset (one epoch per block).
+        profile: add the fast path's phase profile and top operators.
+        json_: print one JSON object.
+    """
+    from tubeaug.bench import training as btraining
+
+    _emit(btraining.run(samples=samples, repeats=repeats, batch_size=batch_size,
+                        threads=threads, extra=extra, profile=profile, baseline_threads=1),
+          json_, "bench training")
+
+
 def _placed_world(world: str, up: Literal["z", "y"], scale: float,
                   rotation_deg: tuple[float, float, float],
                   translation: tuple[float, float, float],

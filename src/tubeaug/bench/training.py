@@ -15,17 +15,24 @@ neighbour's load shifts every configuration alike. Results:
   in-memory gather, a small share of a step: ``docs/learning.md``);
 - ``train_speedup``: their ratio (``train_speedup_paired``: the median of the ratios within
   each repetition, less sensitive to load that drifts during the run);
+- ``train_speedup_per_core``: the same per core: each block's samples/s divided by its CPU
+  share (CPU seconds per wall second, ``*_cpu_share``), the median over blocks, fast over
+  baseline (a path on 2 threads that keeps 1.6 cores busy is charged 1.6 cores);
+  ``<name>_samples_per_s_per_core`` and ``<name>_speedup_per_core`` for every configuration;
 - optional ``train_samples_per_s_<name>`` for the extra configurations of :data:`EXTRA`
   (``fast_b<B>``: the fast path at batch B, ``fast_2threads``, ``fast_lazy``: chunk-cached
   HDF5 reads instead of in-memory tensors, ``fast_bf16``: bf16 forced, ``fast_fp32`` and
-  ``fast_fp32_b32``: fp32 forced (at batch 32: the main job's); ``no_tune``,
+  ``fast_fp32_b32``: fp32 forced (at batch 32: the main job's), ``fast_fp32_b<B>``: fp32 at
+  batch B; ``main_job``: the main job's training settings (fp32, batch 32, the photometric
+  jitter of ``learn_quick.yaml``; its cosine rate costs nothing); ``no_tune``,
   ``no_channels_last``, ``no_fused``: the fast path without that part);
 - ``*_cpu_share``: CPU seconds per wall second of a block (< 1: the core was shared);
 - ``profile_*``: where a fast-path step's time goes (data gather, forward, backward, optimiser
   step; fractions of wall time, measured on the same engine ``train()`` uses) and the top
   operators by self CPU time;
-- context: ``precision`` (resolved), ``threads``, ``batch_size``, ``cpu_model``, ``cpu_flags``,
-  ``cpu_native_bf16``, ``load_avg_1min_start`` / ``_end``, ``torch_version``.
+- context: ``precision`` (resolved), ``threads``, ``batch_size``, the machine (``cpu_model``,
+  ``cpus``, ``cpu_flags``, ``cpu_native_bf16``), ``load_avg_1min_start`` / ``_end``,
+  ``torch_version``.
 
 :func:`learning_quality` measures what a batch size and learning rate learn for a fixed number of
 samples (validation loss through ``train()``) on the regression task and on
@@ -51,6 +58,7 @@ from tubeaug.learning.data.records import AugmentedSamples
 from tubeaug.learning.data.store import write_dataset
 from tubeaug.learning.data.synthetic import fake_demonstration, regression_samples, spot_images
 from tubeaug.learning.networks.policy import PolicyConfig, VisuomotorPolicy
+from tubeaug.learning.training.jitter import PhotometricJitter
 from tubeaug.learning.training.trainer import (
     StepEngine,
     TrainConfig,
@@ -75,6 +83,7 @@ class Overrides(TypedDict, total=False):
     fused_optimizer: bool
     in_memory: bool | None
     tune_runtime: bool
+    photometric: PhotometricJitter | None
 
 
 BASELINE: Overrides = {"precision": "fp32", "batch_size": 32, "channels_last": False,
@@ -90,11 +99,18 @@ EXTRA: dict[str, Overrides] = {
     "fast_bf16": {"precision": "bf16"},  # forced: emulated (slow) on CPUs without native bf16
     "fast_fp32": {"precision": "fp32"},  # beside the default on a CPU with native bf16
     "fast_fp32_b32": {"precision": "fp32", "batch_size": 32},  # the main job's batch in fp32
+    "fast_fp32_b64": {"precision": "fp32", "batch_size": 64},
+    "fast_fp32_b128": {"precision": "fp32", "batch_size": 128},
+    "fast_fp32_b256": {"precision": "fp32", "batch_size": 256},
+    # the main job's training: fp32, batch 32, random cameras (learn_quick.yaml's train)
+    "main_job": {"precision": "fp32", "batch_size": 32, "photometric": PhotometricJitter(p=0.8)},
     # the fast path without one of its parts (an ablation)
     "no_tune": {"tune_runtime": False},
     "no_channels_last": {"channels_last": False},
     "no_fused": {"fused_optimizer": False},
 }
+
+
 def _worker(conn: Connection, path: str, overrides: Overrides, seed: int) -> None:
     """Serve "block" (one timed epoch through train()) and "profile" requests until "stop"."""
     import torch
@@ -362,9 +378,16 @@ def _throughputs(results: dict[str, list[dict[str, Any]]], extra: tuple[str, ...
     }
     for name in extra:
         out[f"train_samples_per_s_{name}"] = med[name]
+    # per core: each block's rate over the CPU it used (a neighbour's load lowers the share of
+    # a one-thread path; a two-thread path is charged for both cores it keeps busy)
+    per_core = {name: float(np.median([r["samples_per_s"] / max(r["cpu_share"], 1e-9)
+                                       for r in rs])) for name, rs in results.items()}
+    out["train_speedup_per_core"] = per_core["fast"] / per_core["fp32_b32"]
     for name, rs in results.items():
         out[f"{name}_samples_per_s_all"] = [round(r["samples_per_s"], 1) for r in rs]
         out[f"{name}_cpu_share"] = float(np.median([r["cpu_share"] for r in rs]))
+        out[f"{name}_samples_per_s_per_core"] = per_core[name]
+        out[f"{name}_speedup_per_core"] = per_core[name] / per_core["fp32_b32"]
     return out
 
 
@@ -372,7 +395,7 @@ def _context(load_start: float) -> dict[str, Any]:
     """The machine and its load around the run (:mod:`tubeaug.machine`)."""
     import torch
 
-    return {"cpu_model": cpu_model(),
+    return {"cpu_model": cpu_model(), "cpus": os.cpu_count() or 1,
             "cpu_flags": " ".join(cpu_isa(REPORTED_ISA, with_torch=True)),
             "cpu_native_bf16": native_bf16(),
             "load_avg_1min_start": float(load_start),
