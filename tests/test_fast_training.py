@@ -58,6 +58,37 @@ def _ckpt_impl(run_dir: Path) -> dict:
     return json.loads(state["fingerprint"])["impl"]
 
 
+def test_fast_path_gradients_and_adam_step_equal_the_plain_paths(tmp_path: Path) -> None:
+    # the shipped network (64 x 64 images) on one fixed batch: the fast path in fp32
+    # (channels-last, fused Adam, runtime tuning) computes the plain path's losses, gradients
+    # and first Adam step, to float rounding (other summation orders in the kernels)
+    path = write_dataset(tmp_path / "d.h5", samples=[regression_samples(64, 3, image_size=64)])
+    rows = np.arange(32)
+    runs = []
+    for overrides in ({"precision": "fp32"}, LEGACY):
+        cfg = TrainConfig(batch_size=32, progress=False, **overrides)  # type: ignore[arg-type]
+        torch.manual_seed(0)
+        policy = VisuomotorPolicy()
+        dataset = PolicyDataset(path, images=True, in_memory=True)
+        policy.fit_normalization(dataset.statistics())
+        engine = StepEngine(policy, dataset, cfg, "fp32")
+        with train_step.runtime(cfg):
+            losses = engine.forward(engine.gather(rows))
+            engine.backward(losses[0])
+            grads = [p.grad.contiguous().clone() for p in policy.parameters()]
+            engine.step()
+        runs.append(([float(v) for v in losses], grads,
+                     [p.detach().contiguous().clone() for p in policy.parameters()]))
+    (fast_loss, fast_grad, fast_w), (plain_loss, plain_grad, plain_w) = runs
+    assert fast_loss == pytest.approx(plain_loss, rel=1e-6)
+    for f, p in zip(fast_grad, plain_grad, strict=True):
+        assert torch.allclose(f, p, rtol=1e-4, atol=1e-6 * float(p.abs().max()))
+    # Adam's first step moves each weight by about lr (1e-3) times sign(g): the two steps agree
+    # to 1 % of it (tiny gradients, near Adam's eps, carry the largest relative rounding)
+    for f, p in zip(fast_w, plain_w, strict=True):
+        assert torch.allclose(f, p, rtol=0, atol=1e-5)
+
+
 def test_fast_path_learns_the_regression_task_as_well_as_fp32(tmp_path: Path) -> None:
     path = _data(tmp_path, 800, seed=1)
     common = {"epochs": 20, "val_fraction": 0.2, "progress": False, "seed": 0}
