@@ -88,3 +88,8 @@ conditions:
      overrides: {run.camera_look: {}, run.train.photometric.regions: {gain: [0.5, 2.0],
                                                                       cells: 4},
                  run.train.photometric.patches: {}}}
+  # for gusts at W's bound (0.25 m g: 55 / 47 % of the validation episodes): tube samples
+  # in twice the tube's section instead of 1.5 times
+  - {name: pinhole + camera look + tube x2, family: camera, series: candidate,
+     tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0}}
