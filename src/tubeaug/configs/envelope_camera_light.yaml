@@ -1,17 +1,18 @@
 # A design choice for the envelope's failing cells, on the VALIDATION seed block (the test
 # block confirms a choice afterwards with --preset camera): the camera study's chosen design
-# against its candidate for uneven light (strong light fields with light patches; the strong
-# light fields alone flew the first cells, wind 0.25 and a lamp off at level 1, before they
-# made way for it), both seeds each (run `tubeaug study --preset camera` first), 40
-# noise+wind episodes per (policy, family, level): a lamp off, a shadow, a stop more exposure,
-# stronger vignetting, and gusts at W's bound.
+# against tube samples in twice the tube's section (the strong light fields flew the first
+# cells, wind 0.25 and a lamp off at level 1, before they made way for it; with light patches
+# they fell below the chosen design on the study's own nominal episodes), both seeds each
+# (run `tubeaug study --preset camera` first), 40 noise+wind episodes per (policy, family,
+# level): a lamp off, a shadow, a stop more exposure, stronger vignetting, and gusts at W's
+# bound.
 preset: camera_light
 out: runs/envelope-camera-light
 policies:
   chosen-seed-0: runs/study-camera/pinhole-camera-look/seed_0
   chosen-seed-1: runs/study-camera/pinhole-camera-look/seed_1
-  patches-seed-0: runs/study-camera/pinhole-camera-look-strong-light-fields-light-patches/seed_0
-  patches-seed-1: runs/study-camera/pinhole-camera-look-strong-light-fields-light-patches/seed_1
+  tube-x2-seed-0: runs/study-camera/pinhole-camera-look-tube-x2/seed_0
+  tube-x2-seed-1: runs/study-camera/pinhole-camera-look-tube-x2/seed_1
 world: {lighting: lamps_and_window}
 families: [wind, light_lamp_off, light_shadow_over, camera_exposure_up, camera_vignetting]
 levels:
