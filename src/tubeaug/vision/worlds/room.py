@@ -1,12 +1,15 @@
-"""The procedural default room: floor, four walls and a ceiling, textured with locally unique
-photo mosaics (:mod:`tubeaug.vision.textures.mosaic`), so that position is observable from one
-view."""
+"""The procedural room: floor, four walls and a ceiling. The default (``style="mosaic"``) is
+textured with locally unique photo mosaics (:mod:`tubeaug.vision.textures.mosaic`), so that
+position is observable from one view; the texture-poor styles (``"pitch"``, ``"concrete"``:
+:mod:`tubeaug.vision.textures.plain`) have the same geometry and placement, a striped pitch or a
+plain concrete floor with a few markers under plain painted walls and ceiling."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from tubeaug.vision.textures.mosaic import mosaic
+from tubeaug.vision.textures.plain import concrete, paint, pitch
 from tubeaug.vision.worlds.world import World, WorldConfig, concatenate, textured_quad
 
 
@@ -38,6 +41,17 @@ def default_room(cfg: WorldConfig | None = None) -> World:
     for k, (origin, eu, ev, su, sv, t) in enumerate(surfaces):
         rng = np.random.default_rng([cfg.seed, k])
         shape = (max(8, int(round(sv * t))), max(8, int(round(su * t))))
-        parts.append(textured_quad(origin, eu, ev, mosaic(shape, t, rng, cfg.mosaic)))
-    return concatenate(parts, name=f"default room {length:g} x {width:g} x {height:g} m, "
+        parts.append(textured_quad(origin, eu, ev, _texture(cfg, k, shape, t, rng)))
+    kind = "default room" if cfg.style == "mosaic" else f"{cfg.style} room"
+    return concatenate(parts, name=f"{kind} {length:g} x {width:g} x {height:g} m, "
                                    f"seed {cfg.seed}")
+
+
+def _texture(cfg: WorldConfig, surface: int, shape: tuple[int, int], texels_per_m: float,
+             rng: np.random.Generator) -> np.ndarray:
+    """Surface ``surface``'s texture (0 floor, 1 ceiling, 2-5 walls) in ``cfg.style``."""
+    if cfg.style == "mosaic":
+        return mosaic(shape, texels_per_m, rng, cfg.mosaic)
+    if surface == 0:
+        return (pitch if cfg.style == "pitch" else concrete)(shape, texels_per_m, rng)
+    return paint(shape, texels_per_m, rng, grey=200.0 if surface == 1 else 175.0)

@@ -36,6 +36,13 @@ from tubeaug.vision.worlds.placement import (
 
 Vec3 = tuple[float, float, float]
 
+#: Surfaces of the procedural room (:mod:`tubeaug.vision.worlds.room`): ``"mosaic"`` (the
+#: default: locally unique photo mosaics everywhere), ``"pitch"`` (a striped sports pitch with
+#: white lines under plain painted walls), ``"concrete"`` (a plain concrete floor with a few dark
+#: tape crosses under plain painted walls; :mod:`tubeaug.vision.textures.plain`).
+RoomStyle = Literal["mosaic", "pitch", "concrete"]
+ROOM_STYLES: tuple[str, ...] = ("mosaic", "pitch", "concrete")
+
 
 @dataclass(frozen=True)
 class Degradation:
@@ -115,7 +122,10 @@ class WorldConfig:
         max_texture_size: textures larger than this (either side) are downscaled [texels].
         warn_triangles: warn when a mesh has more triangles than this (the CPU rasteriser's cost
             grows with the triangle count; the renderer culls large meshes per view).
-        mosaic: texture statistics of the default room.
+        style: the procedural room's surfaces (:data:`RoomStyle`): ``"mosaic"`` (the default
+            room), or a texture-poor room of the same size and placement: ``"pitch"``,
+            ``"concrete"`` (ignored for files).
+        mosaic: texture statistics of the default room's mosaics.
         degrade: imperfections applied to the placed world (holes, vertex noise, texture blur
             or lower resolution, misalignment; :mod:`tubeaug.vision.worlds.world`).
         lighting: the world's light sources (:mod:`tubeaug.vision.worlds.lights`), shaded by the
@@ -136,6 +146,7 @@ class WorldConfig:
     matrix: Matrix4 | tuple[float, ...] | None = None
     max_texture_size: int = 2048
     warn_triangles: int = 20_000
+    style: RoomStyle = "mosaic"
     mosaic: MosaicConfig = field(default_factory=MosaicConfig)
     degrade: Degradation | None = None
     lighting: Lighting | str | None = None
@@ -152,6 +163,8 @@ class WorldConfig:
                 "world.rotation_deg", "must be three finite angles [deg]")
         require(len(self.translation) == 3 and bool(np.all(np.isfinite(self.translation))),
                 "world.translation", "must be three finite coordinates [m]")
+        require(self.style in ROOM_STYLES, "world.style",
+                f"must be one of {ROOM_STYLES}, got {self.style!r}")
         require(self.up in UP_AXES, "world.up", f"must be one of {UP_AXES}, got {self.up!r}")
         if self.matrix is not None:
             # YAML gives lists, the CLI 16 numbers: store 4 rows of 4 floats (hashable)
@@ -181,7 +194,7 @@ class WorldConfig:
 
     @property
     def is_default(self) -> bool:
-        """Whether this is the procedural room."""
+        """Whether this is the procedural room (of any :attr:`style`)."""
         return self.source == "default"
 
     @property
