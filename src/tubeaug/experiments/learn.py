@@ -51,6 +51,7 @@ from tubeaug.learning.imitation.methods import Method
 from tubeaug.machine import MachineInfo
 from tubeaug.reconstruction.config import ReconstructionSetup
 from tubeaug.reconstruction.frames.folder import load_frame_renderer
+from tubeaug.reconstruction.pipeline import read_path
 from tubeaug.reconstruction.report import ReconstructionReport
 from tubeaug.runner.manifest import claim_folder
 from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS, Domain
@@ -383,6 +384,10 @@ def _augmentation_lines(result: LearnResult) -> list[str]:
             f"{rep.camera_centre_error_median_m or float('nan'):.3f} m (median) of the true "
             f"ones, coverage {rep.coverage:.3f}, {rep.triangles} triangles "
             f"(`reconstruction/report.md`); {rep.total_seconds:.0f} s.")
+        path = read_path(rep.out_dir)
+        if path is not None and path.path != "mapping":
+            lines.append(f"Reconstruction path: {path.path} (incremental mapping could not "
+                         f"register the images: {'; '.join(path.reasons)}).")
         if rep.accuracy_median_m is not None:
             lines.append(f"Against the true room: surface within {rep.accuracy_median_m:.3f} m "
                          f"(median), completeness {rep.completeness or float('nan'):.3f}"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -179,6 +180,77 @@ class TextureConfig:
 
 
 @dataclass(frozen=True)
+class FallbackConfig:
+    """What a reconstruction does when incremental mapping cannot register the images
+    (:mod:`tubeaug.reconstruction.fallback`): it keeps the ESTIMATED poses, triangulates points
+    and fuses stereo depth where features exist, and where that surface covers too little of
+    the flight footprint builds geometric priors (a floor plane and four walls) textured by
+    projecting the images onto them.
+
+    The floor's height is not observable from the poses alone: it is measured from the sparse
+    points below the cameras when enough of them lie on one horizontal plane, and otherwise
+    ASSUMED at ``floor_z_m`` of the estimator's world frame (z up; the frame of the project's
+    worlds and of a vehicle whose estimator starts on the floor has the floor at z = 0).
+    Walls are vertical planes aligned with the world frame's axes: on each side, at the sparse
+    points beyond the flight there when enough exist, otherwise ``wall_margin_m`` outside the
+    estimated camera centres' bounds (an assumption the report's accuracy measures).
+
+    Attributes:
+        enabled: fall back at all (False: a registration failure is an error, as before).
+        min_features: the triangulation's median SIFT features per image below which no
+            triangulation is attempted (then priors only).
+        min_surface_coverage: a triangulated stereo surface covering less of the flight
+            footprint than this is replaced by the priors.
+        floor_z_m: the assumed floor height [m, world frame] when the points do not give it.
+        min_floor_points: sparse points on one plane below the cameras needed to measure the
+            floor's height.
+        floor_band_m: half-thickness of that plane [m].
+        floor_clearance_m: floor points lie at least this far below the lowest camera [m].
+        wall_margin_m: an unmeasured wall's distance outside the camera centres' bounds [m].
+        min_wall_points: sparse points beyond the flight on one side needed to place its wall.
+        wall_band_m: half-thickness of a wall's plane of points [m].
+        min_plane_fraction: a plane is measured only when its band holds at least this
+            fraction of the candidate points (wrong matches of a repetitive pattern scatter).
+        wall_height_m: height of the prior walls above the floor [m].
+        cell_m: the prior surfaces are split into cells of at most this size [m].
+        min_contrast: median over the images of their 1st-99th percentile grey-level spread
+            below which nothing can be made of them (one error, no mesh).
+    """
+
+    enabled: bool = True
+    min_features: int = 8
+    min_surface_coverage: float = 0.5
+    floor_z_m: float = 0.0
+    min_floor_points: int = 20
+    floor_band_m: float = 0.1
+    floor_clearance_m: float = 0.3
+    wall_margin_m: float = 2.0
+    min_wall_points: int = 20
+    wall_band_m: float = 0.15
+    min_plane_fraction: float = 0.5
+    wall_height_m: float = 3.0
+    cell_m: float = 1.5
+    min_contrast: float = 4.0
+
+    def __post_init__(self) -> None:
+        require(self.min_features >= 1, "fallback.min_features", "must be at least 1")
+        require(0 <= self.min_surface_coverage <= 1, "fallback.min_surface_coverage",
+                "must lie in [0, 1]")
+        require(bool(math.isfinite(self.floor_z_m)), "fallback.floor_z_m", "must be finite [m]")
+        require(self.min_floor_points >= 3, "fallback.min_floor_points", "must be at least 3")
+        require(self.floor_band_m > 0, "fallback.floor_band_m", "must be positive [m]")
+        require(self.floor_clearance_m >= 0, "fallback.floor_clearance_m", "must be >= 0 [m]")
+        require(self.wall_margin_m > 0, "fallback.wall_margin_m", "must be positive [m]")
+        require(self.min_wall_points >= 3, "fallback.min_wall_points", "must be at least 3")
+        require(self.wall_band_m > 0, "fallback.wall_band_m", "must be positive [m]")
+        require(0 < self.min_plane_fraction <= 1, "fallback.min_plane_fraction",
+                "must lie in (0, 1]")
+        require(self.wall_height_m > 0, "fallback.wall_height_m", "must be positive [m]")
+        require(0.1 <= self.cell_m <= 20, "fallback.cell_m", "must lie in [0.1, 20] m")
+        require(self.min_contrast >= 0, "fallback.min_contrast", "must be >= 0 grey levels")
+
+
+@dataclass(frozen=True)
 class ReconstructionConfig:
     """All stages of :func:`tubeaug.reconstruction.reconstruct`.
 
@@ -189,12 +261,14 @@ class ReconstructionConfig:
         coverage_tolerance_m: a grid point is covered when the mesh is hit within this distance
             of the floor [m].
         progress: log a line per stage (and per block of images) with times.
+        fallback: what happens when incremental mapping cannot register the images.
     """
 
     sfm: SfmConfig = field(default_factory=SfmConfig)
     stereo: StereoConfig = field(default_factory=StereoConfig)
     fusion: FusionConfig = field(default_factory=FusionConfig)
     texture: TextureConfig = field(default_factory=TextureConfig)
+    fallback: FallbackConfig = field(default_factory=FallbackConfig)
     min_images: int = 10
     num_threads: int = 1
     coverage_grid_m: float = 0.05

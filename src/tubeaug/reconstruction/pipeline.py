@@ -13,6 +13,11 @@ each, taking and returning typed values:
    (``mesh/``);
 5. :func:`evaluate_mesh` (always rerun; cheap), then :func:`build_report`: ``report.json``,
    ``report.md``, ``contact_sheet.png``.
+
+The stage functions are in :mod:`~.steps`. When incremental mapping cannot register the images
+(:class:`~.sfm.RegistrationError`), stages 1-3 are replaced by the fallback of
+:mod:`~.fallback` (triangulation at the estimated poses, or a floor plane and walls); the path
+taken is ``path.json`` (:class:`~.summaries.PathSummary`, :func:`read_path`).
 """
 
 from __future__ import annotations
@@ -20,31 +25,34 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass
-from functools import partial
 from pathlib import Path
 
-import numpy as np
-
 from tubeaug.errors import ConfigError, require
-from tubeaug.io import atomic_dir, write_json
+from tubeaug.io import read_json, write_json
 from tubeaug.reconstruction import evaluate as ev
 from tubeaug.reconstruction.config import ReconstructionConfig
-from tubeaug.reconstruction.fusion import SurfaceMesh, clean_and_simplify, fuse
+from tubeaug.reconstruction.fallback import left_mapping, record_route, without_mapping
+from tubeaug.reconstruction.fusion import SurfaceMesh
 from tubeaug.reconstruction.records import EvaluationInputs, FlightImages
 from tubeaug.reconstruction.report import ReconstructionReport
-from tubeaug.reconstruction.sfm import SparseModel, run_sfm
-from tubeaug.reconstruction.stages import (
-    Progress,
-    StageResult,
-    StageStore,
-    chain_key,
-    load_npz,
-    save_npz,
+from tubeaug.reconstruction.sfm import RegistrationError, SparseModel
+from tubeaug.reconstruction.stages import StageResult, StageStore
+from tubeaug.reconstruction.steps import (
+    Coverage,
+    StageKeys,
+    Workspace,
+    check_coverage,
+    mesh_path,
+    sparse_stage,
+    stereo_stage,
+    surface_stage,
+    texture_stage,
+    true_world_of,
 )
-from tubeaug.reconstruction.stereo import DepthMaps, depth_maps
 from tubeaug.reconstruction.summaries import (
     CentreErrors,
     GeometricErrors,
+    PathSummary,
     ReportFiles,
     SfmSummary,
     StageSeconds,
@@ -54,14 +62,20 @@ from tubeaug.reconstruction.summaries import (
     TextureSummary,
     ViewComparison,
 )
-from tubeaug.reconstruction.texture import TexturedMesh, bake, uv_atlas
 from tubeaug.reconstruction.views import compare_views
-from tubeaug.vision.camera.pinhole import camera_poses
-from tubeaug.vision.worlds.loader import build_world
-from tubeaug.vision.worlds.meshfile import export_obj, load_mesh_world
-from tubeaug.vision.worlds.world import World, WorldConfig
+from tubeaug.vision.worlds.world import World
 
-MESH_STEM = "reconstruction"
+PATH_FILE = "path.json"  # the reconstruction path taken (a PathSummary)
+
+@dataclass(frozen=True)
+class Measured:
+    """What :func:`evaluate_mesh` measured (None: its inputs were not given)."""
+
+    centre: CentreErrors | None
+    geometry: GeometricErrors | None
+    views: ViewComparison | None
+    files: ReportFiles
+    seconds: float
 
 
 def set_threads(n: int) -> None:
@@ -75,74 +89,6 @@ def set_threads(n: int) -> None:
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Warning)
 
 
-@dataclass(frozen=True)
-class Workspace:
-    """Where the stages run: the output folder, its stage records, the settings."""
-
-    out: Path
-    store: StageStore
-    cfg: ReconstructionConfig
-
-    def progress(self, stage: str, what: str) -> Progress:
-        """A progress callback logging a line at each quarter of ``stage``'s work."""
-        t0 = time.perf_counter()
-        marks: set[int] = set()
-
-        def report(done: int, total: int) -> None:
-            q = (4 * done) // max(total, 1)
-            if q not in marks and q > 0:
-                marks.add(q)
-                self.store.log(f"stage {stage}: {done}/{total} {what} "
-                               f"({time.perf_counter() - t0:.1f} s)")
-
-        return report
-
-
-@dataclass(frozen=True)
-class StageKeys:
-    """Each stage's key: a digest of the input and of the settings of it and every earlier
-    stage, so a changed setting reruns its stage and the later ones."""
-
-    sfm: str
-    stereo: str
-    surface: str
-    texture: str
-
-    @classmethod
-    def of(cls, images: FlightImages, cfg: ReconstructionConfig) -> StageKeys:
-        """The keys of reconstructing ``images`` with ``cfg``."""
-        sfm = chain_key(images.fingerprint(), cfg.digest("sfm", "min_images"))
-        stereo = chain_key(sfm, cfg.digest("stereo"))
-        surface = chain_key(stereo, cfg.digest("fusion"))
-        return cls(sfm, stereo, surface, chain_key(surface, cfg.digest("texture")))
-
-
-@dataclass(frozen=True)
-class Coverage:
-    """The mesh's coverage of the flight footprint on the floor.
-
-    Attributes:
-        fraction: covered footprint points / footprint points.
-        points: footprint grid points.
-        source: ``"reference"`` or ``"demonstration"`` (see :func:`flight_footprint`).
-    """
-
-    fraction: float
-    points: int
-    source: str
-
-
-@dataclass(frozen=True)
-class Measured:
-    """What :func:`evaluate_mesh` measured (None: its inputs were not given)."""
-
-    centre: CentreErrors | None
-    geometry: GeometricErrors | None
-    views: ViewComparison | None
-    files: ReportFiles
-    seconds: float
-
-
 def check_input(images: FlightImages, cfg: ReconstructionConfig) -> None:
     """Raise ConfigError unless ``images`` is a FlightImages of at least ``cfg.min_images``."""
     require(isinstance(images, FlightImages), "images", "must be a FlightImages record")
@@ -150,127 +96,6 @@ def check_input(images: FlightImages, cfg: ReconstructionConfig) -> None:
         raise ConfigError("images", f"{len(images)} images are too few for structure from "
                                     f"motion; need at least min_images = {cfg.min_images} "
                                     "overlapping views")
-
-
-def _sfm_outputs(ws: Workspace, images: FlightImages) -> tuple[SfmSummary, list[str]]:
-    with atomic_dir(ws.out / "colmap") as work:
-        model = run_sfm(images, ws.cfg.sfm, work, ws.cfg.num_threads)
-        save_npz(ws.out / "sparse.npz", poses=model.poses, registered=model.registered,
-                 points=model.points)
-    return model.info, ["colmap", "sparse.npz"]
-
-
-def sparse_stage(ws: Workspace, images: FlightImages, key: str
-                 ) -> tuple[StageResult[SfmSummary], SparseModel]:
-    """Structure from motion (or its earlier run's ``sparse.npz``): the registered poses."""
-    result = ws.store.run("sfm", key, partial(_sfm_outputs, ws, images), SfmSummary)
-    z = load_npz(ws.out / "sparse.npz")
-    return result, SparseModel(z["poses"], z["registered"].astype(bool), z["points"],
-                               result.info)
-
-
-def _stereo_outputs(ws: Workspace, images: FlightImages, sparse: SparseModel
-                    ) -> tuple[StereoSummary, list[str]]:
-    d = depth_maps(images.images, sparse.poses, sparse.registered, images.intrinsics,
-                   ws.cfg.stereo, ws.progress("stereo", "pairs"))
-    if len(d) == 0:
-        raise ConfigError("stereo.baseline_m", f"no stereo pair of registered images has a "
-                                               f"baseline in {ws.cfg.stereo.baseline_m} m")
-    save_npz(ws.out / "depth.npz", depth=d.depth, intrinsics=d.intrinsics, poses=d.poses,
-             pairs=d.pairs)
-    return StereoSummary(len(d), float(np.mean(d.depth > 0))), ["depth.npz"]
-
-
-def stereo_stage(ws: Workspace, images: FlightImages, sparse: SparseModel, key: str
-                 ) -> StageResult[StereoSummary]:
-    """Depth maps of stereo pairs of the registered images (``depth.npz``)."""
-    return ws.store.run("stereo", key, partial(_stereo_outputs, ws, images, sparse),
-                        StereoSummary)
-
-
-def _surface_outputs(ws: Workspace) -> tuple[SurfaceSummary, list[str]]:
-    z = load_npz(ws.out / "depth.npz")
-    dm = DepthMaps(z["depth"], z["intrinsics"], z["poses"], z["pairs"])
-    raw = fuse(dm, ws.cfg.fusion, ws.progress("surface", "depth maps fused"))
-    mesh, info = clean_and_simplify(raw, ws.cfg.fusion)
-    save_npz(ws.out / "surface.npz", vertices=mesh.vertices, faces=mesh.faces)
-    return info, ["surface.npz"]
-
-
-def surface_stage(ws: Workspace, key: str) -> tuple[StageResult[SurfaceSummary], SurfaceMesh]:
-    """The depth maps fused into one decimated, untextured surface."""
-    result = ws.store.run("surface", key, partial(_surface_outputs, ws), SurfaceSummary)
-    z = load_npz(ws.out / "surface.npz")
-    return result, SurfaceMesh(z["vertices"], z["faces"])
-
-
-def _true_world(evaluation: EvaluationInputs | None) -> World | None:
-    if evaluation is None or evaluation.true_world is None:
-        return None
-    w = evaluation.true_world
-    return w if isinstance(w, World) else build_world(w)
-
-
-def flight_footprint(flight: FlightImages, evaluation: EvaluationInputs | None,
-                     true_world: World | None, grid_m: float) -> tuple[np.ndarray, str]:
-    """Floor points (G, 3) of the coverage footprint and which views defined it."""
-    floor_z = evaluation.floor_z if evaluation is not None else 0.0
-    bounds = true_world.bounds[:, :2].astype(float) if true_world is not None else None
-    if evaluation is not None:
-        cam = evaluation.policy_camera
-        poses = camera_poses(evaluation.reference, cam)
-        return ev.footprint(poses, cam.intrinsics, (cam.width, cam.height), floor_z, grid_m,
-                            bounds), "reference"
-    return ev.footprint(flight.poses_estimated, flight.intrinsics, flight.size, floor_z, grid_m,
-                        bounds), "demonstration"
-
-
-def check_coverage(mesh: SurfaceMesh, images: FlightImages, evaluation: EvaluationInputs | None,
-                   true_world: World | None, cfg: ReconstructionConfig) -> Coverage:
-    """The surface's coverage of the flight footprint.
-
-    Raises:
-        ConfigError: it covers less than ``cfg.fusion.min_coverage`` (before any mesh file).
-    """
-    points, source = flight_footprint(images, evaluation, true_world, cfg.coverage_grid_m)
-    cov = ev.coverage(mesh, points, cfg.coverage_tolerance_m)
-    if cov < cfg.fusion.min_coverage:
-        raise ConfigError("fusion.min_coverage", f"the reconstructed surface covers {cov:.1%} "
-                                                 f"of the {source} footprint on the floor "
-                                                 f"({len(points)} grid points), less than "
-                                                 f"{cfg.fusion.min_coverage:.0%}; no mesh was "
-                                                 "written")
-    return Coverage(cov, len(points), source)
-
-
-def mesh_path(out: Path) -> Path:
-    """The written OBJ of a reconstruction in folder ``out``."""
-    return out / "mesh" / f"{MESH_STEM}.obj"
-
-
-def _textured_world(mesh: TexturedMesh) -> World:
-    n = len(mesh.vertices)
-    return World(mesh.vertices.astype(np.float32), mesh.faces, mesh.uv.astype(np.float32),
-                 np.zeros(n, np.int32), np.ones(n, np.float32), (mesh.texture,), MESH_STEM)
-
-
-def _texture_outputs(ws: Workspace, images: FlightImages, sparse: SparseModel,
-                     mesh: SurfaceMesh) -> tuple[TextureSummary, list[str]]:
-    cfg = ws.cfg
-    uv = uv_atlas(mesh, cfg.texture, cfg.num_threads)
-    tex = bake(mesh, uv, images.images, sparse.poses, sparse.registered, images.intrinsics,
-               cfg.texture, cfg.fusion.voxel_m, ws.progress("texture", "images baked"))
-    with atomic_dir(ws.out / "mesh") as tmp:
-        export_obj(_textured_world(tex), tmp, MESH_STEM)
-    return TextureSummary(cfg.texture.size, tex.seen_fraction, int(tex.on_mesh.sum())), ["mesh"]
-
-
-def texture_stage(ws: Workspace, images: FlightImages, sparse: SparseModel, mesh: SurfaceMesh,
-                  key: str) -> tuple[StageResult[TextureSummary], World]:
-    """The surface textured from the images, written as OBJ + MTL + PNG and read back."""
-    result = ws.store.run("texture", key, partial(_texture_outputs, ws, images, sparse, mesh),
-                          TextureSummary)
-    return result, load_mesh_world(WorldConfig(source=str(mesh_path(ws.out))))
 
 
 def evaluate_mesh(ws: Workspace, images: FlightImages, sparse: SparseModel, mesh: SurfaceMesh,
@@ -328,6 +153,19 @@ def build_report(ws: Workspace, images: FlightImages, sparse: SparseModel,
         tube_views=None if views is None else views.tube)
 
 
+def falls_back(cfg: ReconstructionConfig) -> bool:
+    """Whether a registration failure falls back to the estimated poses (mapping mode with
+    ``fallback.enabled``; in triangulation mode the estimated poses are used already)."""
+    return cfg.fallback.enabled and cfg.sfm.mode == "mapping"
+
+
+def read_path(out_dir: str | Path) -> PathSummary | None:
+    """The path record of a reconstruction folder (None: written before paths were
+    recorded, which was always ``"mapping"``)."""
+    path = Path(out_dir) / PATH_FILE
+    return read_json(path, PathSummary) if path.is_file() else None
+
+
 def reconstruct(images: FlightImages, cfg: ReconstructionConfig | None = None,
                 out_dir: str | Path = "reconstruction",
                 evaluation: EvaluationInputs | None = None) -> ReconstructionReport:
@@ -343,10 +181,16 @@ def reconstruct(images: FlightImages, cfg: ReconstructionConfig | None = None,
     Returns:
         The report (also written as ``report.json`` / ``report.md`` in ``out_dir``).
 
+    When incremental mapping cannot register the images, the reconstruction falls back to the
+    estimated poses (triangulation, or geometric priors; :mod:`~.fallback`); the path taken
+    and why is ``path.json`` (:func:`read_path`) and a table of ``report.md``.
+
     Raises:
-        ConfigError: too few images, too little texture to register, a failed alignment, no
-            consistent depth, or a mesh that covers less than ``fusion.min_coverage`` of the
-            flight footprint (raised before the mesh is written).
+        ConfigError: too few images, images without any contrast, a failed alignment (the
+            estimated poses contradict the images), no consistent depth on the mapping path,
+            or a mesh that covers less than ``fusion.min_coverage`` of the flight footprint
+            (raised before the mesh is written); with ``fallback.enabled = False`` also too
+            little texture to register.
     """
     cfg = cfg if cfg is not None else ReconstructionConfig()
     check_input(images, cfg)
@@ -354,16 +198,34 @@ def reconstruct(images: FlightImages, cfg: ReconstructionConfig | None = None,
     set_threads(cfg.num_threads)
     ws = Workspace(Path(out_dir), StageStore(Path(out_dir), cfg.progress), cfg)
     keys = StageKeys.of(images, cfg)
-    sfm, sparse = sparse_stage(ws, images, keys.sfm)
-    stereo = stereo_stage(ws, images, sparse, keys.stereo)
-    surface, mesh = surface_stage(ws, keys.surface)
-    true_world = _true_world(evaluation)
-    coverage = check_coverage(mesh, images, evaluation, true_world, cfg)
-    texture, recon = texture_stage(ws, images, sparse, mesh, keys.texture)
+    true_world = true_world_of(evaluation)
+    path = PathSummary("mapping")
+    texture_key = keys.texture
+    earlier = left_mapping(ws, images) if falls_back(cfg) else None
+    try:
+        if earlier is not None:  # an earlier run of these inputs left the mapping path
+            raise RegistrationError("images", earlier.reasons[0].removeprefix("mapping: "))
+        sfm, sparse = sparse_stage(ws, images, keys.sfm)
+    except RegistrationError as err:
+        if not falls_back(cfg):
+            raise
+        ws.store.log(f"stage sfm: {err}; falling back to the estimated poses")
+        fb = without_mapping(ws, images, evaluation, true_world, err.reason,
+                             err.features_median)
+        record_route(ws, images, fb.path)
+        sfm, stereo, surface, sparse = fb.sfm, fb.stereo, fb.surface, fb.sparse
+        mesh, coverage, path, texture_key = fb.mesh, fb.coverage, fb.path, fb.texture_key
+        ws.store.log(f"reconstruction path: {path.path}")
+    else:
+        stereo = stereo_stage(ws, images, sparse, keys.stereo)
+        surface, mesh = surface_stage(ws, keys.surface)
+        coverage = check_coverage(mesh, images, evaluation, true_world, cfg)
+    texture, recon = texture_stage(ws, images, sparse, mesh, texture_key)
     measured = evaluate_mesh(ws, images, sparse, mesh, recon, true_world, evaluation)
     report = build_report(ws, images, sparse, (sfm, stereo, surface, texture), coverage, recon,
                           measured, started)
-    report.write(ws.out)
+    report.write(ws.out, path)
+    write_json(ws.out / PATH_FILE, path)
     write_json(ws.out / "stages" / "footprint.json",
                {"points": coverage.points, "source": coverage.source})
     return report

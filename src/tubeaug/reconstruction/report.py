@@ -8,6 +8,7 @@ from pathlib import Path
 
 from tubeaug.io import atomic_write_text, read_json, write_json
 from tubeaug.reconstruction.summaries import (
+    PathSummary,
     ReportFiles,
     SfmSummary,
     StageSeconds,
@@ -80,11 +81,12 @@ class ReconstructionReport:
     reference_views: ViewErrors | None = None
     tube_views: ViewErrors | None = None
 
-    def write(self, out_dir: Path) -> tuple[Path, Path]:
-        """Write ``report.json`` and ``report.md`` into ``out_dir`` (atomically)."""
+    def write(self, out_dir: Path, path: PathSummary | None = None) -> tuple[Path, Path]:
+        """Write ``report.json`` and ``report.md`` into ``out_dir`` (atomically); ``path``: the
+        reconstruction path, tabled in ``report.md`` when it is not ``"mapping"``."""
         out_dir = Path(out_dir)
         js = write_json(out_dir / self.files.report_json, self)
-        md = atomic_write_text(out_dir / self.files.report_md, markdown(self))
+        md = atomic_write_text(out_dir / self.files.report_md, markdown(self, path))
         return js, md
 
     @classmethod
@@ -112,8 +114,23 @@ def _views_rows(name: str, views: ViewErrors) -> list[list[str]]:
     return rows
 
 
-def markdown(r: ReconstructionReport) -> str:
-    """A human-readable summary of the report."""
+def path_lines(path: PathSummary) -> list[str]:
+    """The reconstruction path, why the earlier ones were left and the priors' planes."""
+    lines = [f"Reconstruction path: **{path.path}** (incremental mapping could not register "
+             "the images; the estimated poses were used instead).", ""]
+    lines += [f"* {reason}" for reason in path.reasons]
+    if path.priors is not None:
+        p = path.priors
+        rows = [[s.name, f"{s.position_m:.3f}", s.source, s.points] for s in p.planes]
+        lines += ["", f"Priors: walls {p.wall_height_m:g} m high, {p.sparse_points} sparse "
+                      f"points, image contrast {p.image_contrast:.1f} grey levels.", "",
+                  markdown_table(["plane", "at [m]", "from", "points"], rows, rule=" --- ")]
+    return [*lines, ""]
+
+
+def markdown(r: ReconstructionReport, path: PathSummary | None = None) -> str:
+    """A human-readable summary of the report (and of a fallback ``path``, when one was
+    taken)."""
     sim3_inliers = "n/a" if r.sfm.sim3_inliers is None else r.sfm.sim3_inliers
     rows = [
         ["registered images", f"{r.registered} / {r.images} ({r.registered_fraction:.1%})"],
@@ -143,6 +160,7 @@ def markdown(r: ReconstructionReport) -> str:
         "# Reconstruction report", "",
         f"Mesh: `{Path(r.mesh).name}` ({r.triangles} triangles, texture {r.texture_size}^2, "
         f"{r.texture_seen_fraction:.1%} of its mesh texels seen).", "",
+        *(path_lines(path) if path is not None and path.path != "mapping" else []),
         markdown_table(["quantity", "value"], rows, rule=" --- "), "",
         markdown_table(["stage", "seconds", "resumed"], stages, rule=" --- ")]
     lines += ["", f"Total wall time of this run: {r.total_seconds:.1f} s; load average "

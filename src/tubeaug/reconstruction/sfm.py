@@ -44,6 +44,20 @@ class _Sim3dEstimate(TypedDict):
     inlier_mask: np.ndarray
 
 
+class RegistrationError(ConfigError):
+    """Structure from motion could not register the images (too few features, no model, too
+    few images registered): a :class:`~tubeaug.errors.ConfigError` after which the pipeline may
+    fall back to the estimated poses (:mod:`tubeaug.reconstruction.fallback`).
+
+    Attributes:
+        features_median: the images' median SIFT features, when they were counted.
+    """
+
+    def __init__(self, field: str, reason: str, features_median: float | None = None) -> None:
+        super().__init__(field, reason)
+        self.features_median = features_median
+
+
 @dataclass(frozen=True, eq=False)
 class SparseModel:
     """Registered camera poses and sparse points in the world frame.
@@ -116,10 +130,11 @@ def extract_and_match(flight: FlightImages, cfg: SfmConfig, work: Path, threads:
         database.close()
     median = float(np.median(counts))
     if median < cfg.min_features:
-        raise ConfigError("images", f"too little texture to register: a median of {median:.0f} "
-                                    f"SIFT features per image (sfm.min_features = "
-                                    f"{cfg.min_features}); the images must show textured "
-                                    "surfaces (a constant or blurred scene cannot be matched)")
+        raise RegistrationError("images", f"too little texture to register: a median of "
+                                          f"{median:.0f} SIFT features per image "
+                                          f"(sfm.min_features = {cfg.min_features}); the images "
+                                          "must show textured surfaces (a constant or blurred "
+                                          "scene cannot be matched)", median)
     match = pycolmap.FeatureMatchingOptions()
     match.num_threads = threads
     match.use_gpu = False
@@ -155,9 +170,10 @@ def _incremental(db: Path, work: Path, cfg: SfmConfig, threads: int) -> pycolmap
     out.mkdir(parents=True, exist_ok=True)
     models = pycolmap.incremental_mapping(db, work / "images", out, _mapper_options(cfg, threads))
     if not models:
-        raise ConfigError("images", "structure from motion registered no images: no image "
-                                    "pair had enough verified feature matches (too little "
-                                    "texture or overlap between neighbouring images)")
+        raise RegistrationError("images", "structure from motion registered no images: no "
+                                          "image pair had enough verified feature matches (too "
+                                          "little texture or overlap between neighbouring "
+                                          "images)")
     return max(models.values(), key=lambda r: r.num_reg_images())
 
 
@@ -269,10 +285,11 @@ def run_sfm(flight: FlightImages, cfg: SfmConfig, work: Path, threads: int = 1) 
     n_reg = int(rec.num_reg_images())
     frac = n_reg / len(flight)
     if frac < cfg.min_registered_fraction:
-        raise ConfigError("images", f"only {n_reg} of {len(flight)} images registered "
-                                    f"({frac:.0%} < sfm.min_registered_fraction = "
-                                    f"{cfg.min_registered_fraction:.0%}): too little texture or "
-                                    "overlap between neighbouring images")
+        raise RegistrationError("images", f"only {n_reg} of {len(flight)} images registered "
+                                          f"({frac:.0%} < sfm.min_registered_fraction = "
+                                          f"{cfg.min_registered_fraction:.0%}): too little "
+                                          "texture or overlap between neighbouring images",
+                                          median_features)
     info = SfmSummary(cfg.mode, median_features, n_reg, frac, int(rec.num_points3D()),
                       float(rec.compute_mean_reprojection_error()))
     if cfg.mode == "mapping":

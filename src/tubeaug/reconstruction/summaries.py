@@ -11,6 +11,7 @@ the files of earlier runs read back unchanged. Lengths are metres, times seconds
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 from tubeaug.reconstruction.config import SfmMode
 
@@ -182,3 +183,61 @@ class ReportFiles:
     report_json: str = "report.json"
     report_md: str = "report.md"
     contact_sheet: str | None = None
+
+
+#: How the mesh was made: ``"mapping"`` (incremental mapping aligned to the estimated poses),
+#: ``"triangulation"`` (the estimated poses held fixed; points, stereo, TSDF) or ``"priors"``
+#: (a floor plane and walls at the estimated poses' measured or assumed places, textured by
+#: projecting the images).
+PathName = Literal["mapping", "triangulation", "priors"]
+
+
+@dataclass(frozen=True)
+class PlaneSource:
+    """Where one prior surface was placed and why.
+
+    Attributes:
+        name: ``"floor"``, ``"wall -x"``, ``"wall +x"``, ``"wall -y"`` or ``"wall +y"``.
+        position_m: its height (the floor, z) or coordinate (a wall, x or y) [m, world frame].
+        source: ``"sparse points"`` (measured) or ``"assumed"`` (the configured height, or
+            the margin outside the flight's bounds).
+        points: sparse points it was measured from (0 when assumed).
+    """
+
+    name: str
+    position_m: float
+    source: str
+    points: int
+
+
+@dataclass(frozen=True)
+class PriorSummary:
+    """The geometric priors of the ``"priors"`` path (:mod:`~.priors`).
+
+    Attributes:
+        planes: the floor and the four walls, each with where it came from.
+        wall_height_m: the walls' height above the floor [m].
+        sparse_points: triangulated points available to measure them.
+        image_contrast: median over the images of their 1st-99th percentile grey spread.
+    """
+
+    planes: tuple[PlaneSource, ...]
+    wall_height_m: float
+    sparse_points: int
+    image_contrast: float
+
+
+@dataclass(frozen=True)
+class PathSummary:
+    """Which reconstruction path made the mesh (``path.json``) and why the earlier ones were
+    left.
+
+    Attributes:
+        path: the path taken (:data:`PathName`).
+        reasons: one line per path tried and left, in order (empty for ``"mapping"``).
+        priors: the priors, on the ``"priors"`` path.
+    """
+
+    path: PathName
+    reasons: tuple[str, ...] = ()
+    priors: PriorSummary | None = None
