@@ -156,7 +156,7 @@ def test_a_missing_base_is_refused_naming_the_file(tmp_path: Path,
     assert f"{child}: base 'nope.yaml': no such file" in err
     named = write(tmp_path / "named.yaml", "base: nope\n")
     with pytest.raises(ConfigError, match="base 'nope': unknown learn preset; available: "
-                                          "ideal, paper, quick"):
+                                          "concrete, ideal, paper, pitch, quick"):
         learn(named)
 
 
@@ -181,3 +181,12 @@ def test_a_malformed_yaml_file_is_one_line_with_its_position(
     child = write(tmp_path / "child.yaml", "base: list.yaml\n")
     err = one_line_error(["learn", "--config", str(child)], capsys)
     assert "list.yaml: expected a mapping of fields, got list" in err
+
+
+@pytest.mark.parametrize("style", ["pitch", "concrete"])
+def test_the_texture_poor_presets_are_the_quick_job_in_another_room(style: str) -> None:
+    quick = load_config(LearnConfig, "learn", "quick")
+    cfg = load_config(LearnConfig, "learn", style)
+    assert cfg.world.style == style and cfg.world.lighting == quick.world.lighting
+    assert dataclasses.replace(cfg, preset=quick.preset, out=quick.out,
+                               world=quick.world) == quick

@@ -209,7 +209,8 @@ def reconstruct(images: FlightImages, cfg: ReconstructionConfig | None = None,
     except RegistrationError as err:
         if not falls_back(cfg):
             raise
-        ws.store.log(f"stage sfm: {err}; falling back to the estimated poses")
+        ws.store.log(f"stage sfm: {err}; falling back to the estimated poses"
+                     + (" (as an earlier run of these inputs did)" if earlier else ""))
         fb = without_mapping(ws, images, evaluation, true_world, err.reason,
                              err.features_median)
         record_route(ws, images, fb.path)

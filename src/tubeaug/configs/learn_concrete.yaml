@@ -1,0 +1,10 @@
+# The main job in a texture-poor room: the default room's size, placement and lights, its floor
+# a plain concrete floor with eight dark tape crosses under plain painted walls and ceiling
+# (world.style: concrete, src/tubeaug/vision/textures/plain.py). Structure from motion cannot
+# register its images; the reconstruction falls back to the estimated poses (path.json:
+# triangulation or a floor plane and walls textured from the frames; docs/reconstruction.md).
+# Otherwise the quick preset's settings. Results: docs/results/texture-poor/.
+base: quick
+preset: concrete
+out: runs/learn-concrete
+world: {style: concrete, lighting: lamps_and_window}
