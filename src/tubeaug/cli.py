@@ -6,6 +6,7 @@ one line naming the field and the reason, with a non-zero exit status and no tra
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -430,6 +431,7 @@ def reconstruct_cmd(
     seed: int = 0,
     trajectory: str = "lemniscate",
     world: str = "default",
+    style: Literal["mosaic", "pitch", "concrete"] = "mosaic",
     up: Literal["z", "y"] = "z",
     scale: float = 1.0,
     rotation_deg: tuple[float, float, float] = (0.0, 0.0, 0.0),
@@ -453,6 +455,8 @@ def reconstruct_cmd(
         world: the deployment world the demonstration's images are rendered from: "default"
             (the procedural room) or a mesh file, placed as in `tubeaug render` (--up, --scale,
             --rotation-deg, --translation or --matrix).
+        style: the procedural room's surfaces: mosaic (the default room), or the texture-poor
+            pitch or concrete (docs/vision.md); ignored for a mesh file.
         up: the mesh file's up axis ("y" for glTF and most Y-up OBJ exports).
         scale: scale of a mesh file's coordinates [m per unit], e.g. 0.01 for centimetres.
         rotation_deg: roll, pitch, yaw [deg] (ZYX Euler) applied after scaling.
@@ -467,8 +471,8 @@ def reconstruct_cmd(
     from tubeaug.reconstruction.config import ReconstructionSetup
 
     task = task_config(trajectory)
-    demo = DemoConfig(task=task, seed=seed,
-                      world=_placed_world(world, up, scale, rotation_deg, translation, matrix))
+    placed = _placed_world(world, up, scale, rotation_deg, translation, matrix)
+    demo = DemoConfig(task=task, seed=seed, world=dataclasses.replace(placed, style=style))
     report = reconstruct_demonstration(ReconstructionSetup(imaging, settings), demo, out,
                                        dataset=dataset, index=demonstration)
     if json_:
@@ -476,7 +480,16 @@ def reconstruct_cmd(
     else:
         print(f"wrote {report.mesh}: {report.registered}/{report.images} images registered, "
               f"camera centres {report.camera_centre_error_median_m} m (median) from the true "
-              f"ones, coverage {report.coverage:.3f}; see {Path(out) / 'report.md'}")
+              f"ones, coverage {report.coverage:.3f}{_path_text(out)}; see "
+              f"{Path(out) / 'report.md'}")
+
+
+def _path_text(out: Path) -> str:
+    """", path priors" when a reconstruction in ``out`` fell back, else nothing."""
+    from tubeaug.reconstruction.pipeline import read_path
+
+    path = read_path(out)
+    return "" if path is None or path.path == "mapping" else f", path {path.path}"
 
 
 @app.command(name="report")
