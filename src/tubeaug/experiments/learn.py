@@ -53,6 +53,7 @@ from tubeaug.reconstruction.config import ReconstructionSetup
 from tubeaug.reconstruction.frames.folder import load_frame_renderer
 from tubeaug.reconstruction.pipeline import read_path
 from tubeaug.reconstruction.report import ReconstructionReport
+from tubeaug.reconstruction.summaries import PathSummary
 from tubeaug.runner.manifest import claim_folder
 from tubeaug.sim.disturbances import DEPLOYMENT_DOMAINS, Domain
 from tubeaug.tables import markdown_table
@@ -165,6 +166,9 @@ class LearnResult:
         reconstruction: the reconstruction's report, when the job made one.
         test: the job's policy against the expert on the test seed block (None: not flown, as
             in a ``results.json`` written before the blocks were named).
+        reconstruction_path: the path the reconstruction took (mapping, or a fallback to the
+            estimated poses, with why; None: no reconstruction, or written before paths were
+            recorded).
     """
 
     preset: str
@@ -175,6 +179,7 @@ class LearnResult:
     augment_world: str | None = None
     reconstruction: ReconstructionReport | None = None
     test: PolicyEvaluation | None = None
+    reconstruction_path: PathSummary | None = None
 
 
 COLUMNS = (("success %", "success_rate", 100.0), ("expert gap %", "expert_gap", 1.0),
@@ -332,7 +337,8 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
             augment.close()
     result = LearnResult(cfg.preset, first, rounds, time.perf_counter() - t_start,
                          MachineInfo.here(),
-                         None if augment_world is None else augment_world.source, report, test)
+                         None if augment_world is None else augment_world.source, report, test,
+                         None if report is None else read_path(out / "reconstruction"))
     table = results_table(rounds)
     write_json(out / "results.json", result)
     atomic_write_text(out / "report.md", _report(cfg, table, result))
@@ -384,7 +390,7 @@ def _augmentation_lines(result: LearnResult) -> list[str]:
             f"{rep.camera_centre_error_median_m or float('nan'):.3f} m (median) of the true "
             f"ones, coverage {rep.coverage:.3f}, {rep.triangles} triangles "
             f"(`reconstruction/report.md`); {rep.total_seconds:.0f} s.")
-        path = read_path(rep.out_dir)
+        path = result.reconstruction_path
         if path is not None and path.path != "mapping":
             lines.append(f"Reconstruction path: {path.path} (incremental mapping could not "
                          f"register the images: {'; '.join(path.reasons)}).")
