@@ -141,6 +141,7 @@ def test_rerun_of_a_fallback_resumes_without_retrying_mapping(concrete: tuple,
     assert (copy / "mesh" / "reconstruction_1.png").read_bytes() == \
         (out / "mesh" / "reconstruction_1.png").read_bytes()
     assert read_path(copy) == read_path(out)
+    assert again.sfm == rep.sfm  # the features counted by the mapping it did not retry
 
 
 def test_without_the_fallback_a_plain_floor_is_the_registration_error(concrete: tuple,

@@ -131,7 +131,7 @@ def without_mapping(ws: Workspace, images: FlightImages, evaluation: EvaluationI
         surface, mesh = surface_stage(tws, keys.surface)
         covered = _coverage(mesh, images, evaluation, true_world, ws)
         if covered >= fb.min_surface_coverage:
-            path = PathSummary("triangulation", tuple(reasons))
+            path = PathSummary("triangulation", tuple(reasons), None, features_median)
             return Fallback(path, sfm, stereo, surface, sparse, mesh,
                             check_coverage(mesh, images, evaluation, true_world, ws.cfg),
                             keys.texture)
@@ -173,7 +173,7 @@ def _priors(ws: Workspace, images: FlightImages, evaluation: EvaluationInputs | 
     surface = ws.store.run("priors", key, outputs, SurfaceSummary)
     coverage = check_coverage(mesh, images, evaluation, true_world, ws.cfg)
     path = PathSummary("priors", reasons, PriorSummary(planes, fb.wall_height_m, len(points),
-                                                       measured[0]))
+                                                       measured[0]), measured[1])
     sfm_result = sfm if sfm is not None else StageResult("sfm", poses.info, 0.0, False, key)
     if stereo is None:
         stereo = StageResult("stereo", StereoSummary(0, 0.0), 0.0, False, key)

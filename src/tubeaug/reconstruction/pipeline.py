@@ -204,7 +204,8 @@ def reconstruct(images: FlightImages, cfg: ReconstructionConfig | None = None,
     earlier = left_mapping(ws, images) if falls_back(cfg) else None
     try:
         if earlier is not None:  # an earlier run of these inputs left the mapping path
-            raise RegistrationError("images", earlier.reasons[0].removeprefix("mapping: "))
+            raise RegistrationError("images", earlier.reasons[0].removeprefix("mapping: "),
+                                    earlier.features_median)
         sfm, sparse = sparse_stage(ws, images, keys.sfm)
     except RegistrationError as err:
         if not falls_back(cfg):

@@ -236,8 +236,11 @@ class PathSummary:
         path: the path taken (:data:`PathName`).
         reasons: one line per path tried and left, in order (empty for ``"mapping"``).
         priors: the priors, on the ``"priors"`` path.
+        features_median: the images' median SIFT features, when the mapping path counted them
+            (kept so that a rerun, which does not retry the mapping, reports them too).
     """
 
     path: PathName
     reasons: tuple[str, ...] = ()
     priors: PriorSummary | None = None
+    features_median: float | None = None
