@@ -59,14 +59,19 @@ ALLOWED: dict[str, set[str]] = {
     "export": {"dynamics", "errors", "io", "learning", "media", "sim"},
     # images + poses + intrinsics in, a mesh and its report out
     "reconstruction": {"errors", "io", "tables", "vision"},
+    # flight logs: ROS 2 bags in and out, the expert replayed on a log, the vehicle file
+    "flight": {"agent", "dynamics", "envs", "errors", "eval", "io", "learning", "sim",
+               "vision"},
     # the job grid and its backends: below the experiments, which define jobs on it
     "runner": {"errors", "io", "machine"},
     # configs: a study condition's dotted overrides go through the loader presets use
-    "experiments": {"agent", "configs", "envs", "errors", "eval", "io", "learning", "machine",
+    "experiments": {"agent", "configs", "envs", "errors", "eval", "flight", "io", "learning",
+                    "machine",
                     "reconstruction", "runner", "sim", "tables", "trajectories", "vision"},
     "bench": {"agent", "control", "dynamics", "envs", "errors", "experiments", "learning",
               "machine", "reconstruction", "sim", "trajectories", "vision"},
-    "cli": {"bench", "configs", "envs", "errors", "eval", "experiments", "export", "io",
+    "cli": {"bench", "configs", "envs", "errors", "eval", "experiments", "export", "flight",
+            "io",
             "learning", "reconstruction", "vision"},
 }
 

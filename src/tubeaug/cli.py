@@ -24,6 +24,11 @@ if TYPE_CHECKING:
 
 app = SubcommandApp()
 bench = SubcommandApp()
+flight = SubcommandApp()
+app.command(flight, name="flight", help=(
+    "Flight logs as ROS 2 bags (docs/flight-logs.md): import (a bag as the project's "
+    "demonstration record), export (a simulated flight as a bag), replay (a policy on a "
+    "logged flight's frames and estimates)."))
 app.command(bench, name="bench", help=(
     "Benchmarks, each measured in one process against its reference, as ratios: expert (the "
     "fast QP vs CVXPY), render (images/s vs pybullet), policy (inference latency vs the "
@@ -352,6 +357,28 @@ def _with_augment_views(cfg: Any, views: str) -> Any:
     return dataclasses.replace(cfg, tube_images=images)
 
 
+def _with_flight(cfg: Any, path: str) -> Any:
+    """``cfg`` learning from the flight log ``path`` (a LearnConfig's ``flight.log``)."""
+    import dataclasses
+
+    from tubeaug.errors import ConfigError
+
+    if not hasattr(cfg, "flight"):
+        raise ConfigError("--flight", "only the main job (tubeaug learn) takes it")
+    return dataclasses.replace(cfg, flight=dataclasses.replace(cfg.flight, log=path))
+
+
+def _with_vehicle(cfg: Any, path: str) -> Any:
+    """``cfg`` flown by the vehicle of the file ``path``, its expert and tube designed for it
+    (refused when no tube exists)."""
+    import dataclasses
+
+    from tubeaug.flight.vehicle import load_vehicle, vehicle_task
+
+    task = vehicle_task(cfg.task, load_vehicle(path), name=f"--vehicle {path}")
+    return dataclasses.replace(cfg, task=task)
+
+
 def _without_tensorboard(cfg: Any, _: str) -> Any:
     """``cfg`` writing no TensorBoard events."""
     import dataclasses
@@ -378,6 +405,12 @@ def config_command(name: str, argv: list[str]) -> None:
                  "(tube_images.views)", _with_augment_views),
         Shortcut("--no-tensorboard", "write no TensorBoard event files", _without_tensorboard,
                  takes_value=False),
+        Shortcut("--flight", "LOG: learn from a recorded flight (a rosbag2 folder or .mcap "
+                 "file; docs/flight-logs.md) instead of the simulated demonstration",
+                 _with_flight),
+        Shortcut("--vehicle", "FILE: fly the vehicle of this YAML file (mass, inertia, rotors, "
+                 "drag, attitude time constant, command limits); the expert and tube are "
+                 "designed for it", _with_vehicle),
     ] if kind.cli_shortcuts else []
     cfg, as_json = config_cli(kind.config_type, kind.preset_prefix, argv, f"tubeaug {name}",
                               registration(name).summary, shortcuts,
@@ -589,6 +622,99 @@ def export_cmd(
                             reference=reference, video_pix_fmt=video_pix_fmt,
                             valid_fraction=valid_fraction)
     _emit(result, json_, f"export {format}")
+
+
+def _flight_task(vehicle: Path | None, trajectory: str) -> Any:
+    from tubeaug.envs.task import build_task, task_config
+    from tubeaug.flight.vehicle import load_vehicle, vehicle_task
+
+    cfg = task_config(trajectory)
+    if vehicle is not None:
+        cfg = vehicle_task(cfg, load_vehicle(vehicle), name=f"--vehicle {vehicle}")
+    return build_task(cfg)
+
+
+@flight.command(name="import")
+def flight_import_cmd(
+    log: Annotated[Path, tyro.conf.Positional, tyro.conf.arg(metavar="LOG")],
+    out: Path,
+    calibration: Path | None = None,
+    camera: str = "downward_wide",
+    vehicle: Path | None = None,
+    trajectory: str = "lemniscate",
+    json_: Annotated[bool, tyro.conf.arg(name="json")] = False,
+) -> None:
+    """Import a flight log (rosbag2 folder or .mcap) as the project's demonstration record:
+    OUT/demonstration.h5 (labelled by the expert replayed offline), frames.npz, camera.yaml,
+    import.json (rates, frames, offsets).
+
+    Args:
+        log: the bag.
+        out: the folder to write (replaced whole).
+        calibration: a camera file to use instead of the log's camera_info.
+        camera: the camera file whose sensor and mounting go with the log's lens (shipped
+            name or path).
+        vehicle: the vehicle file the expert is designed for (default: the project's vehicle).
+        trajectory: the reference the flight followed (lemniscate, circle or a CSV file).
+        json_: print the import's report as one JSON object.
+    """
+    from tubeaug.flight.config import ImportConfig
+    from tubeaug.flight.imported import import_flight
+    from tubeaug.vision.camera.pinhole import CameraConfig
+    from tubeaug.vision.onboard.config import CameraModelConfig
+
+    cfg = ImportConfig(log=str(log), calibration=None if calibration is None
+                       else str(calibration))
+    base = CameraModelConfig(file=camera).load()
+    imported = import_flight(cfg, _flight_task(vehicle, trajectory), base, CameraConfig(), out)
+    print(dumps(imported.report, indent=None) if json_ else imported.report.summary())
+
+
+@flight.command(name="export")
+def flight_export_cmd(
+    out: Annotated[Path, tyro.conf.Positional, tyro.conf.arg(metavar="OUT")],
+    domain: Literal["noise", "noise+wind"] = "noise",
+    seed: int = 0,
+    steps: int | None = None,
+    camera: str = "downward_wide",
+    world: str = "lamps_and_window",
+    vehicle: Path | None = None,
+    trajectory: str = "lemniscate",
+    encoding: Literal["mono8", "bgr8", "rgb8"] = "mono8",
+    camera_hz: float = 30.0,
+    odometry_hz: float = 100.0,
+    plan: bool = True,
+) -> None:
+    """Write a simulated demonstration of the expert as a rosbag2 MCAP bag OUT (a folder)
+    with the topics `flight import` reads (camera frames, camera_info, odometry, plan,
+    commands, wind).
+
+    Args:
+        out: the bag folder to create.
+        domain: the flight's domain.
+        seed: the episode's seed.
+        steps: control steps to keep (default: the whole episode).
+        camera: the vehicle's camera file (shipped name or path).
+        world: the default room's lighting ("lamps_and_window", the main job's; "unlit").
+        vehicle: a vehicle file to fly (default: the project's vehicle).
+        trajectory: the reference (lemniscate, circle or a CSV file).
+        encoding: the image topic's encoding.
+        camera_hz: the camera's frame rate [Hz].
+        odometry_hz: the odometry's rate [Hz] (a whole multiple of the 10 Hz control rate).
+        plan: also write the expert's plan (/tubeaug/plan).
+    """
+    from tubeaug.flight.bag import write_log
+    from tubeaug.flight.simulate import simulated_log
+    from tubeaug.vision.camera.pinhole import CameraConfig
+    from tubeaug.vision.onboard.config import CameraModelConfig
+    from tubeaug.vision.worlds.world import WorldConfig
+
+    task = _flight_task(vehicle, trajectory)
+    model = CameraModelConfig(file=camera).load()
+    room = WorldConfig(lighting=None if world == "unlit" else world)
+    log = simulated_log(task, room, model, CameraConfig(), domain,
+                        seed, steps, camera_hz, odometry_hz, plan)
+    print(f"wrote {write_log(log, out, encoding=encoding)}")
 
 
 def _experiments_help(kinds: list[Registration]) -> str:

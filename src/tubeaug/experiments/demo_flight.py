@@ -27,11 +27,13 @@ import numpy as np
 from tubeaug.envs.task import TaskConfig, build_task
 from tubeaug.errors import require
 from tubeaug.eval.expert import fly_expert
+from tubeaug.flight.imported import ImportedFlight
 from tubeaug.learning.data.store import read_demonstrations
 from tubeaug.reconstruction.config import Imaging, ReconstructionSetup
 from tubeaug.reconstruction.pipeline import reconstruct
 from tubeaug.reconstruction.records import EvaluationInputs, FlightImages
 from tubeaug.reconstruction.report import ReconstructionReport
+from tubeaug.vision.camera.formation import RealCamera
 from tubeaug.vision.camera.pinhole import CameraConfig, camera_poses
 from tubeaug.vision.camera.rectify import Undistortion
 from tubeaug.vision.onboard.camera import CameraSession
@@ -196,9 +198,40 @@ def _onboard_frames(cfg: DemoConfig, world: World, demo: DemoStates
     return images, k, mount
 
 
+def flight_log_images(flight: ImportedFlight, cfg: DemoConfig
+                      ) -> tuple[FlightImages, EvaluationInputs]:
+    """The reconstruction input of an imported flight log: its own raw frames at every
+    ``imaging.every``-th control step, flat-fielded with the camera's calibrated vignetting and
+    undistorted (no exposure compensation: a bag carries no exposure metadata), posed by the
+    expert's replayed estimate x_hat of the step moved along its velocity to the frame's stamp
+    with the logged tilt at that stamp (as the simulated demonstration's poses: observer
+    position, measured tilt); no true poses (a real flight has none). The report's evaluation
+    inputs are the task's reference, tube and ``cfg.world``."""
+    model = flight.camera
+    real = RealCamera(model)
+    undistort = Undistortion(model.lens, real.gain_map, real.lut)
+    steps = np.arange(0, len(flight.frames), cfg.imaging.every)
+    d = flight.demonstration
+    dt_frame = flight.frame_times_s[steps] - steps * build_task(cfg.task).flight.dt
+    x_est = np.concatenate([d.x_hat[steps, 0:3] + d.x_hat[steps, 3:6] * dt_frame[:, None],
+                            d.x_hat[steps, 3:6], flight.x_frame[steps, 6:8]], axis=1)
+    k = undistort.K
+    fov = math.degrees(2 * math.atan(0.5 * model.lens.width / k[0, 0]))
+    mount = CameraConfig(fov, model.lens.width, model.lens.height, model.near, model.far,
+                         model.T_BC)
+    images = FlightImages(images=undistort(flight.frames[steps]), intrinsics=k,
+                          poses_estimated=camera_poses(x_est, mount),
+                          timestamps=flight.frame_times_s[steps])
+    evaluation = EvaluationInputs(reference=d.reference[:, 0], tube_half_widths=_tube(cfg),
+                                  policy_camera=cfg.policy_camera,
+                                  true_world=build_world(cfg.world),
+                                  tube_samples=cfg.imaging.tube_samples, seed=cfg.seed)
+    return images, evaluation
+
+
 def reconstruct_demonstration(setup: ReconstructionSetup, demo: DemoConfig, out_dir: Path,
-                              dataset: Path | None = None, index: int = 0
-                              ) -> ReconstructionReport:
+                              dataset: Path | None = None, index: int = 0,
+                              flight: ImportedFlight | None = None) -> ReconstructionReport:
     """Reconstruct the room from a demonstration's images into ``out_dir`` (resumable).
 
     Args:
@@ -208,8 +241,13 @@ def reconstruct_demonstration(setup: ReconstructionSetup, demo: DemoConfig, out_
         dataset: take demonstration ``index`` of this dataset file instead of flying the
             expert (its stored true states are re-rendered at the reconstruction resolution).
         index: which demonstration of ``dataset``.
+        flight: reconstruct from this imported flight log's own frames instead
+            (:func:`flight_log_images`).
     """
     cfg = dataclasses.replace(demo, imaging=setup.imaging)
-    stored = stored_demonstration(str(dataset), index, cfg) if dataset is not None else None
-    flight, evaluation = demonstration_images(cfg, stored)
-    return reconstruct(flight, setup.settings, out_dir, evaluation)
+    if flight is not None:
+        images, evaluation = flight_log_images(flight, cfg)
+    else:
+        stored = stored_demonstration(str(dataset), index, cfg) if dataset is not None else None
+        images, evaluation = demonstration_images(cfg, stored)
+    return reconstruct(images, setup.settings, out_dir, evaluation)

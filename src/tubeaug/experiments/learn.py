@@ -46,6 +46,8 @@ from tubeaug.experiments.tube_images import (
     from_old_keys,
     image_source,
 )
+from tubeaug.flight.config import ImportConfig
+from tubeaug.flight.imported import CAMERA_FILE, ImportedFlight, import_flight, write_imported
 from tubeaug.io import atomic_write_text, copy_records, dumps, read_json, write_json
 from tubeaug.learning.imitation.methods import Method
 from tubeaug.machine import MachineInfo
@@ -96,6 +98,12 @@ class LearnConfig:
             reconstruction`` only).
         compare_true_room: with an augmentation world, also train the first method augmented
             from the deployment world, and put it beside in the table.
+        flight: a recorded flight log (``flight.log``, ``--flight LOG``; docs/flight-logs.md)
+            to learn from instead of the simulated demonstration: its frames, estimates and
+            calibration become the first round's demonstration (labelled by the expert
+            replayed offline) and the reconstruction's input; its camera (the log's lens on
+            ``camera_model``'s sensor and mounting) is the vehicle's camera of the job, with
+            which every evaluation flies in the simulated ``world``.
     """
 
     preset: str = "quick"
@@ -112,6 +120,7 @@ class LearnConfig:
     tube_images: TubeImages = field(default_factory=TubeImages)
     reconstruct: ReconstructionSetup = field(default_factory=ReconstructionSetup)
     compare_true_room: bool = False
+    flight: ImportConfig = field(default_factory=ImportConfig)
 
     def __post_init__(self) -> None:
         require(len(self.methods) > 0, "methods", "need at least one method")
@@ -120,6 +129,9 @@ class LearnConfig:
         require(self.seed >= 0, "seed", "must be a non-negative integer")
         require(self.render_workers >= 1, "render_workers", "must be >= 1")
         self.camera_model.check(self.camera)
+        require(self.flight.log is None or not self.camera_model.ideal, "flight.log",
+                "a flight log needs camera_model.file: the camera file whose sensor and "
+                "mounting the log's camera_info lens goes with")
 
     @staticmethod
     def upgrade_fields(data: Mapping[str, Any]) -> dict[str, Any]:
@@ -272,9 +284,18 @@ def _same_config(stamp: Path, mine: str) -> bool:
 def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
     """Run (or resume) the main job."""
     log = print if progress else (lambda _msg: None)
-    out = _claim(cfg)
     t_start = time.perf_counter()
     task = build_task(cfg.task)
+    flight: ImportedFlight | None = None
+    if cfg.flight.log is not None:  # every bad input refused before the folder is claimed
+        flight = import_flight(cfg.flight, task, cfg.camera_model.load(), cfg.camera)
+        log(f"[flight] {flight.report.summary()}")
+    out = _claim(cfg)
+    camera_model = cfg.camera_model
+    if flight is not None:
+        write_imported(flight, out / "flight")
+        camera_model = dataclasses.replace(cfg.camera_model,
+                                           file=str(out / "flight" / CAMERA_FILE))
     run_cfg = dataclasses.replace(cfg.run, train=dataclasses.replace(cfg.run.train,
                                                                      progress=progress))
     baseline = ExpertBaseline(task, cfg.run.eval_episodes)
@@ -286,18 +307,19 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
         require_augmentation_coverage(augment_world, task.windows, cfg.camera)
     if images.from_reconstruction:
         demo = DemoConfig(task=cfg.task, domain=Domain.NOISE, world=cfg.world,
-                          policy_camera=cfg.camera, camera_model=cfg.camera_model,
+                          policy_camera=cfg.camera, camera_model=camera_model,
                           seed=collection_seeds(cfg.seed, 0, cfg.run.demos_per_round)[0])
-        report = reconstruct_demonstration(cfg.reconstruct, demo, out / "reconstruction")
+        report = reconstruct_demonstration(cfg.reconstruct, demo, out / "reconstruction",
+                                           flight=flight)
         augment_world = images.augment_world(cfg.world, report.mesh)
-    session = CameraSession(cfg.world, cfg.camera_model, cfg.camera, task.flight.dt,
+    session = CameraSession(cfg.world, camera_model, cfg.camera, task.flight.dt,
                             cfg.render_workers)
     seen = session.source
     augment: ViewRenderer | CameraSession | None = None
     if images.views == "frames":
         augment = load_frame_renderer(out / "reconstruction", cfg.camera)
     elif augment_world is not None:
-        augment = augmentation_camera(augment_world, images, cfg.camera_model, cfg.camera,
+        augment = augmentation_camera(augment_world, images, camera_model, cfg.camera,
                                       task.flight.dt, cfg.render_workers)
     rounds: dict[str, RoundRecord] = {}
     test: PolicyEvaluation | None = None
@@ -306,13 +328,14 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
             parsed = Method.parse(name)
             rounds[parsed.name] = run_method(
                 parsed, cfg.seed, task, run_cfg, out / parsed.name, baseline, seen, log=log,
-                augment_render=None if augment is None else image_source(augment))[-1]
+                augment_render=None if augment is None else image_source(augment),
+                given=None if flight is None else [flight.demonstration])[-1]
         first = next(iter(rounds))
         if augment is not None and cfg.compare_true_room:
             parsed = Method.parse(first)
             rounds[f"{first}, true room"] = run_method(
                 parsed, cfg.seed, task, run_cfg, out / f"{first}-true-room", baseline, seen,
-                log=log)[-1]
+                log=log, given=None if flight is None else [flight.demonstration])[-1]
         if cfg.run.test_episodes > 0:
             test = evaluate_run(Method.parse(cfg.methods[0]), task, out / first, cfg.run.rounds,
                                 ExpertBaseline(task, cfg.run.test_episodes, "test"), seen)

@@ -226,7 +226,8 @@ def evaluate_run(method: Method, task: Task, out: Path, rounds: int, baseline: E
 def run_method(method: Method, seed: int, task: Task, cfg: RunConfig, out: Path,
                baseline: ExpertBaseline, render: ImageSource | None,
                log: Callable[[str], None] = print,
-               augment_render: ImageSource | None = None) -> list[RoundRecord]:
+               augment_render: ImageSource | None = None,
+               given: Sequence[Demonstration] | None = None) -> list[RoundRecord]:
     """Run (or resume) the rounds of one method and seed into ``out``; one record per round.
 
     Args:
@@ -241,6 +242,8 @@ def run_method(method: Method, seed: int, task: Task, cfg: RunConfig, out: Path,
         log: progress messages.
         augment_render: renderer of the tube samples' images (default ``render``), e.g. of a
             mesh reconstructed from the demonstration's images.
+        given: round 0's demonstrations instead of collecting them (an imported flight log,
+            :mod:`tubeaug.flight.imported`); later rounds collect as the method does.
     """
     out.mkdir(parents=True, exist_ok=True)
     render = render if method.uses_images else None
@@ -257,7 +260,10 @@ def run_method(method: Method, seed: int, task: Task, cfg: RunConfig, out: Path,
             continue
         rdir.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()
-        demos, violations = _collect(method, seed, m, task, cfg, policy, render)
+        if m == 0 and given is not None:
+            demos, violations = _given(given, method), 0
+        else:
+            demos, violations = _collect(method, seed, m, task, cfg, policy, render)
         tube_source, fills = _tube_source(augment_render, render, cfg, seed, m)
         n_samples, labels = _augment_and_store(method, seed, m, task, cfg, demos,
                                                rdir / DATA_FILE, tube_source,
@@ -331,6 +337,14 @@ def _collect(method: Method, seed: int, m: int, task: Task, cfg: RunConfig,
         learners = [factory() for _ in seeds]
     demos, episodes = collect(task, method.collection_domain, seeds, learners, render)
     return demos, sum(not e.success for e in episodes)
+
+
+def _given(demos: Sequence[Demonstration], method: Method) -> list[Demonstration]:
+    """Given demonstrations as the method trains on them (a state-input method's without
+    images)."""
+    if method.uses_images:
+        return list(demos)
+    return [dataclasses.replace(d, image=None) for d in demos]
 
 
 def _augment_and_store(method: Method, seed: int, m: int, task: Task, cfg: RunConfig,
