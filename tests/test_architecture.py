@@ -61,7 +61,7 @@ ALLOWED: dict[str, set[str]] = {
     "reconstruction": {"errors", "io", "tables", "vision"},
     # flight logs: ROS 2 bags in and out, the expert replayed on a log, the vehicle file
     "flight": {"agent", "dynamics", "envs", "errors", "eval", "io", "learning", "sim",
-               "vision"},
+               "tables", "vision"},
     # the job grid and its backends: below the experiments, which define jobs on it
     "runner": {"errors", "io", "machine"},
     # configs: a study condition's dotted overrides go through the loader presets use

@@ -717,6 +717,33 @@ def flight_export_cmd(
     print(f"wrote {write_log(log, out, encoding=encoding)}")
 
 
+@flight.command(name="replay")
+def flight_replay_cmd(
+    log: Annotated[Path, tyro.conf.Positional, tyro.conf.arg(metavar="LOG")],
+    policy: Path,
+    out: Path = Path("runs/flight-replay"),
+    vehicle: Path | None = None,
+    trajectory: str = "lemniscate",
+) -> None:
+    """Run a policy (policy.onnx with its camera) on a logged flight's frames and estimates and
+    write its commands beside the logged ones and the expert's (OUT/commands.csv, replay.json):
+    an offline check before a real flight.
+
+    Args:
+        log: the bag.
+        policy: the ONNX policy file.
+        out: the folder of the commands and the report.
+        vehicle: the vehicle file the expert is designed for (default: the project's vehicle).
+        trajectory: the reference the flight followed (lemniscate, circle or a CSV file).
+    """
+    from tubeaug.flight.config import ImportConfig
+    from tubeaug.flight.replay import replay_policy
+
+    report = replay_policy(ImportConfig(log=str(log)), _flight_task(vehicle, trajectory),
+                           policy, out)
+    print(dumps(report, indent=None))
+
+
 def _experiments_help(kinds: list[Registration]) -> str:
     """The experiment commands (dispatched by :func:`main` from the registry), for ``--help``."""
     import textwrap

@@ -49,7 +49,9 @@ from tubeaug.experiments.tube_images import (
 from tubeaug.flight.config import ImportConfig
 from tubeaug.flight.imported import CAMERA_FILE, ImportedFlight, import_flight, write_imported
 from tubeaug.io import atomic_write_text, copy_records, dumps, read_json, write_json
+from tubeaug.learning.deployment.card import write_policy_card
 from tubeaug.learning.imitation.methods import Method
+from tubeaug.learning.networks.policy import load_policy
 from tubeaug.machine import MachineInfo
 from tubeaug.reconstruction.config import ReconstructionSetup
 from tubeaug.reconstruction.frames.folder import load_frame_renderer
@@ -343,6 +345,7 @@ def run_learn(cfg: LearnConfig, progress: bool = True) -> LearnResult:
         final_dir = round_dir(out / first, cfg.run.rounds - 1)
         shutil.copyfile(final_dir / "train" / "policy.pt", out / "policy.pt")
         shutil.copyfile(final_dir / "policy.onnx", out / "policy.onnx")
+        write_policy_card(load_policy(out / "policy.pt"), task.flight.dt, out / "policy.json")
         pair = EpisodePair.load(final_dir / PAIR_FILE)
         pair.plot(out / "trajectory_wind", first)
         if cfg.video:
