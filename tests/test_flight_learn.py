@@ -27,11 +27,12 @@ CAMERA = ROOT / "examples" / "flight" / "camera_distorted.yaml"
 def test_learn_from_a_bag_trains_on_the_logs_demonstration(tmp_path: Path) -> None:
     task = build_task(TaskConfig())
     camera = load_camera(CAMERA)
-    log = simulated_log(task, WorldConfig(), camera, CameraConfig(), steps=40)
+    log = simulated_log(task, WorldConfig(lighting="lamps_and_window"), camera, CameraConfig(),
+                        steps=40)
     bag = write_log(log, tmp_path / "bag", encoding="bgr8")
     out = tmp_path / "learn"
     assert main(["learn", "--preset", "quick", "--flight", str(bag), "--out", str(out),
-                 "--world.lighting", "none", "--methods", "vsa-2+bc", "--run.eval-episodes",
+                 "--methods", "vsa-2+bc", "--run.eval-episodes",
                  "1", "--run.test-episodes", "0", "--run.train.epochs", "1",
                  "--run.min-train-samples", "0", "--tube-images.kind", "true",
                  "--tube-images.camera", "vehicle", "--no-video", "--no-tensorboard"]) == 0
