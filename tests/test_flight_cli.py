@@ -91,3 +91,13 @@ def test_flight_replay_writes_the_policys_commands_beside_the_logged(bag: Path,
     report = json.loads((tmp_path / "r" / "replay.json").read_text())
     # the expert flew this log: its replayed commands are the logged ones
     assert report["logged_mae"] == pytest.approx(report["expert_mae"], abs=1e-9)
+
+
+@pytest.mark.slow
+def test_export_of_a_policys_flight_has_no_plan(tmp_path: Path) -> None:
+    _policy, onnx = _tiny_policy(tmp_path)
+    out = tmp_path / "flown"
+    assert main(["flight", "export", str(out), "--steps", "6", "--camera", str(CAMERA),
+                 "--world", "unlit", "--policy", str(onnx)]) == 0
+    log = read_log(out)
+    assert log.plan is None and log.command is not None and len(log.command) == 6

@@ -684,10 +684,11 @@ def flight_export_cmd(
     camera_hz: float = 30.0,
     odometry_hz: float = 100.0,
     plan: bool = True,
+    policy: Path | None = None,
 ) -> None:
-    """Write a simulated demonstration of the expert as a rosbag2 MCAP bag OUT (a folder)
-    with the topics `flight import` reads (camera frames, camera_info, odometry, plan,
-    commands, wind).
+    """Write a simulated flight (the expert's demonstration, or a policy's flight) as a
+    rosbag2 MCAP bag OUT (a folder) with the topics `flight import` reads (camera frames,
+    camera_info, odometry, plan, commands, wind).
 
     Args:
         out: the bag folder to create.
@@ -701,7 +702,9 @@ def flight_export_cmd(
         encoding: the image topic's encoding.
         camera_hz: the camera's frame rate [Hz].
         odometry_hz: the odometry's rate [Hz] (a whole multiple of the 10 Hz control rate).
-        plan: also write the expert's plan (/tubeaug/plan).
+        plan: also write the expert's plan (/tubeaug/plan; not with --policy).
+        policy: a visuomotor policy file (.onnx or .pt) to fly instead of the expert, seeing
+            the camera's policy view (a replayed flight; no plan).
     """
     from tubeaug.flight.bag import write_log
     from tubeaug.flight.simulate import simulated_log
@@ -712,8 +715,25 @@ def flight_export_cmd(
     task = _flight_task(vehicle, trajectory)
     model = CameraModelConfig(file=camera).load()
     room = WorldConfig(lighting=None if world == "unlit" else world)
-    log = simulated_log(task, room, model, CameraConfig(), domain,
-                        seed, steps, camera_hz, odometry_hz, plan)
+    pilot, view = None, CameraConfig()
+    if policy is not None:
+        from tubeaug.errors import require
+        from tubeaug.learning.deployment.agents import PolicyAgent
+        from tubeaug.learning.deployment.frames import policy_camera
+        from tubeaug.learning.deployment.inference import OnnxPolicy, TorchPolicy
+        from tubeaug.learning.networks.policy import load_policy
+
+        runner = (OnnxPolicy(policy) if policy.suffix == ".onnx"
+                  else TorchPolicy(load_policy(policy)))
+        pilot = PolicyAgent(runner)
+        spec = policy_camera(policy)
+        require(spec is not None, "--policy", f"{policy} records no camera: it cannot fly "
+                "through the vehicle's camera")
+        assert spec is not None
+        v = spec["policy_view"]
+        view = CameraConfig(float(v["fov_deg"]), int(v["width"]), int(v["height"]))
+    log = simulated_log(task, room, model, view, domain, seed, steps, camera_hz,
+                        odometry_hz, plan and pilot is None, pilot)
     print(f"wrote {write_log(log, out, encoding=encoding)}")
 
 

@@ -14,13 +14,18 @@ expert.fly_expert`); the log then holds
 * the commands applied and the wind force at the control steps, and optionally the expert's
   plan (x_bar_0, u_bar_0).
 
-Stamps start at ``epoch_ns`` (the control step 0 is the first estimate).
+With a ``pilot`` (e.g. a trained policy's :class:`~tubeaug.learning.deployment.agents.
+PolicyAgent`) the pilot flies instead, seeing the camera's policy view at the control rate as in
+any evaluation (a replayed flight); its log has no plan (no expert planned it).
+
+Stamps start at :data:`EPOCH_NS` (the control step 0 is the first estimate).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from tubeaug.agent import Agent
 from tubeaug.envs.task import Task
 from tubeaug.errors import require
 from tubeaug.eval.expert import fly_expert
@@ -55,20 +60,26 @@ def interpolate(x: np.ndarray, dt: float, t: np.ndarray) -> np.ndarray:
 def simulated_log(task: Task, world: WorldConfig, camera: CameraModel, policy: CameraConfig,
                   domain: str = "noise", seed: int = 0, steps: int | None = None,
                   camera_hz: float = 30.0, odometry_hz: float = 100.0, plan: bool = False,
-                  ) -> FlightLog:
+                  pilot: Agent | None = None) -> FlightLog:
     """The log of the expert's episode ``seed`` in ``domain`` (see the module docstring).
 
     Args:
         steps: control steps kept (None: the whole episode).
-        plan: also log the expert's plan.
+        plan: also log the expert's plan (refused with a ``pilot``).
+        pilot: who flies (None: the expert).
     """
     require(camera_hz > 0 and odometry_hz > 0, "camera_hz", "rates must be positive")
     dt = task.flight.dt
     per = odometry_hz * dt
     require(abs(per - round(per)) < 1e-9 and round(per) >= 1, "odometry_hz",
             f"must be a whole multiple of the control rate {1 / dt:g} Hz, got {odometry_hz}")
-    flown = fly_expert(task, domain, [seed])[0]
-    ep, rec = flown.episode, flown.record
+    require(pilot is None or not plan, "plan", "a pilot's flight has no expert plan to log")
+    if pilot is None:
+        flown = fly_expert(task, domain, [seed])[0]
+        ep, rec = flown.episode, flown.record
+    else:
+        with CameraSession(world, camera, policy, dt, subframes=SUBFRAMES) as seen:
+            ep, rec = task.fly([pilot], [seed], domain, render=seen.source)[0], None
     n = ep.n_steps if steps is None else min(steps, ep.n_steps)
     x = ep.x[:n + 1]
     span = (n - 1) * dt  # the last control step's time
@@ -90,5 +101,5 @@ def simulated_log(task: Task, world: WorldConfig, camera: CameraModel, policy: C
         lens=camera.lens, odometry=odometry,
         odometry_stamps_ns=EPOCH_NS + np.rint(t_odo * 1e9).astype(np.int64),
         plan=Stream(ctrl_ns, np.concatenate([rec.x_bar0[:n], rec.u_bar0[:n]], axis=1))
-        if plan else None,
+        if plan and rec is not None else None,
         command=Stream(ctrl_ns, ep.u[:n]), wind=Stream(ctrl_ns, ep.wind[:n]), encoding="mono8")
