@@ -405,9 +405,12 @@ def _augmentation_lines(result: LearnResult) -> list[str]:
     if rep is not None:
         lines.append(
             f"Reconstructed from the demonstration's {rep.images} images: "
-            f"{rep.registered_fraction:.2f} registered, camera centres within "
-            f"{rep.camera_centre_error_median_m or float('nan'):.3f} m (median) of the true "
-            f"ones, coverage {rep.coverage:.3f}, {rep.triangles} triangles "
+            f"{rep.registered_fraction:.2f} registered, "
+            + ("no true camera poses to compare with (a flight log)"
+               if rep.camera_centre_error_median_m is None else
+               f"camera centres within {rep.camera_centre_error_median_m:.3f} m (median) of "
+               "the true ones")
+            + f", coverage {rep.coverage:.3f}, {rep.triangles} triangles "
             f"(`reconstruction/report.md`); {rep.total_seconds:.0f} s.")
         if rep.accuracy_median_m is not None:
             lines.append(f"Against the true room: surface within {rep.accuracy_median_m:.3f} m "
