@@ -234,13 +234,15 @@ class CameraDraws:
 
 
 @functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=8)
 def blur_matrix(sigma_px: float, n: int) -> torch.Tensor:
     """(n, n) float32 matrix B of the 1-D Gaussian blur of sigma ``sigma_px`` (kernel radius
     ceil(3 sigma), normalised) along an axis of ``n`` pixels, edges replicated: row i holds
     the weights of the pixels that blur pixel i, a weight that falls beyond an edge added to
     the edge pixel. The 2-D blur of an image X is B_rows X B_cols^T (the separable kernel as
     two matrix products: the same filter as a convolution of the replicate-padded image with
-    the 2-D kernel, to float rounding, at a fraction of its cost for single-channel images)."""
+    the 2-D kernel, to float rounding, at a fraction of its cost for single-channel images).
+    Built once per (sigma, n) and shared by every batch: callers must not change it in place."""
     r = math.ceil(3 * sigma_px)
     t = torch.arange(-r, r + 1, dtype=torch.float64)
     k = torch.exp(-0.5 * (t / sigma_px) ** 2)
