@@ -183,6 +183,13 @@ def test_an_option_added_later_and_off_is_not_a_difference() -> None:
         "run.photometric.regions (None there, {'cells': 3} now)"]
 
 
+def test_progress_display_is_not_a_difference_but_what_it_trains_is() -> None:
+    stored = {"run": {"train": {"epochs": 16, "progress": True}}}
+    assert differences(stored, {"run": {"train": {"epochs": 16, "progress": False}}}) == []
+    assert differences(stored, {"run": {"train": {"epochs": 48, "progress": False}}}) == [
+        "run.train.epochs (16 there, 48 now)"]
+
+
 HOLDER = """\
 import sys, time
 from pathlib import Path

@@ -284,15 +284,21 @@ def folder_lock(out: Path, kind: str = "grid") -> Iterator[str | None]:
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
+# Settings that change what a run shows while it works, never what it writes: a folder made
+# with progress bars may be resumed without them (and the reverse).
+DISPLAY_KEYS = frozenset({"progress"})
+
+
 def differences(stored: Any, now: Any, growable: tuple[str, ...] = (), where: str = ""
                 ) -> list[str]:
     """The dotted paths where two JSON values differ, each as "path (stored there, now)";
     under a path in ``growable``, keys present on one side only are not differences, nor
     anywhere is a key on one side only whose value is null (an option added later, off: the
-    stored results were made without it)."""
+    stored results were made without it), nor a key of :data:`DISPLAY_KEYS`."""
     if isinstance(stored, dict) and isinstance(now, dict):
         keys = set(stored) & set(now) if where in growable else set(stored) | set(now)
         keys -= {k for k in set(stored) ^ set(now) if stored.get(k, now.get(k)) is None}
+        keys -= DISPLAY_KEYS
         out = []
         for k in sorted(keys):
             out += differences(stored.get(k), now.get(k), growable,
