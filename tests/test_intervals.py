@@ -28,3 +28,7 @@ def test_student_t_interval_of_seed_means() -> None:
     half = 4.302652729911275 * 0.1 / math.sqrt(3)  # t(0.975, 2) * s / sqrt(n)
     assert mean == pytest.approx(0.9) and (lo, hi) == pytest.approx((0.9 - half, 0.9 + half))
     assert confidence_interval(np.array([0.5])) == (0.5, 0.5, 0.5)
+    # a success rate's interval stays inside [0, 1]; the mean is the mean
+    mean, lo, hi = confidence_interval(np.array([0.9, 1.0, 1.0]), bounds=(0.0, 1.0))
+    unclipped = confidence_interval(np.array([0.9, 1.0, 1.0]))
+    assert unclipped[2] > 1.0 and hi == 1.0 and (mean, lo) == pytest.approx(unclipped[:2])

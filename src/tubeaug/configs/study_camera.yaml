@@ -93,3 +93,11 @@ conditions:
   - {name: pinhole + camera look + tube x2, family: camera, series: candidate,
      tube_images: {kind: reconstruction, camera: pinhole},
      overrides: {run.camera_look: {}, run.tube_scale: 2.0}}
+  # is it the training budget? The light variety that cost precision at 16 epochs (strong
+  # light fields + light patches), with the tube samples in 2x the tube's section, trained
+  # three times as long (48 epochs, the same 30,000 samples and cosine rate)
+  - {name: pinhole + camera look + tube x2 + strong light fields + light patches + 48 epochs,
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.train.photometric.regions: {gain: [0.5, 2.0], cells: 4},
+                 run.train.photometric.patches: {}}}

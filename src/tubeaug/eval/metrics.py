@@ -56,8 +56,12 @@ class TimingSummary:
                    float(np.median(ms)))
 
 
-def confidence_interval(values: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
-    """(mean, lower, upper) Student-t confidence interval of the mean of ``values`` (e.g. seeds)."""
+def confidence_interval(values: np.ndarray, level: float = 0.95,
+                        bounds: tuple[float, float] | None = None
+                        ) -> tuple[float, float, float]:
+    """(mean, lower, upper) Student-t confidence interval of the mean of ``values`` (e.g. seeds),
+    its ends clipped to ``bounds`` where given (a success rate's [0, 1]: the t interval of
+    three seeds at 0.9, 1.0, 1.0 reaches past 1)."""
     v = np.asarray(values, dtype=float)
     v = v[np.isfinite(v)]
     if v.size == 0:
@@ -66,7 +70,10 @@ def confidence_interval(values: np.ndarray, level: float = 0.95) -> tuple[float,
     if v.size == 1:
         return m, m, m
     half = float(stats.t.ppf(0.5 + level / 2, v.size - 1) * v.std(ddof=1) / np.sqrt(v.size))
-    return m, m - half, m + half
+    lo, hi = m - half, m + half
+    if bounds is not None:
+        lo, hi = max(lo, bounds[0]), min(hi, bounds[1])
+    return m, lo, hi
 
 
 def wilson_interval(successes: int, trials: int, level: float = 0.95

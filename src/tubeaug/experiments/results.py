@@ -77,7 +77,8 @@ class MethodResults:
                                    "seeds": len(recs)}
             for key, domain in DOMAIN_COLUMNS:
                 mean, lo, hi = confidence_interval(
-                    np.array([value(r, domain, success) for r in recs]))
+                    np.array([value(r, domain, success) for r in recs]),
+                    bounds=(0.0, 1.0))
                 row.update({f"success_{key}": mean, f"success_{key}_lo": lo,
                             f"success_{key}_hi": hi})
             row["cumulative_time_s"] = float(np.mean([r.cumulative_time_s for r in recs]))
