@@ -226,6 +226,40 @@ def test_lerobot_dataset_reads_the_export(exported: tuple[Path, str], source: Pa
     assert np.array_equal(image[0], blocks[-1].image[-1, 0])
 
 
+def test_datasets_load_dataset_decodes_the_export(exported: tuple[Path, str], source: Path,
+                                                  tmp_path: Path, monkeypatch) -> None:
+    """A plain ``datasets.load_dataset("parquet", ...)`` on the data files: the features come
+    from the ``huggingface`` schema metadata (LeRobot's mapping of meta/info.json through
+    ``datasets``' own classes), so the camera column decodes to PIL images of the frames."""
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    datasets = pytest.importorskip("datasets")
+    root, camera = exported
+    feats = json.loads((root / "meta/info.json").read_text())["features"]
+    want = datasets.Features({
+        name: datasets.Image() if ft["dtype"] == "image"
+        else datasets.Value(ft["dtype"]) if ft["shape"] == [1]
+        else datasets.Sequence(datasets.Value(ft["dtype"]), length=ft["shape"][0])
+        for name, ft in feats.items() if ft["dtype"] != "video"})
+    files = sorted(str(p) for p in (root / "data").rglob("*.parquet"))
+    stored = json.loads(pq.read_schema(files[0]).metadata[b"huggingface"])
+    assert stored == json.loads(want.arrow_schema.metadata[b"huggingface"])
+    ds = datasets.load_dataset("parquet", data_files=files, split="train",
+                               cache_dir=str(tmp_path / "cache"))
+    assert ds.features == want and len(ds) == len(_frames(root))
+    demos, blocks = read_demonstrations(source), read_samples(source)
+    if camera == "image":
+        frames = np.concatenate([d.image for d in demos] + [b.image for b in blocks])[:, 0]
+        images = ds[KEY]
+        assert all(type(im).__module__.startswith("PIL.") for im in images)
+        got = np.stack([np.asarray(im) for im in images])
+        assert got.shape == (*frames.shape, 3)
+        assert np.array_equal(got, np.repeat(frames[..., None], 3, axis=-1))
+    else:
+        assert KEY not in ds.features
+    assert np.array_equal(np.asarray(ds["observation.state"][:len(demos[0])], np.float32),
+                          demos[0].other.astype(np.float32))
+
+
 def test_image_statistics_match_numpy_on_the_pixels() -> None:
     from tubeaug.export.lerobot_stats import QUANTILES, image_stats
 

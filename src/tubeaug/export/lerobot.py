@@ -27,8 +27,11 @@ channels by default, ``channels=1`` keeps one), ``observation.state`` (o_other) 
 ``(N+1) * 8`` values; ``reference="state"`` appends it to ``observation.state`` instead).
 ``action`` is scaled to [-1, 1] by the input box U unless the source was read with raw actions
 (:mod:`tubeaug.export.actions`). Every array feature is a fixed-size list of float32 (pyarrow
-``FixedSizeList``), as LeRobot's writer stores 1-D features. ``is_tube_sample`` (int64, 0/1)
-flags the rows of tube episodes, so that sequence models can drop them.
+``FixedSizeList``), as LeRobot's writer stores 1-D features, and every data file carries the
+columns' ``datasets`` Features in its ``huggingface`` schema metadata
+(:mod:`tubeaug.export.lerobot_schema`), so ``datasets.load_dataset`` decodes the images.
+``is_tube_sample`` (int64, 0/1) flags the rows of tube episodes, so that sequence models can
+drop them.
 
 Camera: ``camera="image"`` (default) stores each frame as a PNG inside the parquet rows
 (lossless, exact round trip, no video decoder needed); ``camera="video"`` encodes the frames of
@@ -62,6 +65,7 @@ from tubeaug.export.common import (
     Source,
     with_channels,
 )
+from tubeaug.export.lerobot_schema import hf_metadata
 from tubeaug.export.lerobot_stats import frame_stats, image_stats, merge_stats
 from tubeaug.export.registry import Exporter, register
 from tubeaug.io import write_json
@@ -223,7 +227,8 @@ def _arrow_table(pa: Any, cols: dict[str, np.ndarray], feats: dict[str, dict[str
             arr = pa.FixedSizeListArray.from_arrays(flat, ft["shape"][0])
         arrays.append(arr)
         names.append(key)
-    return pa.Table.from_arrays(arrays, names=names)
+    table = pa.Table.from_arrays(arrays, names=names)
+    return table.replace_schema_metadata(hf_metadata(feats, names))
 
 
 def _video_format(crf: int, pix_fmt: str = "yuv420p") -> VideoFormat:
