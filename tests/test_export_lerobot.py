@@ -16,6 +16,7 @@ import pytest
 from export_data import CONFIG, SEEDS, make_dataset
 
 from tubeaug.export.actions import box_of
+from tubeaug.export.lerobot_select import demonstration_episodes
 from tubeaug.export.write import export_dataset
 from tubeaug.learning.data.store import read_demonstrations, read_samples
 
@@ -224,6 +225,12 @@ def test_lerobot_dataset_reads_the_export(exported: tuple[Path, str], source: Pa
                           blocks[-1].reference[-1].reshape(-1))
     image = np.round(last[KEY].numpy() * 255).astype(np.uint8)  # (C, H, W) in [0, 1]
     assert np.array_equal(image[0], blocks[-1].image[-1, 0])
+    # the documented selection for sequence policies: demonstration episodes only, chunks
+    chunked = lerobot_dataset.LeRobotDataset(
+        "tubeaug/export", root=root, episodes=demonstration_episodes(root),
+        delta_timestamps={"action": [i / 10 for i in range(4)]})
+    assert len(chunked) == sum(map(len, demos)) and chunked.num_episodes == len(demos)
+    assert not bool(chunked[0]["action_is_pad"].any())
 
 
 def test_datasets_load_dataset_decodes_the_export(exported: tuple[Path, str], source: Path,

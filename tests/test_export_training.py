@@ -28,6 +28,7 @@ from PIL import Image
 from tubeaug.cli import main
 from tubeaug.errors import ConfigError
 from tubeaug.export.actions import box_of, read_metadata, to_command
+from tubeaug.export.lerobot_select import demonstration_episodes
 from tubeaug.export.write import export_dataset
 from tubeaug.learning.data.dataset import PolicyDataset
 from tubeaug.learning.data.records import Demonstration
@@ -121,6 +122,30 @@ def test_tube_samples_are_flagged_and_filter_out(lerobot_root: Path, source: Pat
     episodes = pd.read_parquet(lerobot_root / "meta/episodes/chunk-000/file-000.parquet")
     demo_episodes = episodes.loc[episodes["tubeaug/kind"] == "demonstration", "episode_index"]
     assert sorted(series["episode_index"].unique()) == sorted(demo_episodes)
+    meta = json.loads((lerobot_root / "meta/tubeaug.json").read_text())
+    assert demonstration_episodes(lerobot_root) == meta["demonstration_episodes"] == \
+        sorted(demo_episodes) == [0, 1]
+    info = json.loads((lerobot_root / "meta/info.json").read_text())
+    assert info["features"]["is_tube_sample"]["dtype"] == "int64"  # a feature: tools keep it
+
+
+def test_demonstration_episodes_after_episodes_are_deleted(lerobot_root: Path,
+                                                           tmp_path: Path) -> None:
+    """What LeRobot's delete_episodes leaves: the feature columns of the kept frames with
+    episode_index renumbered, no tubeaug metadata. Deleting episode 0 (a demonstration) leaves
+    the other demonstration as episode 0 and the two tube blocks as 1 and 2."""
+    frames = _frames(lerobot_root).to_pandas()
+    kept = frames[frames["episode_index"] != 0].copy()
+    kept["episode_index"] = kept["episode_index"].replace({1: 0, 2: 1, 3: 2})
+    (tmp_path / "data/chunk-000").mkdir(parents=True)
+    kept.to_parquet(tmp_path / "data/chunk-000/file-000.parquet")
+    assert demonstration_episodes(tmp_path) == [0]
+    kept.drop(columns="is_tube_sample").to_parquet(tmp_path / "data/chunk-000/file-000.parquet")
+    with pytest.raises(ConfigError, match="is_tube_sample") as exc:
+        demonstration_episodes(tmp_path)
+    assert exc.value.field == str(tmp_path)
+    with pytest.raises(ConfigError, match="no LeRobot data files"):
+        demonstration_episodes(tmp_path / "missing")
 
 
 def test_actions_map_back_to_commands(lerobot_root: Path, source: Path) -> None:

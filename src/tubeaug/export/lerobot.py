@@ -10,7 +10,8 @@ Layout (paths as the format defines them; ``{key}`` is the camera key)::
                                               dataset_from_index/to_index, data/chunk_index,
                                               data/file_index[, videos/{key}/...],
                                               stats/<feature>/<stat>, tubeaug/<field>
-    meta/tubeaug.json                         provenance: source file, config, seeds, versions
+    meta/tubeaug.json                         provenance: source file, config, seeds, versions;
+                                              demonstration_episodes (the time series)
     data/chunk-000/file-000.parquet ...       one row per frame
     videos/{key}/chunk-000/file-000.mp4 ...   only with camera="video"
 
@@ -18,7 +19,10 @@ Every demonstration is an episode (task "... expert demonstration"); every block
 tube-augmented samples is one episode too (task "... tube-augmented samples"), its frames the
 block's samples in stored order. Those frames are independent samples, not a time series: their
 ``timestamp`` is ``frame_index / fps`` only because the format requires it, so do not query
-neighbouring frames (``delta_timestamps``) in tube episodes. ``tube.source_step`` and
+neighbouring frames (``delta_timestamps``) in tube episodes: give sequence policies only the
+demonstration episodes (``demonstration_episodes`` in meta/tubeaug.json, or
+:func:`tubeaug.export.lerobot_select.demonstration_episodes`, which reads them from the frames
+and so also works after LeRobot's dataset tools). ``tube.source_step`` and
 ``tube.source_episode`` say which demonstration step each sample was drawn around.
 
 Features that LeRobot's policies read: ``observation.image`` (the grey camera replicated to 3
@@ -457,6 +461,7 @@ def write(source: Source, root: Path, camera: str = "image", video_crf: int = 0,
             video.close()
     _write_meta(root, source, plan, rows, stats, frames,
                 {"repo_id": repo_id, "camera": camera if shape is not None else None,
+                 "demonstration_episodes": sorted(plan.episode_of_demo.values()),
                  "channels": plan.channels if shape is not None else None,
                  "reference": reference,
                  "video_crf": video_crf if video is not None else None,
