@@ -65,7 +65,10 @@ def test_robomimic_layout_follows_the_documented_schema(robomimic_file: Path) ->
         assert sorted(masks["train"] + masks["valid"]) == sorted(names)
         # the validation demonstration takes the samples drawn around it along
         assert masks["valid"] == ["demo_1", "demo_3"]
-        assert masks["valid_demonstrations"] == ["demo_1"]
+        assert masks["demonstrations_valid"] == ["demo_1"]
+        assert masks["demonstrations_train"] == ["demo_0"]
+        assert list(f["mask"]) == sorted(masks) and all(
+            f["mask"][k].dtype.kind == "S" for k in masks)
 
 
 def _grey3(image: np.ndarray) -> np.ndarray:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import re
 import subprocess
 import sys
 import types
@@ -245,7 +246,7 @@ def _get_dataset_info(file: Path, filter_key: str | None = None) -> subprocess.C
 def test_robomimic_get_dataset_info_accepts_the_export(source: Path, tmp_path: Path) -> None:
     export_dataset(source, tmp_path / "rm", "robomimic")
     file = tmp_path / "rm/dataset.hdf5"
-    for key in (None, "train", "valid", "train_demonstrations"):
+    for key in (None, "train", "valid", "demonstrations_train"):
         res = _get_dataset_info(file, key)
         assert res.returncode == 0, res.stderr[-2000:]
         assert "Dataset should have actions" not in res.stdout + res.stderr
@@ -265,29 +266,88 @@ def test_robomimic_get_dataset_info_accepts_the_export(source: Path, tmp_path: P
 def test_single_demonstration_gets_a_time_split(tmp_path: Path) -> None:
     d = fake_demonstration(20, seed=2, image_size=8)
     path = write_dataset(tmp_path / "one.h5", [d], [(fake_samples(d, 2, seed=3), 0)])
-    export_dataset(path, tmp_path / "rm", "robomimic")
+    summary = export_dataset(path, tmp_path / "rm", "robomimic")
     with h5py.File(tmp_path / "rm/dataset.hdf5", "r") as f:
         masks = {k: [n.decode() for n in f["mask"][k][()]] for k in f["mask"]}
-        assert masks["valid"] == masks["valid_demonstrations"] == ["demo_1"]
+        assert masks["valid"] == masks["demonstrations_valid"] == ["demo_1"]
         assert masks["train"] == ["demo_0", "demo_2"] and masks["tube"] == ["demo_2"]
-        assert masks["train_demonstrations"] == ["demo_0"]
+        assert masks["demonstrations_train"] == ["demo_0"]
         head, tail = f["data/demo_0"], f["data/demo_1"]
         assert (head.attrs["num_samples"], tail.attrs["num_samples"]) == (18, 2)
         assert tail.attrs["time_split"] == "valid" and f["data/demo_2"].attrs["is_tube_sample"]
         assert f["data/demo_2"].attrs["source_demo"] == "demo_0"
         assert np.array_equal(np.concatenate([head["states"], tail["states"]]),
                               d.x.astype(np.float32))
+        # one demonstration, one end: the cut is no terminal, and its successor is the tail's
+        assert not head["dones"][()].any() and tail["dones"][()].tolist() == [0, 1]
+        for key in ("image", "other", "reference"):
+            assert np.array_equal(head[f"next_obs/{key}"][-1], tail[f"obs/{key}"][0]), key
+            assert np.array_equal(head[f"next_obs/{key}"][:-1], head[f"obs/{key}"][1:]), key
         assert json.loads(f["data"].attrs["tubeaug"])["split"] == "time"
+    assert summary["split"] == "time" and summary["groups"] == 3
+    assert {k: summary[f"mask/{k}"] for k in masks} == {k: len(v) for k, v in masks.items()}
+    assert summary["mask/demonstrations_valid"] == 1  # (was reported as 0 demonstrations)
     rm_dataset = pytest.importorskip("robomimic.utils.dataset")
     obs_utils = pytest.importorskip("robomimic.utils.obs_utils")
     obs_utils.initialize_obs_utils_with_obs_specs(
         {"obs": {"low_dim": ["other", "reference"], "rgb": ["image"]}})
-    for key, rows in (("valid", 2), ("train_demonstrations", 18)):
+    for key, rows in (("valid", 2), ("demonstrations_train", 18)):
         ds = rm_dataset.SequenceDataset(
             hdf5_path=str(tmp_path / "rm/dataset.hdf5"), obs_keys=("image", "other"),
             dataset_keys=("actions",), load_next_obs=False, hdf5_cache_mode=None,
             filter_by_attribute=key, seq_length=3)
         assert len(ds) == rows and ds[0]["obs"]["image"].shape == (3, 8, 8, 3)
+
+
+def _mask_counts(report: str) -> dict[str, int]:
+    """get_dataset_info's "filter key NAME with N demos" lines."""
+    return {m[1]: int(m[2]) for m in re.finditer(r"filter key (\S+) with (\d+) demos", report)}
+
+
+@pytest.mark.parametrize("n_demos", [1, 2])
+def test_robomimic_loaders_count_the_split(n_demos: int, tmp_path: Path, monkeypatch) -> None:
+    """robomimic's own readers of the filter keys: get_demos_for_filter_key (what its training
+    entry point calls for train.hdf5_filter_key / hdf5_validation_filter_key), SequenceDataset
+    under each key, get_shape_metadata_from_dataset, and scripts/get_dataset_info's report.
+    The dones of the demonstrations add up to one per demonstration, time split or not."""
+    pytest.importorskip("robomimic")
+    _torchvision_stand_in(monkeypatch)
+    file_utils = pytest.importorskip("robomimic.utils.file_utils")
+    rm_dataset = pytest.importorskip("robomimic.utils.dataset")
+    obs_utils = pytest.importorskip("robomimic.utils.obs_utils")
+    demos = [fake_demonstration(20, seed=2 + i, image_size=8) for i in range(n_demos)]
+    blocks = [(fake_samples(d, 3, seed=7 + i), i) for i, d in enumerate(demos)]
+    path = write_dataset(tmp_path / "d.h5", demos, blocks)
+    summary = export_dataset(path, tmp_path / "rm", "robomimic")
+    file = str(tmp_path / "rm/dataset.hdf5")
+    # (groups, rows) per filter key: 1 demonstration of 20 steps cut 18 + 2 by time, or 2
+    # demonstrations of which the second goes to valid with its block; blocks of 3 x 20 rows
+    want = {1: {"train": (2, 18 + 60), "valid": (1, 2), "demonstrations": (2, 20),
+                "tube": (1, 60), "demonstrations_train": (1, 18),
+                "demonstrations_valid": (1, 2)},
+            2: {"train": (2, 80), "valid": (2, 80), "demonstrations": (2, 40),
+                "tube": (2, 120), "demonstrations_train": (1, 20),
+                "demonstrations_valid": (1, 20)}}[n_demos]
+    groups = {k: g for k, (g, _) in want.items()}
+    obs_utils.initialize_obs_utils_with_obs_specs(
+        {"obs": {"low_dim": ["other", "reference"], "rgb": ["image"]}})
+    for key, count in groups.items():
+        names = file_utils.get_demos_for_filter_key(file, key)
+        assert len(names) == count == summary[f"mask/{key}"], key
+        ds = rm_dataset.SequenceDataset(
+            hdf5_path=file, obs_keys=("other",), dataset_keys=("actions", "dones"),
+            load_next_obs=False, hdf5_cache_mode="low_dim", filter_by_attribute=key)
+        assert ds.n_demos == count and len(ds) == want[key][1], key
+        if key == "demonstrations":
+            dones = np.array([ds[i]["dones"][0] for i in range(len(ds))])
+            assert dones.sum() == n_demos and dones[-1] == 1
+    train, valid = (set(file_utils.get_demos_for_filter_key(file, k)) for k in ("train", "valid"))
+    assert not train & valid and len(train | valid) == summary["groups"]
+    meta = file_utils.get_shape_metadata_from_dataset(file, all_obs_keys=["image", "other"])
+    assert meta["ac_dim"] == 3 and meta["all_shapes"]["other"] == [5] and meta["use_images"]
+    report = _get_dataset_info(Path(file))
+    assert report.returncode == 0, report.stderr[-2000:]
+    assert _mask_counts(report.stdout) == groups
 
 
 def _torchvision_stand_in(monkeypatch) -> bool:

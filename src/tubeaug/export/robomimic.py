@@ -20,17 +20,26 @@ Layout::
                                           [-1, 1] by the input box U (tubeaug.export.actions)
                                           unless exported raw
         rewards      (n,)                 zeros (imitation data)
-        dones        (n,)                 1 at a demonstration's last step; 1 for every sample
+        dones        (n,)                 1 at a demonstration's last step only (0 at the end of
+                                          the first group of a time split); 1 for every sample
         states       (n, 8)               true state x / sampled state x⁺
         x_hat, x_bar (n, 8); u_bar (n, 3); source_step (n,); timing_ms (n,)
-    mask/demonstrations, mask/tube       demo names of each kind
     mask/train, mask/valid               split by demonstration (two or more: a validation
                                          demonstration takes its tube blocks with it, no
                                          leakage) or, for a single demonstration, by time
                                          (its last 10 % of steps); never empty by default
-    mask/train_demonstrations, mask/valid_demonstrations   the same without tube blocks: the
-                                         sequence-safe keys (for seq_length > 1, frame stacks,
-                                         RNNs), since a tube block's rows are not a time series
+    mask/demonstrations, mask/tube       demo names of each kind
+    mask/demonstrations_train, mask/demonstrations_valid   the demonstration groups of train
+                                         and valid (robomimic's "{key}_train"/"{key}_valid"
+                                         naming): the sequence-safe keys (for seq_length > 1,
+                                         frame stacks, RNNs), since a tube block's rows are not
+                                         a time series
+
+Every mask is a (k,) array of group names as bytes (``dtype "S"``), in group order, as
+robomimic's ``create_hdf5_filter_key`` writes them. A time split of a single demonstration is
+two groups (robomimic's masks name whole groups), so robomimic counts it as two trajectories;
+the first one's last step is no terminal: its ``dones`` is 0 and its ``next_obs`` is the
+second group's first obs.
 
 All float arrays are float32 (what robomimic's networks consume; tubeaug keeps demonstrations
 in float64, so their values are rounded to float32). With ``channels=1`` the image does not fit
@@ -99,6 +108,40 @@ def _rows(ep: Episode, cut: dict[int, int]) -> list[tuple[slice, str]]:
     return [(slice(0, n), "train")]
 
 
+#: the mask/ filter keys, in the order they are written: robomimic's own train/valid split,
+#: the kinds, and the demonstrations' split under robomimic's "{key}_train"/"{key}_valid"
+#: naming (its scripts/split_train_val.py)
+MASKS = ("train", "valid", "demonstrations", "tube", "demonstrations_train",
+         "demonstrations_valid")
+
+
+def _write_group(g: h5py.Group, ep: Episode, rows: slice, channels: int, last: bool) -> None:
+    """One group ``g`` of rows ``rows`` of ``ep``; ``last``: the group ends the episode."""
+    n = rows.stop - rows.start
+    obs, nxt = g.create_group("obs"), g.create_group("next_obs")
+    c = {name: np.asarray(a, dtype=np.float32) if a.dtype.kind == "f" else a
+         for name, a in ep.columns.items()}
+    arrays = {"other": c["other"], "reference": c["reference"]}
+    if ep.image is not None:
+        image = with_channels(ep.image, channels)
+        arrays = {"image": np.ascontiguousarray(np.moveaxis(image, 1, -1)), **arrays}
+    for name, arr in arrays.items():
+        ds = _put(obs, name, arr[rows])
+        if ep.kind == DEMO:  # the next step, also across a time split; the last one repeated
+            _put(nxt, name, np.concatenate([arr[1:], arr[-1:]])[rows])
+        else:
+            nxt[name] = ds  # hard link: the same data, no extra storage
+    _put(g, "actions", c["action"][rows])
+    _put(g, "rewards", np.zeros(n, np.float32))
+    dones = np.full(n, int(ep.kind == TUBE), np.int64)  # a sample has no successor
+    dones[-1] = int(last or ep.kind == TUBE)  # a demonstration ends once, at its last step
+    _put(g, "dones", dones)
+    _put(g, "states", c["x"][rows])
+    for name in EXTRA:
+        _put(g, name, c[name][rows])
+    _put(g, "source_step", c["source_step"][rows])
+
+
 def write(source: Source, root: Path, valid_fraction: float = 0.1,
           channels: int = 3) -> dict[str, Any]:
     """Write ``source`` as ``root / dataset.hdf5`` in robomimic's layout.
@@ -110,14 +153,16 @@ def write(source: Source, root: Path, valid_fraction: float = 0.1,
             round(fraction * n) steps (at least one) by time, written as a group of their own
             (``time_split`` attribute); its tube blocks stay in train. 0: mask/valid empty.
         channels: 3 (grey replicated, robomimic's "rgb" modality) or 1.
+
+    Returns:
+        A summary: episodes, frames, groups, the split, and the groups of every mask (counted
+        from the masks written).
     """
     require(0.0 <= valid_fraction < 1.0, "valid_fraction",
             f"must be in [0, 1), got {valid_fraction}")
     check_channels(channels)
     valid_demos, cut = _split(source, valid_fraction)
-    masks: dict[str, list[int]] = {k: [] for k in (
-        "demonstrations", "tube", "train", "valid", "train_demonstrations",
-        "valid_demonstrations")}
+    masks: dict[str, list[int]] = {k: [] for k in MASKS}
     total = 0
     k = 0
     group_of_demo: dict[int, int] = {}  # source demonstration -> its (first) group
@@ -126,48 +171,25 @@ def write(source: Source, root: Path, valid_fraction: float = 0.1,
     with h5py.File(path, "w", libver="latest") as f:
         data = f.create_group("data")
         for ep in source.episodes:
-            for rows, split in _rows(ep, cut):
+            groups = _rows(ep, cut)
+            for rows, split in groups:
                 n = rows.stop - rows.start
                 g = data.create_group(f"demo_{k}")
                 if ep.kind == DEMO:
                     group_of_demo.setdefault(ep.index, k)
-                obs = g.create_group("obs")
-                c = {name: (np.asarray(a, dtype=np.float32) if a.dtype.kind == "f" else a)[rows]
-                     for name, a in ep.columns.items()}
-                obs_arrays = {"other": c["other"], "reference": c["reference"]}
-                if ep.image is not None:
-                    image = with_channels(ep.image[rows], channels)
-                    obs_arrays = {"image": np.ascontiguousarray(np.moveaxis(image, 1, -1)),
-                                  **obs_arrays}
-                nxt = g.create_group("next_obs")
-                for name, arr in obs_arrays.items():
-                    ds = _put(obs, name, arr)
-                    if ep.kind == DEMO:
-                        _put(nxt, name, np.concatenate([arr[1:], arr[-1:]]))
-                    else:
-                        nxt[name] = ds  # hard link: the same data, no extra storage
-                _put(g, "actions", c["action"])
-                _put(g, "rewards", np.zeros(n, np.float32))
-                dones = np.ones(n, np.int64) if ep.kind == TUBE else np.zeros(n, np.int64)
-                dones[-1] = 1
-                _put(g, "dones", dones)
-                _put(g, "states", c["x"])
-                for name in EXTRA:
-                    _put(g, name, c[name])
-                _put(g, "source_step", c["source_step"])
+                _write_group(g, ep, rows, channels, last=rows.stop == len(ep))
                 src = (f"demo_{group_of_demo[ep.source_demo]}"
                        if ep.source_demo in group_of_demo else "")
                 g.attrs.update({"num_samples": n, "kind": ep.kind, "tubeaug_index": ep.index,
                                 "seed": ep.seed, "domain": ep.domain, "source_demo": src,
                                 "is_tube_sample": int(ep.kind == TUBE),
-                                "time_split": split if ep.index in cut and ep.kind == DEMO
-                                else ""})
+                                "time_split": split if len(groups) > 1 else ""})
                 if ep.source_demo in valid_demos:
                     split = "valid"
                 masks["demonstrations" if ep.kind == DEMO else "tube"].append(k)
                 masks[split].append(k)
                 if ep.kind == DEMO:
-                    masks[f"{split}_demonstrations"].append(k)
+                    masks[f"demonstrations_{split}"].append(k)
                 total += n
                 k += 1
         domains = sorted({d.domain for d in source.demonstrations})
@@ -183,8 +205,8 @@ def write(source: Source, root: Path, valid_fraction: float = 0.1,
         for name, idx in masks.items():
             mask.create_dataset(name, data=_names(idx))
     return {"episodes": len(source.episodes), "frames": total, "file": FILE_NAME,
-            "valid_demonstrations": len(valid_demos), "groups": k,
-            "valid_groups": len(masks["valid"])}
+            "groups": k, "split": "time" if cut else "demonstrations",
+            **{f"mask/{name}": len(idx) for name, idx in masks.items()}}
 
 
 @dataclass(frozen=True)
