@@ -1,8 +1,9 @@
-"""Exports that LeRobot's and robomimic's training code can use as they are: actions in [-1, 1]
-by the input box U, 3-channel images with LeRobot-shaped statistics, the reference window in
-``observation.environment_state`` as a fixed-size float32 column, tube samples flagged,
-robomimic's own dataset check and one epoch of robomimic BC through its training entry point,
-and dataset checksums (damaged bytes refused on export and on training reads)."""
+"""Exports that LeRobot's and robomimic's training code can use as they are: actions in
+[-0.95, 0.95] by the input box U, 3-channel images with LeRobot-shaped statistics, the
+reference window in ``observation.environment_state`` as a fixed-size float32 column, tube
+samples flagged, robomimic's own dataset check and one epoch of robomimic BC through its
+training entry point, and dataset checksums (damaged bytes refused on export and on training
+reads)."""
 
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ from PIL import Image
 
 from tubeaug.cli import main
 from tubeaug.errors import ConfigError
-from tubeaug.export.actions import box_of, read_metadata, to_command
+from tubeaug.export.actions import MARGIN, box_of, read_metadata, to_command
 from tubeaug.export.lerobot_select import demonstration_episodes
 from tubeaug.export.write import export_dataset
 from tubeaug.learning.data.dataset import PolicyDataset
@@ -155,12 +156,43 @@ def test_actions_map_back_to_commands(lerobot_root: Path, source: Path) -> None:
                                                               "thrust_cmd"]
     box = box_of({})
     assert meta["lower"] == box.lower.tolist() and meta["upper"] == box.upper.tolist()
+    assert meta["margin"] == MARGIN == box.margin == 0.95
     frames = _frames(lerobot_root).to_pandas()
     first = np.stack(frames["action"].iloc[:12])
     assert np.allclose(to_command(first, lerobot_root), read_demonstrations(source)[0].u,
                        atol=1e-5)
-    assert np.allclose(to_command(box.normalize(box.upper), meta), box.upper)
-    assert np.allclose(box.normalize(np.stack([box.lower, box.upper])), [[-1] * 3, [1] * 3])
+    assert np.allclose(box.normalize(np.stack([box.lower, box.upper])),
+                       [[-MARGIN] * 3, [MARGIN] * 3], rtol=0, atol=1e-15)
+    # to_command inverts the scaling (float64, to rounding) over all of U
+    u = box.lower + np.random.default_rng(0).random((1000, 3)) * (box.upper - box.lower)
+    u = np.concatenate([u, [box.lower, box.upper]])
+    assert np.allclose(to_command(box.normalize(u), meta), u, rtol=0, atol=1e-12)
+    # an export from before the margin records none: it was scaled onto [-1, 1]
+    old = {k: v for k, v in meta.items() if k != "margin"}
+    assert np.allclose(to_command(np.array([[-1.0] * 3, [1.0] * 3]), old),
+                       [box.lower, box.upper], rtol=0, atol=1e-12)
+    with pytest.raises(ConfigError, match="margin"):
+        to_command(first, {**meta, "margin": 1.5})
+
+
+def test_commands_on_the_box_faces_stay_inside_tanhs_range(tmp_path: Path) -> None:
+    """Commands the expert clipped to U's faces (5.7-9.3 % of the tube labels per component in
+    a default run) are stored at +-MARGIN: inside (-1, 1), where atanh is finite, and still
+    exactly U's bounds through to_command; robomimic's dataset check accepts them."""
+    box = box_of({})
+    d = fake_demonstration(6, seed=1, image_size=8)
+    u = np.where(np.arange(6)[:, None] % 2 == 0, box.lower, box.upper)
+    faces = write_dataset(tmp_path / "faces.h5", [Demonstration(
+        **{**{k: getattr(d, k) for k in DEMO_FIELDS}, "u": u}, seed=1, domain=d.domain,
+        image=d.image)])
+    export_dataset(faces, tmp_path / "rm", "robomimic", valid_fraction=0.0)  # one group
+    with h5py.File(tmp_path / "rm/dataset.hdf5", "r") as f:
+        a = f["data/demo_0/actions"][()]
+    assert np.abs(a).max() == np.float32(MARGIN) < 1.0
+    assert np.isfinite(np.arctanh(a)).all()
+    assert np.allclose(to_command(a, tmp_path / "rm"), u, rtol=0, atol=1e-6)
+    res = _get_dataset_info(tmp_path / "rm/dataset.hdf5")
+    assert res.returncode == 0 and f"action max: {np.float32(MARGIN)}" in res.stdout
 
 
 def test_options_reference_in_state_one_channel_raw_actions(source: Path,

@@ -648,8 +648,8 @@ def export_cmd(
         camera: lerobot only: "image" (lossless PNG frames in the parquet files) or "video"
             (H.264 MP4).
         video_crf: lerobot video only: 0 lossless, 1..51 lossy.
-        actions: "normalized" (scaled to [-1, 1] by the input box U, recorded in the
-            metadata) or "raw" (commands in their units).
+        actions: "normalized" (the input box U scaled to [-0.95, 0.95], recorded in
+            the metadata) or "raw" (commands in their units).
         channels: camera channels: 3 (grey replicated, what ResNet policies and robomimic's
             rgb modality expect) or 1 (smaller; not with --camera video).
         reference: lerobot only: the flattened reference window as

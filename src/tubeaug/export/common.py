@@ -176,8 +176,8 @@ def load_source(path: str | Path) -> Source:
 
 
 def scale_actions(source: Source, mode: str) -> Source:
-    """``source`` with its actions scaled to [-1, 1] by the input box U (``mode``
-    "normalized") or kept in their units ("raw"); see :mod:`tubeaug.export.actions`.
+    """``source`` with its actions scaled by the input box U to [-m, m], m = 0.95
+    (``mode`` "normalized") or kept in their units ("raw"); see :mod:`tubeaug.export.actions`.
 
     Raises:
         ConfigError: an unknown mode; (field: the dataset) commands outside U.

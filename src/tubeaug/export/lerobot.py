@@ -29,7 +29,7 @@ Features that LeRobot's policies read: ``observation.image`` (the grey camera re
 channels by default, ``channels=1`` keeps one), ``observation.state`` (o_other) and
 ``observation.environment_state`` (the reference window, flattened row by row into
 ``(N+1) * 8`` values; ``reference="state"`` appends it to ``observation.state`` instead).
-``action`` is scaled to [-1, 1] by the input box U unless the source was read with raw actions
+``action`` maps the input box U to [-0.95, 0.95] unless the source was read with raw actions
 (:mod:`tubeaug.export.actions`). Every array feature is a fixed-size list of float32 (pyarrow
 ``FixedSizeList``), as LeRobot's writer stores 1-D features, and every data file carries the
 columns' ``datasets`` Features in its ``huggingface`` schema metadata

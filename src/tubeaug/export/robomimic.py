@@ -16,8 +16,8 @@ Layout::
         obs/reference (n, N+1, 8)         reference window
         next_obs/*                        demonstrations: obs of the next step (the last step
                                           repeated); tube blocks: links to obs (no successor)
-        actions      (n, 3)               expert command u / ancillary label u⁺, scaled to
-                                          [-1, 1] by the input box U (tubeaug.export.actions)
+        actions      (n, 3)               expert command u / ancillary label u⁺, U scaled to
+                                          [-0.95, 0.95] (tubeaug.export.actions)
                                           unless exported raw
         rewards      (n,)                 zeros (imitation data)
         dones        (n,)                 1 at a demonstration's last step only (0 at the end of

@@ -30,7 +30,7 @@ def export_dataset(dataset: str | Path, out: str | Path, format: str, *, overwri
             (v3.0 folder), "robomimic" (``out/dataset.hdf5``) or one registered by another
             module.
         overwrite: replace a non-empty ``out``.
-        actions: "normalized" (scaled to [-1, 1] by the input box U, see
+        actions: "normalized" (the input box U scaled to [-0.95, 0.95], see
             :mod:`tubeaug.export.actions`) or "raw" (commands in their units).
         channels: camera channels, 3 (the grey image replicated, what ResNet-based policies
             and robomimic's "rgb" modality expect) or 1 (smaller; LeRobot image storage and
