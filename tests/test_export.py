@@ -67,8 +67,9 @@ def test_robomimic_layout_follows_the_documented_schema(robomimic_file: Path) ->
         assert masks["valid"] == ["demo_1", "demo_3"]
         assert masks["demonstrations_valid"] == ["demo_1"]
         assert masks["demonstrations_train"] == ["demo_0"]
-        assert list(f["mask"]) == sorted(masks) and all(
-            f["mask"][k].dtype.kind == "S" for k in masks)
+        assert set(masks) == {"train", "valid", "demonstrations", "tube",
+                              "demonstrations_train", "demonstrations_valid"}
+        assert all(f["mask"][k].dtype.kind == "S" for k in masks)  # bytes, as robomimic's
 
 
 def _grey3(image: np.ndarray) -> np.ndarray:
