@@ -10,7 +10,8 @@ Layout (paths as the format defines them; ``{key}`` is the camera key)::
                                               dataset_from_index/to_index, data/chunk_index,
                                               data/file_index[, videos/{key}/...],
                                               stats/<feature>/<stat>, tubeaug/<field>
-    meta/tubeaug.json                         provenance: source file, config, seeds, versions
+    meta/tubeaug.json                         provenance: source file, config, seeds, versions;
+                                              demonstration_episodes (the time series)
     data/chunk-000/file-000.parquet ...       one row per frame
     videos/{key}/chunk-000/file-000.mp4 ...   only with camera="video"
 
@@ -18,17 +19,23 @@ Every demonstration is an episode (task "... expert demonstration"); every block
 tube-augmented samples is one episode too (task "... tube-augmented samples"), its frames the
 block's samples in stored order. Those frames are independent samples, not a time series: their
 ``timestamp`` is ``frame_index / fps`` only because the format requires it, so do not query
-neighbouring frames (``delta_timestamps``) in tube episodes. ``tube.source_step`` and
+neighbouring frames (``delta_timestamps``) in tube episodes: give sequence policies only the
+demonstration episodes (``demonstration_episodes`` in meta/tubeaug.json, or
+:func:`tubeaug.export.lerobot_select.demonstration_episodes`, which reads them from the frames
+and so also works after LeRobot's dataset tools). ``tube.source_step`` and
 ``tube.source_episode`` say which demonstration step each sample was drawn around.
 
 Features that LeRobot's policies read: ``observation.image`` (the grey camera replicated to 3
 channels by default, ``channels=1`` keeps one), ``observation.state`` (o_other) and
 ``observation.environment_state`` (the reference window, flattened row by row into
 ``(N+1) * 8`` values; ``reference="state"`` appends it to ``observation.state`` instead).
-``action`` is scaled to [-1, 1] by the input box U unless the source was read with raw actions
+``action`` maps the input box U to [-0.95, 0.95] unless the source was read with raw actions
 (:mod:`tubeaug.export.actions`). Every array feature is a fixed-size list of float32 (pyarrow
-``FixedSizeList``), as LeRobot's writer stores 1-D features. ``is_tube_sample`` (int64, 0/1)
-flags the rows of tube episodes, so that sequence models can drop them.
+``FixedSizeList``), as LeRobot's writer stores 1-D features, and every data file carries the
+columns' ``datasets`` Features in its ``huggingface`` schema metadata
+(:mod:`tubeaug.export.lerobot_schema`), so ``datasets.load_dataset`` decodes the images.
+``is_tube_sample`` (int64, 0/1) flags the rows of tube episodes, so that sequence models can
+drop them.
 
 Camera: ``camera="image"`` (default) stores each frame as a PNG inside the parquet rows
 (lossless, exact round trip, no video decoder needed); ``camera="video"`` encodes the frames of
@@ -62,6 +69,7 @@ from tubeaug.export.common import (
     Source,
     with_channels,
 )
+from tubeaug.export.lerobot_schema import hf_metadata
 from tubeaug.export.lerobot_stats import frame_stats, image_stats, merge_stats
 from tubeaug.export.registry import Exporter, register
 from tubeaug.io import write_json
@@ -223,7 +231,8 @@ def _arrow_table(pa: Any, cols: dict[str, np.ndarray], feats: dict[str, dict[str
             arr = pa.FixedSizeListArray.from_arrays(flat, ft["shape"][0])
         arrays.append(arr)
         names.append(key)
-    return pa.Table.from_arrays(arrays, names=names)
+    table = pa.Table.from_arrays(arrays, names=names)
+    return table.replace_schema_metadata(hf_metadata(feats, names))
 
 
 def _video_format(crf: int, pix_fmt: str = "yuv420p") -> VideoFormat:
@@ -452,6 +461,7 @@ def write(source: Source, root: Path, camera: str = "image", video_crf: int = 0,
             video.close()
     _write_meta(root, source, plan, rows, stats, frames,
                 {"repo_id": repo_id, "camera": camera if shape is not None else None,
+                 "demonstration_episodes": sorted(plan.episode_of_demo.values()),
                  "channels": plan.channels if shape is not None else None,
                  "reference": reference,
                  "video_crf": video_crf if video is not None else None,
