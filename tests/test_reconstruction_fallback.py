@@ -161,11 +161,41 @@ def test_images_of_nothing_are_one_clear_error(concrete: tuple, tmp_path: Path) 
     assert not (tmp_path / "mesh").exists() and not (tmp_path / "sparse.npz").exists()
 
 
+def test_a_high_weight_power_lets_the_closest_head_on_view_take_each_texel() -> None:
+    """Two downward views of a 1 m square floor, centred over it: A at 1 m seeing grey 100,
+    B at 2 m seeing grey 200. A texel at r from the centre weighs A over B by
+    ((cos_A / d_A) / (cos_B / d_B))^p = ((4 + r^2) / (2 (1 + r^2)))^p, 1.5^p (corners) to 2^p
+    (centre): the mean of power 4 lies at 105.9-116.5 grey levels (A's 5.1-16 times B's
+    weight), the fallback's power 32 gives A's own 100 (B's weight < 3e-6 of A's)."""
+    from tubeaug.reconstruction.fusion import SurfaceMesh
+    from tubeaug.reconstruction.texture import bake, uv_atlas
+
+    mesh = SurfaceMesh(np.array([[-0.5, -0.5, 0], [0.5, -0.5, 0], [0.5, 0.5, 0], [-0.5, 0.5, 0]],
+                                float), np.array([[0, 1, 2], [0, 2, 3]], np.int32))
+    down = np.array([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]])  # optical z along the world's -z
+    poses = np.stack([np.eye(4), np.eye(4)])
+    poses[:, :3, :3], poses[0, 2, 3], poses[1, 2, 3] = down, 1.0, 2.0
+    cam = CameraConfig(fov_deg=120.0, width=96, height=96)
+    images = np.stack([np.full((96, 96), 100, np.uint8), np.full((96, 96), 200, np.uint8)])
+    means = {}
+    for power in (4.0, FallbackConfig().texture_weight_power):
+        cfg = TextureConfig(size=128, weight_power=power)
+        tex = bake(mesh, uv_atlas(mesh, cfg), images, poses, np.ones(2, bool), cam.intrinsics,
+                   cfg, voxel_m=0.01)
+        inside = tex.seen & tex.on_mesh
+        assert inside.mean() > 0.3
+        means[power] = tex.texture[inside]
+    assert means[4.0].min() >= 105 and means[4.0].max() <= 117 and means[4.0].std() > 2
+    assert np.all(means[32.0] == 100)
+
+
 def test_fallback_settings_are_validated_naming_the_field() -> None:
     with pytest.raises(ConfigError, match=r"fallback\.wall_margin_m"):
         FallbackConfig(wall_margin_m=0.0)
     with pytest.raises(ConfigError, match=r"fallback\.min_plane_fraction"):
         FallbackConfig(min_plane_fraction=0.0)
+    with pytest.raises(ConfigError, match=r"fallback\.texture_weight_power"):
+        FallbackConfig(texture_weight_power=float("nan"))
 
 
 @pytest.mark.slow

@@ -215,6 +215,14 @@ class FallbackConfig:
         cell_m: the prior surfaces are split into cells of at most this size [m].
         min_contrast: median over the images of their 1st-99th percentile grey-level spread
             below which nothing can be made of them (one error, no mesh).
+        texture_weight_power: the texture's ``weight_power`` on this path. At the estimated
+            poses (not refined by structure from motion: 13 cm median error in the pitch) the
+            images of one texel disagree by the pose error, so a mean of many of them ghosts
+            every line and blurs every edge (``texture.weight_power`` 4 averages about ten
+            views); a high power lets the closest head-on view take each texel (seams where
+            the choice changes instead of ghosts). Measured in the pitch: the main job's
+            policy flew 35 % of the noise+wind validation episodes on the mean, 100 % on the
+            sharp texture (docs/results/texture-poor/).
     """
 
     enabled: bool = True
@@ -231,9 +239,12 @@ class FallbackConfig:
     wall_height_m: float = 3.0
     cell_m: float = 1.5
     min_contrast: float = 4.0
+    texture_weight_power: float = 32.0
 
     def __post_init__(self) -> None:
         require(self.min_features >= 1, "fallback.min_features", "must be at least 1")
+        require(bool(math.isfinite(self.texture_weight_power)) and self.texture_weight_power >= 0,
+                "fallback.texture_weight_power", "must be a finite number >= 0")
         require(0 <= self.min_surface_coverage <= 1, "fallback.min_surface_coverage",
                 "must lie in [0, 1]")
         require(bool(math.isfinite(self.floor_z_m)), "fallback.floor_z_m", "must be finite [m]")

@@ -22,6 +22,7 @@ taken is ``path.json`` (:class:`~.summaries.PathSummary`, :func:`read_path`).
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from dataclasses import dataclass
@@ -36,7 +37,7 @@ from tubeaug.reconstruction.fusion import SurfaceMesh
 from tubeaug.reconstruction.records import EvaluationInputs, FlightImages
 from tubeaug.reconstruction.report import ReconstructionReport
 from tubeaug.reconstruction.sfm import RegistrationError, SparseModel
-from tubeaug.reconstruction.stages import StageResult, StageStore
+from tubeaug.reconstruction.stages import StageResult, StageStore, chain_key
 from tubeaug.reconstruction.steps import (
     Coverage,
     StageKeys,
@@ -222,7 +223,12 @@ def reconstruct(images: FlightImages, cfg: ReconstructionConfig | None = None,
         stereo = stereo_stage(ws, images, sparse, keys.stereo)
         surface, mesh = surface_stage(ws, keys.surface)
         coverage = check_coverage(mesh, images, evaluation, true_world, cfg)
-    texture, recon = texture_stage(ws, images, sparse, mesh, texture_key)
+    texture_cfg = cfg.texture
+    if path.path != "mapping":  # the estimated poses: the sharp weighting (FallbackConfig)
+        texture_cfg = dataclasses.replace(cfg.texture,
+                                          weight_power=cfg.fallback.texture_weight_power)
+        texture_key = chain_key(texture_key, f"weight_power={texture_cfg.weight_power!r}")
+    texture, recon = texture_stage(ws, images, sparse, mesh, texture_key, texture_cfg)
     measured = evaluate_mesh(ws, images, sparse, mesh, recon, true_world, evaluation)
     report = build_report(ws, images, sparse, (sfm, stereo, surface, texture), coverage, recon,
                           measured, started)

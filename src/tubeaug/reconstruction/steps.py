@@ -21,7 +21,7 @@ import numpy as np
 from tubeaug.errors import ConfigError
 from tubeaug.io import atomic_dir
 from tubeaug.reconstruction import evaluate as ev
-from tubeaug.reconstruction.config import ReconstructionConfig
+from tubeaug.reconstruction.config import ReconstructionConfig, TextureConfig
 from tubeaug.reconstruction.fusion import SurfaceMesh, clean_and_simplify, fuse
 from tubeaug.reconstruction.records import EvaluationInputs, FlightImages
 from tubeaug.reconstruction.sfm import SparseModel, run_sfm
@@ -209,19 +209,24 @@ def _textured_world(mesh: TexturedMesh) -> World:
 
 
 def _texture_outputs(ws: Workspace, images: FlightImages, sparse: SparseModel,
-                     mesh: SurfaceMesh) -> tuple[TextureSummary, list[str]]:
+                     mesh: SurfaceMesh, texture: TextureConfig
+                     ) -> tuple[TextureSummary, list[str]]:
     cfg = ws.cfg
-    uv = uv_atlas(mesh, cfg.texture, cfg.num_threads)
+    uv = uv_atlas(mesh, texture, cfg.num_threads)
     tex = bake(mesh, uv, images.images, sparse.poses, sparse.registered, images.intrinsics,
-               cfg.texture, cfg.fusion.voxel_m, ws.progress("texture", "images baked"))
+               texture, cfg.fusion.voxel_m, ws.progress("texture", "images baked"))
     with atomic_dir(ws.out / "mesh") as tmp:
         export_obj(_textured_world(tex), tmp, MESH_STEM)
     return TextureSummary(cfg.texture.size, tex.seen_fraction, int(tex.on_mesh.sum())), ["mesh"]
 
 
 def texture_stage(ws: Workspace, images: FlightImages, sparse: SparseModel, mesh: SurfaceMesh,
-                  key: str) -> tuple[StageResult[TextureSummary], World]:
-    """The surface textured from the images, written as OBJ + MTL + PNG and read back."""
-    result = ws.store.run("texture", key, partial(_texture_outputs, ws, images, sparse, mesh),
+                  key: str, texture: TextureConfig | None = None
+                  ) -> tuple[StageResult[TextureSummary], World]:
+    """The surface textured from the images (with ``texture``, default the configuration's),
+    written as OBJ + MTL + PNG and read back; ``key`` must cover ``texture``."""
+    texture = texture if texture is not None else ws.cfg.texture
+    result = ws.store.run("texture", key,
+                          partial(_texture_outputs, ws, images, sparse, mesh, texture),
                           TextureSummary)
     return result, load_mesh_world(WorldConfig(source=str(mesh_path(ws.out))))
