@@ -9,7 +9,14 @@ import pytest
 from tubeaug.errors import ConfigError
 from tubeaug.vision.camera.pinhole import CameraConfig
 from tubeaug.vision.render.renderer import Renderer
-from tubeaug.vision.textures.plain import ConcreteLook, PitchLook, concrete, pitch
+from tubeaug.vision.textures.plain import (
+    CarpetLook,
+    ConcreteLook,
+    PitchLook,
+    carpet,
+    concrete,
+    pitch,
+)
 from tubeaug.vision.worlds.loader import build_world
 from tubeaug.vision.worlds.world import WorldConfig
 
@@ -55,9 +62,29 @@ def test_concrete_floor_is_one_grey_but_for_its_few_markers() -> None:
     assert np.array_equal(again, tex.astype(np.uint8))  # a function of the seed
 
 
+def test_carpet_tiles_repeat_in_x_and_y_as_a_faint_checkerboard_with_seams() -> None:
+    look = CarpetLook()
+    tex = carpet(SHAPE, TPM, np.random.default_rng(0), look).astype(float)
+    tile = int(look.tile_m * TPM)
+    centre = tile // 2
+    # tile centres, rows from the top: the checkerboard's two grey levels, 8 apart
+    medians = np.array([[np.median(tex[r * tile + centre - 8:r * tile + centre + 8,
+                                       c * tile + centre - 8:c * tile + centre + 8])
+                         for c in range(SHAPE[1] // tile)] for r in range(SHAPE[0] // tile)])
+    parity = np.add.outer(np.arange(medians.shape[0]), np.arange(medians.shape[1])) % 2
+    a, b = medians[parity == 0], medians[parity == 1]
+    assert abs(abs(a.mean() - b.mean()) - (look.tile_grey[1] - look.tile_grey[0])) < 1.5
+    assert a.std() < 1.5 and b.std() < 1.5  # every tile of a kind alike: periodic in x and y
+    seams = tex < look.seam_grey + 6
+    # one seam line per tile side, both directions: about 2 * seam / tile of the area
+    assert 0.5 * 2 * look.seam_m / look.tile_m < seams.mean() < 2.0 * 2 * look.seam_m / look.tile_m
+    with pytest.raises(ConfigError, match=r"world\.carpet"):
+        CarpetLook(seam_m=0.6)
+
+
 def test_texture_poor_rooms_share_the_default_rooms_geometry() -> None:
     default = build_world(WorldConfig())
-    for style in ("pitch", "concrete"):
+    for style in ("pitch", "concrete", "carpet"):
         w = build_world(WorldConfig(style=style))
         assert np.array_equal(w.vertices, default.vertices)
         assert np.array_equal(w.faces, default.faces) and np.array_equal(w.uv, default.uv)
@@ -68,7 +95,7 @@ def test_texture_poor_rooms_share_the_default_rooms_geometry() -> None:
 
 def test_unknown_room_style_is_refused_naming_the_field() -> None:
     with pytest.raises(ConfigError, match=r"world\.style"):
-        WorldConfig(style="carpet")  # type: ignore[arg-type]
+        WorldConfig(style="rug")  # type: ignore[arg-type]
 
 
 def test_texture_poor_rooms_give_structure_from_motion_few_features() -> None:

@@ -496,7 +496,7 @@ def reconstruct_cmd(
     seed: int = 0,
     trajectory: str = "lemniscate",
     world: str = "default",
-    style: Literal["mosaic", "pitch", "concrete"] = "mosaic",
+    style: Literal["mosaic", "pitch", "concrete", "carpet"] = "mosaic",
     up: Literal["z", "y"] = "z",
     scale: float = 1.0,
     rotation_deg: tuple[float, float, float] = (0.0, 0.0, 0.0),
@@ -521,7 +521,7 @@ def reconstruct_cmd(
             (the procedural room) or a mesh file, placed as in `tubeaug render` (--up, --scale,
             --rotation-deg, --translation or --matrix).
         style: the procedural room's surfaces: mosaic (the default room), or the texture-poor
-            pitch or concrete (docs/vision.md); ignored for a mesh file.
+            pitch, concrete or carpet (docs/vision.md); ignored for a mesh file.
         up: the mesh file's up axis ("y" for glTF and most Y-up OBJ exports).
         scale: scale of a mesh file's coordinates [m per unit], e.g. 0.01 for centimetres.
         rotation_deg: roll, pitch, yaw [deg] (ZYX Euler) applied after scaling.

@@ -11,6 +11,10 @@ built to be hard for structure from motion and for a policy that reads its posit
 * :func:`concrete`: one grey level, a smooth low-contrast brightness field (a few grey levels
   over ~0.5 m), fine grain, and ``markers`` dark tape crosses at random places: the only
   distinctive features, most views show none.
+* :func:`carpet`: office carpet tiles laid quarter-turned (a faint checkerboard of tiles a few
+  grey levels apart), dark seams between them and a coarse pile grain: periodic in both x and
+  y, no markings at all. Kept out of every design choice: the world "like them that the
+  project has not seen" (issue 28).
 * :func:`paint`: a plain wall or ceiling, one grey level with a very smooth, faint shading.
 
 All are deterministic functions of the generator's state and stay within [8, 240] (pure white
@@ -85,6 +89,32 @@ class ConcreteLook:
                 "world.concrete", "marker and shading sizes must be positive [m]")
 
 
+@dataclass(frozen=True)
+class CarpetLook:
+    """Carpet tiles' layout and grey levels.
+
+    Attributes:
+        tile_m: side of one square tile [m].
+        tile_grey: grey levels of the two pile directions (quarter-turned neighbours).
+        seam_m: width of the seams between tiles [m]; seam_grey: their grey level.
+        grain_std: standard deviation of the pile grain [grey levels].
+        grain_m: the grain's correlation length [m] (loop pile: a few millimetres to a
+            centimetre).
+    """
+
+    tile_m: float = 0.5
+    tile_grey: tuple[float, float] = (92.0, 100.0)
+    seam_m: float = 0.01
+    seam_grey: float = 78.0
+    grain_std: float = 7.0
+    grain_m: float = 0.012
+
+    def __post_init__(self) -> None:
+        require(self.tile_m > 0 and 0 < self.seam_m < self.tile_m and self.grain_m > 0,
+                "world.carpet", "tile, seam and grain sizes must be positive [m], the seam "
+                                "narrower than a tile")
+
+
 def _finish(canvas: np.ndarray) -> np.ndarray:
     return np.clip(np.rint(canvas), 8, 240).astype(np.uint8)
 
@@ -140,6 +170,26 @@ def concrete(shape: tuple[int, int], texels_per_m: float, rng: np.random.Generat
         cross = ((np.abs(along) < arm) & (np.abs(across) < tape)) | \
                 ((np.abs(across) < arm) & (np.abs(along) < tape))
         canvas[cross] = look.marker_grey + _grain(shape, 2.0, rng)[cross]
+    return _finish(canvas)
+
+
+def carpet(shape: tuple[int, int], texels_per_m: float, rng: np.random.Generator,
+           look: CarpetLook = CarpetLook()) -> np.ndarray:
+    """Carpet tiles (H, W) uint8: a faint checkerboard of ``look.tile_m`` tiles, seams."""
+    h, w = shape
+    require(h > 0 and w > 0, "world.texture", f"texture shape must be positive, got {shape}")
+    x = (np.arange(w) + 0.5) / texels_per_m
+    y = (h - np.arange(h) - 0.5) / texels_per_m
+    xx, yy = np.meshgrid(x, y)
+    ix, iy = np.floor(xx / look.tile_m), np.floor(yy / look.tile_m)
+    lo, hi = look.tile_grey
+    canvas = lo + (hi - lo) * ((ix + iy) % 2)
+    g = ndimage.gaussian_filter(rng.standard_normal(shape), look.grain_m * texels_per_m)
+    canvas = canvas + look.grain_std * g / (g.std() + 1e-12)
+    half = look.seam_m / 2
+    seam = (np.abs(xx - look.tile_m * np.round(xx / look.tile_m)) < half) | \
+           (np.abs(yy - look.tile_m * np.round(yy / look.tile_m)) < half)
+    canvas[seam] = look.seam_grey + _grain(shape, 2.0, rng)[seam]
     return _finish(canvas)
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from tubeaug.vision.textures.mosaic import mosaic
-from tubeaug.vision.textures.plain import concrete, paint, pitch
+from tubeaug.vision.textures.plain import carpet, concrete, paint, pitch
 from tubeaug.vision.worlds.world import World, WorldConfig, concatenate, textured_quad
 
 
@@ -53,5 +53,6 @@ def _texture(cfg: WorldConfig, surface: int, shape: tuple[int, int], texels_per_
     if cfg.style == "mosaic":
         return mosaic(shape, texels_per_m, rng, cfg.mosaic)
     if surface == 0:
-        return (pitch if cfg.style == "pitch" else concrete)(shape, texels_per_m, rng)
+        return {"pitch": pitch, "concrete": concrete, "carpet": carpet}[cfg.style](
+            shape, texels_per_m, rng)
     return paint(shape, texels_per_m, rng, grey=200.0 if surface == 1 else 175.0)

@@ -39,9 +39,10 @@ Vec3 = tuple[float, float, float]
 #: Surfaces of the procedural room (:mod:`tubeaug.vision.worlds.room`): ``"mosaic"`` (the
 #: default: locally unique photo mosaics everywhere), ``"pitch"`` (a striped sports pitch with
 #: white lines under plain painted walls), ``"concrete"`` (a plain concrete floor with a few dark
-#: tape crosses under plain painted walls; :mod:`tubeaug.vision.textures.plain`).
-RoomStyle = Literal["mosaic", "pitch", "concrete"]
-ROOM_STYLES: tuple[str, ...] = ("mosaic", "pitch", "concrete")
+#: tape crosses under plain painted walls), ``"carpet"`` (quarter-turned carpet tiles, periodic
+#: in x and y, no markings; :mod:`tubeaug.vision.textures.plain`).
+RoomStyle = Literal["mosaic", "pitch", "concrete", "carpet"]
+ROOM_STYLES: tuple[str, ...] = ("mosaic", "pitch", "concrete", "carpet")
 
 
 @dataclass(frozen=True)
@@ -124,7 +125,7 @@ class WorldConfig:
             grows with the triangle count; the renderer culls large meshes per view).
         style: the procedural room's surfaces (:data:`RoomStyle`): ``"mosaic"`` (the default
             room), or a texture-poor room of the same size and placement: ``"pitch"``,
-            ``"concrete"`` (ignored for files).
+            ``"concrete"``, ``"carpet"`` (ignored for files).
         mosaic: texture statistics of the default room's mosaics.
         degrade: imperfections applied to the placed world (holes, vertex noise, texture blur
             or lower resolution, misalignment; :mod:`tubeaug.vision.worlds.world`).
