@@ -6,6 +6,8 @@ plain concrete floor with a few markers under plain painted walls and ceiling.""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from tubeaug.vision.textures.mosaic import mosaic
@@ -53,6 +55,7 @@ def _texture(cfg: WorldConfig, surface: int, shape: tuple[int, int], texels_per_
     if cfg.style == "mosaic":
         return mosaic(shape, texels_per_m, rng, cfg.mosaic)
     if surface == 0:
-        return {"pitch": pitch, "concrete": concrete, "carpet": carpet}[cfg.style](
-            shape, texels_per_m, rng)
+        floor: Callable[[tuple[int, int], float, np.random.Generator], np.ndarray] = {
+            "pitch": pitch, "concrete": concrete, "carpet": carpet}[cfg.style]
+        return floor(shape, texels_per_m, rng)
     return paint(shape, texels_per_m, rng, grey=200.0 if surface == 1 else 175.0)
