@@ -1,12 +1,10 @@
 """The procedural room: floor, four walls and a ceiling. The default (``style="mosaic"``) is
 textured with locally unique photo mosaics (:mod:`tubeaug.vision.textures.mosaic`), so that
-position is observable from one view; the texture-poor styles (``"pitch"``, ``"concrete"``:
-:mod:`tubeaug.vision.textures.plain`) have the same geometry and placement, a striped pitch or a
-plain concrete floor with a few markers under plain painted walls and ceiling."""
+position is observable from one view; the texture-poor styles (``"pitch"``, ``"concrete"``, ``"carpet"``:
+:mod:`tubeaug.vision.textures.plain`) have the same geometry and placement, a striped pitch, a
+plain concrete floor with a few markers or carpet tiles under plain painted walls and ceiling."""
 
 from __future__ import annotations
-
-from collections.abc import Callable
 
 import numpy as np
 
@@ -55,7 +53,9 @@ def _texture(cfg: WorldConfig, surface: int, shape: tuple[int, int], texels_per_
     if cfg.style == "mosaic":
         return mosaic(shape, texels_per_m, rng, cfg.mosaic)
     if surface == 0:
-        floor: Callable[[tuple[int, int], float, np.random.Generator], np.ndarray] = {
-            "pitch": pitch, "concrete": concrete, "carpet": carpet}[cfg.style]
-        return floor(shape, texels_per_m, rng)
+        if cfg.style == "pitch":
+            return pitch(shape, texels_per_m, rng)
+        if cfg.style == "carpet":
+            return carpet(shape, texels_per_m, rng)
+        return concrete(shape, texels_per_m, rng)
     return paint(shape, texels_per_m, rng, grey=200.0 if surface == 1 else 175.0)
