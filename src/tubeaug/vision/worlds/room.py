@@ -1,8 +1,9 @@
 """The procedural room: floor, four walls and a ceiling. The default (``style="mosaic"``) is
 textured with locally unique photo mosaics (:mod:`tubeaug.vision.textures.mosaic`), so that
-position is observable from one view; the texture-poor styles (``"pitch"``, ``"concrete"``, ``"carpet"``:
-:mod:`tubeaug.vision.textures.plain`) have the same geometry and placement, a striped pitch, a
-plain concrete floor with a few markers or carpet tiles under plain painted walls and ceiling."""
+position is observable from one view; the texture-poor styles (``"pitch"``, ``"concrete"``,
+``"carpet"``: :mod:`tubeaug.vision.textures.plain`) have the same geometry and placement, a
+striped pitch, a plain concrete floor with a few markers or carpet tiles under plain painted
+walls and ceiling."""
 
 from __future__ import annotations
 
