@@ -218,9 +218,9 @@ class FallbackConfig:
         texture_weight_power: the texture's ``weight_power`` on this path. At the estimated
             poses (not refined by structure from motion: 13 cm median error in the pitch) the
             images of one texel disagree by the pose error, so a mean of many of them ghosts
-            every line and blurs every edge (``texture.weight_power`` 4 averages about ten
-            views); a high power lets the closest head-on view take each texel (seams where
-            the choice changes instead of ghosts). Measured in the pitch: the main job's
+            every line and blurs every edge (``texture.weight_power`` 4 mixes many views);
+            a high power lets the closest head-on view take each texel (seams where the
+            choice changes instead of ghosts). Measured in the pitch: the main job's
             policy flew 35 % of the noise+wind validation episodes on the mean, 100 % on the
             sharp texture (docs/results/texture-poor/).
     """
