@@ -11,6 +11,7 @@ import pytest
 from tubeaug.experiments.report import archive_records, make_report
 from tubeaug.experiments.study_report import make_study_report
 from tubeaug.io import dumps
+from tubeaug.reconstruction.pipeline import read_path
 from tubeaug.reconstruction.report import ReconstructionReport, markdown
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
@@ -55,10 +56,12 @@ def test_committed_study_table_regenerates_from_the_committed_records(committed:
 def test_committed_reconstruction_reports_read_as_typed_records_byte_for_byte(
         report: Path) -> None:
     rec = ReconstructionReport.read(report)
-    assert rec.sfm.points > 0 and rec.stereo.pairs > 0 and rec.surface.triangles == rec.triangles
+    path = read_path(report.parent)  # a fallback's path (path.json), tabled in report.md
+    assert rec.sfm.points > 0 and rec.surface.triangles == rec.triangles
+    assert rec.stereo.pairs > 0 or (path is not None and path.path == "priors")
     assert rec.tube_views is not None and rec.tube_views.views > 0
     assert dumps(rec) + "\n" == report.read_text()  # nothing lost, nothing added
-    assert markdown(rec) == (report.parent / "report.md").read_text()
+    assert markdown(rec, path) == (report.parent / "report.md").read_text()
 
 
 def test_archiving_an_archive_copies_exactly_its_records(tmp_path: Path) -> None:

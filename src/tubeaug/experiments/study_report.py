@@ -216,12 +216,12 @@ def make_study_report(out: Path) -> Path:
     return out / "report.md"
 
 
-RECONSTRUCTION_FILES = ("report.json", "report.md", "contact_sheet.png")
+RECONSTRUCTION_FILES = ("report.json", "report.md", "path.json", "contact_sheet.png")
 
 
 def archive_study(out: Path, dest: Path) -> Path:
     """Copy a study's records (``study.json``, every condition's record or failure, each seed's
-    reconstruction report and contact sheet; no datasets, checkpoints or meshes) into ``dest``
+    reconstruction report, path and contact sheet; no datasets, checkpoints or meshes) into ``dest``
     and write its report there: a small folder from which :func:`make_study_report` (``tubeaug
     report DEST``) regenerates the table and figures.
 
