@@ -15,6 +15,8 @@ policies:
   tube-x2-seed-1: runs/study-camera/pinhole-camera-look-tube-x2/seed_1
   light-48-seed-0: runs/study-camera/pinhole-camera-look-tube-x2-strong-light-fields-light-patches-48-epochs/seed_0
   light-48-seed-1: runs/study-camera/pinhole-camera-look-tube-x2-strong-light-fields-light-patches-48-epochs/seed_1
+  x2-48-seed-0: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs/seed_0
+  x2-48-seed-1: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs/seed_1
 world: {lighting: lamps_and_window}
 families: [wind, light_lamp_off, light_shadow_over, camera_exposure_up, camera_vignetting]
 levels:

@@ -101,3 +101,8 @@ conditions:
      overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
                  run.train.photometric.regions: {gain: [0.5, 2.0], cells: 4},
                  run.train.photometric.patches: {}}}
+  # and the training length alone: the chosen design with the 2x tube at 48 epochs, no light
+  # variety (what the epochs give without the invariance the light variety asks for)
+  - {name: pinhole + camera look + tube x2 + 48 epochs, family: camera, series: candidate,
+     tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48}}
