@@ -1,8 +1,9 @@
 # A design choice for the envelope's failing cells, on the VALIDATION seed block (the test
 # block confirms a choice afterwards with --preset camera): the camera study's chosen design
-# against tube samples in twice the tube's section (the strong light fields flew the first
-# cells, wind 0.25 and a lamp off at level 1, before they made way for it; with light patches
-# they fell below the chosen design on the study's own nominal episodes), both seeds each
+# against its candidates: tube samples in twice the tube's section (16 and 48 epochs), the
+# light variety (strong light fields + light patches) with it at 48 and 96 epochs, and a 3 px
+# input low-pass (the strong light fields alone flew the first cells, wind 0.25 and a lamp
+# off at level 1, before they made way for these), both seeds each
 # (run `tubeaug study --preset camera` first), 40 noise+wind episodes per (policy, family,
 # level): a lamp off, a shadow, a stop more exposure, stronger vignetting, and gusts at W's
 # bound.
@@ -17,6 +18,10 @@ policies:
   light-48-seed-1: runs/study-camera/pinhole-camera-look-tube-x2-strong-light-fields-light-patches-48-epochs/seed_1
   x2-48-seed-0: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs/seed_0
   x2-48-seed-1: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs/seed_1
+  light-96-seed-0: runs/study-camera/pinhole-camera-look-tube-x2-strong-light-fields-light-patches-96-epochs/seed_0
+  light-96-seed-1: runs/study-camera/pinhole-camera-look-tube-x2-strong-light-fields-light-patches-96-epochs/seed_1
+  lowpass-3-seed-0: runs/study-camera/pinhole-camera-look-input-low-pass-3-px/seed_0
+  lowpass-3-seed-1: runs/study-camera/pinhole-camera-look-input-low-pass-3-px/seed_1
 world: {lighting: lamps_and_window}
 families: [wind, light_lamp_off, light_shadow_over, camera_exposure_up, camera_vignetting]
 levels:

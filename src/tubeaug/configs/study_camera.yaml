@@ -106,3 +106,24 @@ conditions:
   - {name: pinhole + camera look + tube x2 + 48 epochs, family: camera, series: candidate,
      tube_images: {kind: reconstruction, camera: pinhole},
      overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48}}
+  # the texture blurred by 8 cm with a fixed input low-pass of 3 px in the policy's graph
+  # (applied in training and deployment alike: the true room's sharp images and the blurred
+  # tube samples then reach the network about equally blurred, 3.0 against 3.3 px; 2 px gave
+  # 37.5 % in the reconstruction study, docs/results/texture-blur-diagnosis/), and what the
+  # low-pass costs on the chosen design's own reconstruction
+  - {name: "pinhole + camera look + input low-pass 3 px, texture blur 8 cm",
+     family: "texture blur [m]", level: 0.08, series: remedy,
+     tube_images: {kind: degraded, degrade: {blur_m: 0.08}, camera: pinhole},
+     overrides: {run.camera_look: {}, run.policy.input_blur_px: 3.0}}
+  - {name: pinhole + camera look + input low-pass 3 px, family: camera, series: candidate,
+     tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.policy.input_blur_px: 3.0}}
+  # the light variety with the 2x tube at twice that length again (96 epochs): at 48 it held
+  # the half-room-darker cells but lost gusts and exposure, where the 2x tube alone at 48
+  # epochs held gusts and exposure: is the light variety's loss of precision a matter of
+  # training length?
+  - {name: pinhole + camera look + tube x2 + strong light fields + light patches + 96 epochs,
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 96,
+                 run.train.photometric.regions: {gain: [0.5, 2.0], cells: 4},
+                 run.train.photometric.patches: {}}}
