@@ -127,3 +127,14 @@ conditions:
      overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 96,
                  run.train.photometric.regions: {gain: [0.5, 2.0], cells: 4},
                  run.train.photometric.patches: {}}}
+  # the two best single changes together: the 2x tube at 48 epochs with the 3 px input
+  # low-pass, on the reconstruction and on the texture blurred by 8 cm
+  - {name: pinhole + camera look + tube x2 + 48 epochs + input low-pass 3 px, family: camera,
+     series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0}}
+  - {name: "pinhole + camera look + tube x2 + 48 epochs + input low-pass 3 px, texture blur 8 cm",
+     family: "texture blur [m]", level: 0.08, series: remedy,
+     tube_images: {kind: degraded, degrade: {blur_m: 0.08}, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0}}
