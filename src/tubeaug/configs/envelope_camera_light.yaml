@@ -22,6 +22,8 @@ policies:
   light-96-seed-1: runs/study-camera/pinhole-camera-look-tube-x2-strong-light-fields-light-patches-96-epochs/seed_1
   lowpass-3-seed-0: runs/study-camera/pinhole-camera-look-input-low-pass-3-px/seed_0
   lowpass-3-seed-1: runs/study-camera/pinhole-camera-look-input-low-pass-3-px/seed_1
+  x2-48-lowpass-seed-0: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs-input-low-pass-3-px/seed_0
+  x2-48-lowpass-seed-1: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs-input-low-pass-3-px/seed_1
 world: {lighting: lamps_and_window}
 families: [wind, light_lamp_off, light_shadow_over, camera_exposure_up, camera_vignetting]
 levels:
