@@ -119,9 +119,11 @@ def _finish(canvas: np.ndarray) -> np.ndarray:
     return np.clip(np.rint(canvas), 8, 240).astype(np.uint8)
 
 
-def _grain(shape: tuple[int, int], std: float, rng: np.random.Generator) -> np.ndarray:
-    """Fine noise of standard deviation ``std``, correlated over about one texel."""
-    g = ndimage.gaussian_filter(rng.standard_normal(shape), 0.7)
+def _grain(shape: tuple[int, int], std: float, rng: np.random.Generator,
+           sigma_texels: float = 0.7) -> np.ndarray:
+    """Noise of standard deviation ``std``, correlated over ``sigma_texels`` (default: about one
+    texel, fine)."""
+    g = ndimage.gaussian_filter(rng.standard_normal(shape), sigma_texels)
     return std * g / (g.std() + 1e-12)
 
 
@@ -184,8 +186,7 @@ def carpet(shape: tuple[int, int], texels_per_m: float, rng: np.random.Generator
     ix, iy = np.floor(xx / look.tile_m), np.floor(yy / look.tile_m)
     lo, hi = look.tile_grey
     canvas = lo + (hi - lo) * ((ix + iy) % 2)
-    g = ndimage.gaussian_filter(rng.standard_normal(shape), look.grain_m * texels_per_m)
-    canvas = canvas + look.grain_std * g / (g.std() + 1e-12)
+    canvas = canvas + _grain(shape, look.grain_std, rng, look.grain_m * texels_per_m)
     half = look.seam_m / 2
     seam = (np.abs(xx - look.tile_m * np.round(xx / look.tile_m)) < half) | \
            (np.abs(yy - look.tile_m * np.round(yy / look.tile_m)) < half)
