@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 import torch
@@ -12,7 +13,12 @@ import torch
 from tubeaug.errors import ConfigError
 from tubeaug.learning.data.normalization import NormStats
 from tubeaug.learning.deployment.inference import OnnxPolicy, export_onnx, folded_policy
-from tubeaug.learning.networks.image_layers import ImageStandardize, SpatialSoftmax
+from tubeaug.learning.networks.image_layers import (
+    GaussianBlur,
+    ImageStandardize,
+    SpatialSoftmax,
+    gaussian_kernel,
+)
 from tubeaug.learning.networks.policy import (
     PolicyConfig,
     VisuomotorPolicy,
@@ -32,6 +38,7 @@ VARIANTS = {
     "pooled, dataset": PolicyConfig(**BASE, encoder="pooled", pool_side=4,
                                     image_norm="dataset"),
     "dense, log local": PolicyConfig(**BASE, image_norm="log_local", local_norm_px=3.0),
+    "dense, low-pass": PolicyConfig(**BASE, input_blur_px=3.0),
 }
 
 
@@ -88,11 +95,29 @@ def test_log_local_is_invariant_to_a_gain_and_removes_a_smooth_light_field() -> 
     assert change < 0.25 * change_per_image, (change, change_per_image)
 
 
+@pytest.mark.parametrize("sigma", [0.7, 3.0])
+def test_low_pass_is_the_gaussian_of_opencv_and_of_its_2d_kernel(sigma: float) -> None:
+    x = _images(2, 40, seed=5).to(torch.float32)
+    got = GaussianBlur(sigma)(x)
+    kernel, r = gaussian_kernel(sigma)
+    two_d = torch.nn.functional.conv2d(torch.nn.functional.pad(x, (r, r, r, r), mode="replicate"),
+                                       kernel)
+    torch.testing.assert_close(got, two_d, atol=1e-3, rtol=0)
+    g = kernel[0, 0, r].double().numpy()
+    g = g / g.sum()  # the middle row of the 2-D kernel is the 1-D Gaussian up to a factor
+    for k in range(2):
+        want = cv2.sepFilter2D(x[k, 0].numpy().astype(np.float64), -1, g, g,
+                               borderType=cv2.BORDER_REPLICATE)
+        np.testing.assert_allclose(got[k, 0].numpy(), want, atol=1e-3)
+    assert torch.equal(GaussianBlur(0.0)(x), x)
+
+
 def test_a_flat_image_standardises_to_zeros() -> None:
     flat = torch.full((1, 1, 16, 16), 77.0)
     for mode in ("per_image", "local", "log_local"):
-        out = ImageStandardize(mode, 3.0, eps=1.0)(flat)  # float rounding of the local mean
-        torch.testing.assert_close(out, torch.zeros_like(flat), atol=1e-4, rtol=0)
+        out = ImageStandardize(mode, 3.0, eps=1.0)(flat)
+        # float32 rounding of the local mean (sums of 64 products at 77 grey levels)
+        torch.testing.assert_close(out, torch.zeros_like(flat), atol=5e-4, rtol=0)
 
 
 def test_spatial_softmax_finds_a_peak() -> None:

@@ -37,25 +37,54 @@ def gaussian_kernel(sigma_px: float) -> tuple[torch.Tensor, int]:
     return (g[:, None] * g[None, :])[None, None].clone(), radius
 
 
+class GaussianSmoothing:
+    """The Gaussian of :func:`gaussian_kernel` with edges replicated, as two matrix products:
+    ``A_H @ x @ A_W^T`` for images (..., H, W), where A_n (n, n) holds each output pixel's taps
+    with the taps that fall outside the image moved to the edge pixel (replication). The same
+    numbers as a padded separable convolution, but a batched GEMM: at batch 1 in ONNX Runtime
+    20 us for sigma 3 px at 64 x 64 against 47 us for the two 1-D convolutions and about 500
+    us for the 19 x 19 one (``docs/learning.md``). The matrices are built once per size, dtype
+    and device (they are not saved: they follow from sigma)."""
+
+    def __init__(self, sigma_px: float) -> None:
+        kernel, self.radius = gaussian_kernel(sigma_px)
+        g = kernel[0, 0, self.radius].to(torch.float64)  # the 2-D kernel's middle row
+        self.taps = g / g.sum()  # the 1-D Gaussian
+        self._matrices: dict[tuple[int, torch.dtype, torch.device], torch.Tensor] = {}
+
+    def matrix(self, n: int, dtype: torch.dtype = torch.float32,
+               device: torch.device | str = "cpu") -> torch.Tensor:
+        """A_n (n, n): row i holds the taps around pixel i, the outside ones on the edges."""
+        key = (n, dtype, torch.device(device))
+        if key not in self._matrices:
+            r = self.radius
+            i = torch.arange(n)[:, None]
+            j = (i + torch.arange(-r, r + 1)[None, :]).clamp(0, n - 1)
+            a = torch.zeros(n, n, dtype=torch.float64)
+            a.scatter_add_(1, j, self.taps[None, :].expand(n, -1).contiguous())
+            self._matrices[key] = a.to(dtype=dtype, device=device)
+        return self._matrices[key]
+
+    def __call__(self, x: torch.Tensor) -> torch.Tensor:
+        a_h = self.matrix(x.shape[-2], x.dtype, x.device)
+        a_w = self.matrix(x.shape[-1], x.dtype, x.device)
+        return a_h @ x @ a_w.T
+
+
 class GaussianBlur(nn.Module):
     """A fixed (not trained) Gaussian low-pass of single-channel images (B, 1, H, W), edges
-    replicated; the identity for sigma 0. Its kernel is rebuilt from the config (a buffer that
-    is not saved) and is part of the exported ONNX graph."""
-
-    kernel: torch.Tensor
+    replicated (:class:`GaussianSmoothing`); the identity for sigma 0. Nothing of it is saved:
+    it follows from the config, and is part of the exported ONNX graph."""
 
     def __init__(self, sigma_px: float) -> None:
         super().__init__()
         self.sigma_px = float(sigma_px)
-        kernel, self.radius = gaussian_kernel(self.sigma_px)
-        self.register_buffer("kernel", kernel, persistent=False)  # derived from the config
+        self.smooth = GaussianSmoothing(self.sigma_px)
 
     def forward(self, image: torch.Tensor) -> torch.Tensor:
-        if self.radius == 0:
+        if self.smooth.radius == 0:
             return image
-        r = self.radius
-        padded = F.pad(image, (r, r, r, r), mode="replicate")
-        return F.conv2d(padded, self.kernel.to(padded.dtype))
+        return self.smooth(image)
 
 
 #: grey levels added before the log of ``log_local``: the log of a dark pixel's shot and read
@@ -74,23 +103,11 @@ class ImageStandardize(nn.Module):
     ``eps`` [grey levels] keeps a flat image (or a flat window) finite: it maps to zeros.
     """
 
-    row: torch.Tensor
-    column: torch.Tensor
-
     def __init__(self, mode: str, sigma_px: float, eps: float) -> None:
         super().__init__()
         self.mode = mode
         self.eps2 = float(eps) ** 2
-        kernel, self.radius = gaussian_kernel(float(sigma_px) if mode != "per_image" else 0.0)
-        g = kernel[0, 0, self.radius]  # the 1-D Gaussian (2r+1,): the 2-D kernel is g g^T
-        g = g / g.sum()
-        self.register_buffer("row", g.reshape(1, 1, 1, -1).clone(), persistent=False)
-        self.register_buffer("column", g.reshape(1, 1, -1, 1).clone(), persistent=False)
-
-    def _local_mean(self, x: torch.Tensor) -> torch.Tensor:
-        r = self.radius  # separable: a row pass, then a column pass
-        x = F.conv2d(F.pad(x, (r, r, 0, 0), mode="replicate"), self.row.to(x.dtype))
-        return F.conv2d(F.pad(x, (0, 0, r, r), mode="replicate"), self.column.to(x.dtype))
+        self._local_mean = GaussianSmoothing(float(sigma_px) if mode != "per_image" else 0.0)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if self.mode == "log_local":
