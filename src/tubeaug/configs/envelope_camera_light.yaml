@@ -2,8 +2,12 @@
 # block confirms a choice afterwards with --preset camera): the camera study's chosen design
 # against its candidates: tube samples in twice the tube's section (16 and 48 epochs), the
 # light variety (strong light fields + light patches) with it at 48 and 96 epochs, and a 3 px
-# input low-pass (the strong light fields alone flew the first cells, wind 0.25 and a lamp
-# off at level 1, before they made way for these), both seeds each
+# input low-pass, alone and with the 2x tube at 48 epochs; then with that, the light variety
+# (also on a 12-24-24 network) and a band-pass input (the low-pass and the retinex at 12 px)
+# (the strong light fields alone flew the first cells, wind 0.25 and a lamp off at level 1,
+# before they made way for these; the light variety with deeper shadows and the band-pass
+# with the light variety flew a few cells each: docs/results/envelope-camera-deep-shadows/,
+# docs/results/envelope-camera-bandpass-light/), both seeds each
 # (run `tubeaug study --preset camera` first), 40 noise+wind episodes per (policy, family,
 # level): a lamp off, a shadow, a stop more exposure, stronger vignetting, and gusts at W's
 # bound.
@@ -24,6 +28,12 @@ policies:
   lowpass-3-seed-1: runs/study-camera/pinhole-camera-look-input-low-pass-3-px/seed_1
   x2-48-lowpass-seed-0: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs-input-low-pass-3-px/seed_0
   x2-48-lowpass-seed-1: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs-input-low-pass-3-px/seed_1
+  x2-48-lp-light-seed-0: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs-input-low-pass-3-px-light-variety/seed_0
+  x2-48-lp-light-seed-1: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs-input-low-pass-3-px-light-variety/seed_1
+  x2-48-lp-light-wide-seed-0: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs-input-low-pass-3-px-light-variety-12-24-24-network/seed_0
+  x2-48-lp-light-wide-seed-1: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs-input-low-pass-3-px-light-variety-12-24-24-network/seed_1
+  x2-48-lp-retinex12-seed-0: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs-input-low-pass-3-px-retinex-12-px/seed_0
+  x2-48-lp-retinex12-seed-1: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs-input-low-pass-3-px-retinex-12-px/seed_1
 world: {lighting: lamps_and_window}
 families: [wind, light_lamp_off, light_shadow_over, camera_exposure_up, camera_vignetting]
 levels:

@@ -138,3 +138,75 @@ conditions:
      tube_images: {kind: degraded, degrade: {blur_m: 0.08}, camera: pinhole},
      overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
                  run.policy.input_blur_px: 3.0}}
+  # the gust design (2x the tube, 48 epochs, the 3 px low-pass) with the light variety that
+  # held the half-room-darker cells: does the low-pass keep the precision the light variety
+  # cost? And the same with a wider network (12-24-24 channels: 1.7x the multiply-adds), in
+  # case what the light variety costs is capacity; and, instead of learning the invariance, an
+  # input without the room's large-scale light: the retinex at sigma 12 px (4 px removed the
+  # position cues as well, 72.5 %)
+  - {name: pinhole + camera look + tube x2 + 48 epochs + input low-pass 3 px + light variety,
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0,
+                 run.train.photometric.regions: {gain: [0.5, 2.0], cells: 4},
+                 run.train.photometric.patches: {}}}
+  - {name: "pinhole + camera look + tube x2 + 48 epochs + input low-pass 3 px + light variety, 12-24-24 network",
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0, run.policy.conv_channels: [12, 24, 24, 8],
+                 run.train.photometric.regions: {gain: [0.5, 2.0], cells: 4},
+                 run.train.photometric.patches: {}}}
+  # the shadow of a quarter of the room (shadow_over level 1) cuts the two lamp pools at x =
+  # -3 m with a hard edge across the policy's view: 0.27-0.39 of the lit floor's brightness
+  # behind it (measured through the camera), at the dark end of the light patches' shadows
+  # (0.3-0.9, on half of the jittered images); every light variety lost that cell (5-45 %).
+  # The same light variety with shadows drawn down to 0.15, on 70 % of the jittered images
+  - {name: pinhole + camera look + tube x2 + 48 epochs + input low-pass 3 px + light variety with deep shadows,
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0,
+                 run.train.photometric.regions: {gain: [0.5, 2.0], cells: 4},
+                 run.train.photometric.patches: {shadow: [0.15, 0.9], p_shadow: 0.7}}}
+  # a band-pass input instead of the light variety: the 3 px low-pass removes the fine texture
+  # in which the reconstruction's renders differ from the camera's frames, the retinex at 12 px
+  # the large-scale light a lamp switched off or a shadow changes; what is left (texture at
+  # 3-12 px) is what both the reconstruction and every lighting of the room keep
+  - {name: pinhole + camera look + tube x2 + 48 epochs + input low-pass 3 px + retinex 12 px,
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0, run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 12.0}}
+  # the light variety takes the lamps' pools from the policy's cues, and with them part of its
+  # precision far from the reference (gusts at W's bound: 47.5 / 42.5 % with the 2x tube):
+  # tube samples out to 3x the tube's section, for a policy that must recover from farther
+  - {name: pinhole + camera look + tube x3 + 48 epochs + input low-pass 3 px + light variety,
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 3.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0,
+                 run.train.photometric.regions: {gain: [0.5, 2.0], cells: 4},
+                 run.train.photometric.patches: {}}}
+  # the band-pass input with the light variety: what the retinex leaves of a shadow is its
+  # edge, which the light patches draw (the smooth fields it removes anyway)
+  - {name: pinhole + camera look + tube x2 + 48 epochs + input low-pass 3 px + retinex 12 px + light variety,
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0, run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 12.0,
+                 run.train.photometric.regions: {gain: [0.5, 2.0], cells: 4},
+                 run.train.photometric.patches: {}}}
+  # the light variety on fewer images (photometric p 0.4 instead of 0.8: more images as the
+  # calibrated look leaves them), and on twice the tube samples (VSA-200: 60,000, 24 epochs: the same
+  # steps as 48 epochs of 30,000): is what the light variety costs under gusts a matter of how
+  # many clean images, or how many distinct states, the network sees?
+  - {name: pinhole + camera look + tube x2 + 48 epochs + input low-pass 3 px + light variety on 40 %,
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0, run.train.photometric.p: 0.4,
+                 run.train.photometric.regions: {gain: [0.5, 2.0], cells: 4},
+                 run.train.photometric.patches: {}}}
+  - {name: "pinhole + camera look + tube x2 + 60,000 samples + 24 epochs + input low-pass 3 px + light variety",
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {method: vsa-200+bc, run.camera_look: {}, run.tube_scale: 2.0,
+                 run.train.epochs: 24, run.policy.input_blur_px: 3.0,
+                 run.train.photometric.regions: {gain: [0.5, 2.0], cells: 4},
+                 run.train.photometric.patches: {}}}
