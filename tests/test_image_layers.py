@@ -18,6 +18,7 @@ from tubeaug.learning.networks.image_layers import (
     ImageStandardize,
     SpatialSoftmax,
     gaussian_kernel,
+    gaussian_taps,
 )
 from tubeaug.learning.networks.policy import (
     PolicyConfig,
@@ -103,8 +104,7 @@ def test_low_pass_is_the_gaussian_of_opencv_and_of_its_2d_kernel(sigma: float) -
     two_d = torch.nn.functional.conv2d(torch.nn.functional.pad(x, (r, r, r, r), mode="replicate"),
                                        kernel)
     torch.testing.assert_close(got, two_d, atol=1e-3, rtol=0)
-    g = kernel[0, 0, r].double().numpy()
-    g = g / g.sum()  # the middle row of the 2-D kernel is the 1-D Gaussian up to a factor
+    g = gaussian_taps(sigma)[0].numpy()
     for k in range(2):
         want = cv2.sepFilter2D(x[k, 0].numpy().astype(np.float64), -1, g, g,
                                borderType=cv2.BORDER_REPLICATE)
@@ -115,9 +115,8 @@ def test_low_pass_is_the_gaussian_of_opencv_and_of_its_2d_kernel(sigma: float) -
 def test_a_flat_image_standardises_to_zeros() -> None:
     flat = torch.full((1, 1, 16, 16), 77.0)
     for mode in ("per_image", "local", "log_local"):
-        out = ImageStandardize(mode, 3.0, eps=1.0)(flat)
-        # float32 rounding of the local mean (sums of 64 products at 77 grey levels)
-        torch.testing.assert_close(out, torch.zeros_like(flat), atol=5e-4, rtol=0)
+        out = ImageStandardize(mode, 3.0, eps=1.0)(flat)  # float rounding of the local mean
+        torch.testing.assert_close(out, torch.zeros_like(flat), atol=1e-4, rtol=0)
 
 
 def test_spatial_softmax_finds_a_peak() -> None:

@@ -27,13 +27,20 @@ from torch import nn
 from torch.nn import functional as F
 
 
-def gaussian_kernel(sigma_px: float) -> tuple[torch.Tensor, int]:
-    """A separable-by-construction 2-D Gaussian kernel (1, 1, 2r+1, 2r+1) of ``sigma_px`` with
-    r = ceil(3 sigma), summing to 1, and its radius r (0 and a 1 x 1 identity for sigma 0)."""
+def gaussian_taps(sigma_px: float) -> tuple[torch.Tensor, int]:
+    """The 1-D Gaussian (2r+1,) float64 of ``sigma_px`` with r = ceil(3 sigma), summing to 1,
+    and its radius r (0 and the single tap 1 for sigma 0)."""
     radius = int(math.ceil(3 * sigma_px)) if sigma_px > 0 else 0
     x = torch.arange(-radius, radius + 1, dtype=torch.float64)
     g = torch.exp(-0.5 * (x / max(sigma_px, 1e-12)) ** 2)
-    g = (g / g.sum()).to(torch.float32)
+    return g / g.sum(), radius
+
+
+def gaussian_kernel(sigma_px: float) -> tuple[torch.Tensor, int]:
+    """The 2-D Gaussian kernel (1, 1, 2r+1, 2r+1) float32 of :func:`gaussian_taps` (g g^T),
+    summing to 1, and its radius r."""
+    g, radius = gaussian_taps(sigma_px)
+    g = g.to(torch.float32)
     return (g[:, None] * g[None, :])[None, None].clone(), radius
 
 
@@ -41,15 +48,14 @@ class GaussianSmoothing:
     """The Gaussian of :func:`gaussian_kernel` with edges replicated, as two matrix products:
     ``A_H @ x @ A_W^T`` for images (..., H, W), where A_n (n, n) holds each output pixel's taps
     with the taps that fall outside the image moved to the edge pixel (replication). The same
-    numbers as a padded separable convolution, but a batched GEMM: at batch 1 in ONNX Runtime
-    20 us for sigma 3 px at 64 x 64 against 47 us for the two 1-D convolutions and about 500
-    us for the 19 x 19 one (``docs/learning.md``). The matrices are built once per size, dtype
-    and device (they are not saved: they follow from sigma)."""
+    numbers as a padded separable convolution, but one GEMM each: at batch 1 in ONNX Runtime
+    20 us for sigma 3 px at 64 x 64 against 47 us for the two 1-D convolutions; the whole
+    policy with a 3 px low-pass 0.056 ms against 0.52 ms with the 19 x 19 convolution
+    (``docs/learning.md``). The matrices are built once per size, dtype and device (they are
+    not saved: they follow from sigma)."""
 
     def __init__(self, sigma_px: float) -> None:
-        kernel, self.radius = gaussian_kernel(sigma_px)
-        g = kernel[0, 0, self.radius].to(torch.float64)  # the 2-D kernel's middle row
-        self.taps = g / g.sum()  # the 1-D Gaussian
+        self.taps, self.radius = gaussian_taps(sigma_px)
         self._matrices: dict[tuple[int, torch.dtype, torch.device], torch.Tensor] = {}
 
     def matrix(self, n: int, dtype: torch.dtype = torch.float32,
@@ -112,11 +118,16 @@ class ImageStandardize(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if self.mode == "log_local":
             y = torch.log(x + LOG_OFFSET)
+            y = y - y.mean(dim=(-2, -1), keepdim=True)  # centred: see below
             return F.instance_norm(y - self._local_mean(y), eps=self.eps2 / 255.0 ** 2)
         if self.mode != "local":
             # the same formula as one fused kernel, exported as ONNX InstanceNormalization (one
             # node instead of seven: 7 % of the deployed policy's latency, docs/learning.md)
             return F.instance_norm(x, eps=self.eps2)
+        # the local statistics of the image less its own mean (the same values: the local mean
+        # of a constant is that constant): a flat image is exactly zero, and E[x^2] - mean^2
+        # does not cancel digits of the grey level
+        x = x - x.mean(dim=(-2, -1), keepdim=True)
         mean = self._local_mean(x)
         var = (self._local_mean(x * x) - mean * mean).clamp_min(0.0)
         return (x - mean) * torch.rsqrt(var + self.eps2)
