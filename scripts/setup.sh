@@ -40,6 +40,17 @@ else
 fi
 want=$(cat "${inputs[@]}" | sha256sum | cut -d' ' -f1)
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
+  # the installed environment takes about 3.9 GB (torch 0.75, Open3D, Ray, pyarrow, ...) and
+  # pip unpacks its wheels under $TMPDIR first: say so before pip fails half-way with ENOSPC
+  need_mb=${SETUP_NEED_MB:-5000}
+  for dir in "$VENV" "${TMPDIR:-/tmp}"; do
+    free_mb=$(df -Pm "$dir" | awk 'NR == 2 {print $4}')
+    if [ "$free_mb" -lt "$need_mb" ]; then
+      echo "[setup] error: $dir has ${free_mb} MB free, the installation needs about" \
+           "${need_mb} MB (set SETUP_NEED_MB to override)" >&2
+      exit 1
+    fi
+  done
   echo "[setup] installing tubeaug[$EXTRAS] into $VENV (first time: a few minutes)"
   "$VENV/bin/python" -m pip install -q --upgrade pip
   "$VENV/bin/python" -m pip install -q "${pins[@]}" -e ".[$EXTRAS]"
