@@ -3,6 +3,7 @@ encoders, their ONNX graphs, and policy files of older schema versions."""
 
 from __future__ import annotations
 
+from collections import Counter
 from pathlib import Path
 
 import cv2
@@ -40,6 +41,8 @@ VARIANTS = {
                                     image_norm="dataset"),
     "dense, log local": PolicyConfig(**BASE, image_norm="log_local", local_norm_px=3.0),
     "dense, low-pass": PolicyConfig(**BASE, input_blur_px=3.0),
+    "dense, band-pass": PolicyConfig(**BASE, input_blur_px=2.0, image_norm="log_local",
+                                     local_norm_px=3.0),
 }
 
 
@@ -156,6 +159,19 @@ def test_onnx_graph_equals_the_policy(name: str, tmp_path: Path) -> None:
                         torch.from_numpy(inputs["other"][None]),
                         torch.from_numpy(inputs["reference"][None]))
         np.testing.assert_allclose(runner.predict(inputs), want.numpy()[0], atol=1e-4)
+
+
+def test_the_gaussians_are_constants_of_the_onnx_graph(tmp_path: Path) -> None:
+    """A fresh policy (no forward pass before its export, as one loaded from its file) exports
+    its Gaussian matrices as initializers: two matrix products per Gaussian, nothing that
+    builds them at every call (a traced construction cost 0.15 ms of a 0.05 ms action)."""
+    import onnx
+
+    p = _policy(VARIANTS["dense, band-pass"])
+    graph = onnx.load(str(export_onnx(p, tmp_path / "p.onnx"))).graph
+    ops = Counter(node.op_type for node in graph.node)
+    assert ops["MatMul"] == 4
+    assert not {"ScatterElements", "ScatterND", "Range", "Where", "Expand"} & set(ops)
 
 
 def test_pooled_and_keypoint_encoders_shrink_the_first_layer() -> None:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
@@ -60,15 +61,21 @@ class GaussianSmoothing:
 
     def matrix(self, n: int, dtype: torch.dtype = torch.float32,
                device: torch.device | str = "cpu") -> torch.Tensor:
-        """A_n (n, n): row i holds the taps around pixel i, the outside ones on the edges."""
+        """A_n (n, n): row i holds the taps around pixel i, the outside ones on the edges.
+
+        Built in numpy, not by torch operations: a policy exported before its first forward
+        pass (a fresh module, e.g. loaded from its file) would otherwise trace the matrix's
+        construction into the ONNX graph (ScatterElements and friends at every call: 0.15 ms
+        per action instead of 0.05); from a numpy array the tracer takes it as a constant."""
         key = (n, dtype, torch.device(device))
         if key not in self._matrices:
             r = self.radius
-            i = torch.arange(n)[:, None]
-            j = (i + torch.arange(-r, r + 1)[None, :]).clamp(0, n - 1)
-            a = torch.zeros(n, n, dtype=torch.float64)
-            a.scatter_add_(1, j, self.taps[None, :].expand(n, -1).contiguous())
-            self._matrices[key] = a.to(dtype=dtype, device=device)
+            j = np.clip(np.arange(n)[:, None] + np.arange(-r, r + 1)[None, :], 0, n - 1)
+            a = np.zeros((n, n))
+            np.add.at(a, (np.repeat(np.arange(n), 2 * r + 1), j.ravel()),
+                      np.tile(self.taps.numpy(), n))
+            m = torch.from_numpy(a.astype(np.float32) if dtype == torch.float32 else a)
+            self._matrices[key] = m.to(dtype=dtype, device=device)
         return self._matrices[key]
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
