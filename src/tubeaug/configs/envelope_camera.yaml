@@ -1,4 +1,5 @@
-# The camera study's chosen design under the deployment changes of issue 27 (run
+# The camera study's design chosen in its first round (the main job's until the band-pass
+# design replaced it: --preset camera_bandpass) under the deployment changes of issue 27 (run
 # `tubeaug study --preset camera` first): its two seeds' VSA-100+BC policies (one demonstration
 # each, flown through the vehicle's real camera in the lit room, reconstructed from their own
 # frames, tube samples rendered from the reconstruction with the calibrated camera's look)

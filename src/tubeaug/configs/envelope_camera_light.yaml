@@ -7,7 +7,8 @@
 # (the strong light fields alone flew the first cells, wind 0.25 and a lamp off at level 1,
 # before they made way for these; the light variety with deeper shadows and the band-pass
 # with the light variety flew a few cells each: docs/results/envelope-camera-deep-shadows/,
-# docs/results/envelope-camera-bandpass-light/), both seeds each
+# docs/results/envelope-camera-bandpass-light/); then the band-pass with sensor randomisation
+# (exposure up to 2x, the lens's fall-off varied), also with hard shadow edges; both seeds each
 # (run `tubeaug study --preset camera` first), 40 noise+wind episodes per (policy, family,
 # level): a lamp off, a shadow, a stop more exposure, stronger vignetting, and gusts at W's
 # bound.
@@ -34,6 +35,10 @@ policies:
   x2-48-lp-light-wide-seed-1: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs-input-low-pass-3-px-light-variety-12-24-24-network/seed_1
   x2-48-lp-retinex12-seed-0: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs-input-low-pass-3-px-retinex-12-px/seed_0
   x2-48-lp-retinex12-seed-1: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs-input-low-pass-3-px-retinex-12-px/seed_1
+  bp-sensor-seed-0: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs-band-pass-exposure-and-fall-off-variety/seed_0
+  bp-sensor-seed-1: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs-band-pass-exposure-and-fall-off-variety/seed_1
+  bp-shadow-seed-0: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs-band-pass-exposure-and-fall-off-variety-shadow-edges/seed_0
+  bp-shadow-seed-1: runs/study-camera/pinhole-camera-look-tube-x2-48-epochs-band-pass-exposure-and-fall-off-variety-shadow-edges/seed_1
 world: {lighting: lamps_and_window}
 families: [wind, light_lamp_off, light_shadow_over, camera_exposure_up, camera_vignetting]
 levels:

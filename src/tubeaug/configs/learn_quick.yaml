@@ -6,7 +6,7 @@
 # sees its undistorted 64 x 64 crop; docs/camera.md) -> the room is reconstructed from that
 # flight's own frames (flat-fielded, exposure-compensated, undistorted; the expert's estimated
 # poses; SfM, stereo, TSDF, a 300-triangle textured mesh) -> VSA-100+BC whose tube samples (in
-# 1.5x the tube's section) are rendered from the reconstruction, the pixels where it has no
+# 2x the tube's section) are rendered from the reconstruction, the pixels where it has no
 # surface filled with random texture (fill_unseen), then given the calibrated camera's look
 # (run.camera_look: its vignetting, an exposure error, its noise, its latency; the camera
 # study's chosen design, docs/results/camera/) -> plain BC on the same demonstration beside it
@@ -14,11 +14,15 @@
 # draws) on 20 seeded episodes per domain of the validation seed block, and the VSA policy (the
 # job's) on 100 more per domain of the test seed block, which no design choice saw
 # (docs/evaluation.md, "Seed blocks").
-# The shipped network (per-image standardisation, conv 8-16-16 with a stride-4 first layer and
-# a 1x1 bottleneck to 8 channels, the dense layer over the last 8x8 map) trained with random
-# cameras (train.photometric) and a cosine learning rate. Reduced relative to the paper's VSA
-# protocol: 16 epochs instead of 50, one round instead of 2, BC instead of DAgger; batch 32 as
-# in the paper. Training uses two threads (the jobs run one after the other). Plain BC sees at
+# The shipped network (conv 8-16-16 with a stride-4 first layer and a 1x1 bottleneck to 8
+# channels, the dense layer over the last 8x8 map) behind a band-pass input (a fixed 3 px
+# Gaussian low-pass, then the log image less its 12 px local mean: the texture at 3-12 px,
+# which the reconstruction reproduces and the room's light does not change), trained with
+# random cameras around the calibrated one (train.photometric: exposure up to 2x, so clipped
+# highlights, and the lens's fall-off varied) and a cosine learning rate: the camera study's
+# design chosen on the validation block (docs/results/camera/README.md, last section).
+# Reduced relative to the paper's VSA protocol: 48 epochs instead of 50, one round instead of
+# 2, BC instead of DAgger; batch 32 as in the paper. Training uses two threads (the jobs run one after the other). Plain BC sees at
 # least 30k samples. Cost and results: docs/results.md. The earlier ideal job (ideal pinhole,
 # unlit room): --preset ideal.
 preset: quick
@@ -35,11 +39,11 @@ run:
   eval_episodes: 20
   test_episodes: 100
   min_train_samples: 30000
-  tube_scale: 1.5
+  tube_scale: 2.0
   fill_unseen: true
   camera_look: {}
   train:
-    epochs: 16
+    epochs: 48
     lr_schedule: cosine
     batch_size: 32
     lr: 0.001
@@ -47,4 +51,6 @@ run:
     # fp32 on every CPU: one precision everywhere keeps the job's result from depending on the
     # CPU's instruction set (bf16 autocast is used only where the CPU has it; docs/learning.md)
     precision: fp32
-    photometric: {p: 0.8}
+    photometric: {p: 0.8, gain: [0.7, 2.0],
+                  patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]}}
+  policy: {input_blur_px: 3.0, image_norm: log_local, local_norm_px: 12.0}

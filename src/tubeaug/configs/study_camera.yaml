@@ -194,6 +194,34 @@ conditions:
                  run.policy.local_norm_px: 12.0,
                  run.train.photometric.regions: {gain: [0.5, 2.0], cells: 4},
                  run.train.photometric.patches: {}}}
+  # the band-pass's failing cells are those where the camera clips or darkens the corners (a
+  # stop more exposure, vignetting +0.5: the auto-exposure lifts the centre into saturation as
+  # the corners darken), which no normalisation undoes and its training images never show:
+  # sensor randomisation around the calibrated camera instead of the light variety: exposure
+  # up to 2x (clipping; the light variety's fields reached it and held these cells) and the
+  # lens's fall-off varied, no fields or pools (what cost the light variety its gusts); and that
+  # with the hard shadow edges of the light patches
+  - {name: pinhole + camera look + tube x2 + 48 epochs + band-pass + exposure and fall-off variety,
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0, run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 12.0, run.train.photometric.gain: [0.7, 2.0],
+                 run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]}}}
+  - {name: pinhole + camera look + tube x2 + 48 epochs + band-pass + exposure and fall-off variety + shadow edges,
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0, run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 12.0, run.train.photometric.gain: [0.7, 2.0],
+                 run.train.photometric.patches: {p_shadow: 0.5, pools: 0, falloff: [0.3, 1.1]}}}
+  # the first of these, the design chosen on the validation block, on the texture blurred by
+  # 8 cm (a real photogrammetry mesh is blurrier than ours; the issue asks >= 80 %)
+  - {name: "pinhole + camera look + tube x2 + 48 epochs + band-pass + exposure and fall-off variety, texture blur 8 cm",
+     family: "texture blur [m]", level: 0.08, series: remedy,
+     tube_images: {kind: degraded, degrade: {blur_m: 0.08}, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0, run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 12.0, run.train.photometric.gain: [0.7, 2.0],
+                 run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]}}}
   # the light variety on fewer images (photometric p 0.4 instead of 0.8: more images as the
   # calibrated look leaves them), and on twice the tube samples (VSA-200: 60,000, 24 epochs: the same
   # steps as 48 epochs of 30,000): is what the light variety costs under gusts a matter of how
