@@ -22,7 +22,8 @@
 # highlights, and the lens's fall-off varied) and a cosine learning rate: the camera study's
 # design chosen on the validation block (docs/results/camera/README.md, last section).
 # Reduced relative to the paper's VSA protocol: 48 epochs instead of 50, one round instead of
-# 2, BC instead of DAgger; batch 32 as in the paper. Training uses two threads (the jobs run one after the other). Plain BC sees at
+# 2, BC instead of DAgger; batch 32 as in the paper. Training uses two threads (the jobs run
+# one after the other). Plain BC sees at
 # least 30k samples. Cost and results: docs/results.md. The earlier ideal job (ideal pinhole,
 # unlit room): --preset ideal.
 preset: quick

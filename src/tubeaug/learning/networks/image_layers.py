@@ -69,11 +69,10 @@ class GaussianSmoothing:
         per action instead of 0.05); from a numpy array the tracer takes it as a constant."""
         key = (n, dtype, torch.device(device))
         if key not in self._matrices:
-            r = self.radius
-            j = np.clip(np.arange(n)[:, None] + np.arange(-r, r + 1)[None, :], 0, n - 1)
+            r, i = self.radius, np.arange(n)
             a = np.zeros((n, n))
-            np.add.at(a, (np.repeat(np.arange(n), 2 * r + 1), j.ravel()),
-                      np.tile(self.taps.numpy(), n))
+            for k, tap in zip(range(-r, r + 1), self.taps.numpy(), strict=True):
+                a[i, np.clip(i + k, 0, n - 1)] += tap  # one column per row for each offset
             m = torch.from_numpy(a.astype(np.float32) if dtype == torch.float32 else a)
             self._matrices[key] = m.to(dtype=dtype, device=device)
         return self._matrices[key]
