@@ -174,6 +174,22 @@ def test_the_gaussians_are_constants_of_the_onnx_graph(tmp_path: Path) -> None:
     assert not {"ScatterElements", "ScatterND", "Range", "Where", "Expand"} & set(ops)
 
 
+def test_the_deployed_band_pass_leaves_out_the_centring(tmp_path: Path) -> None:
+    """The log image's centring (training's) is not in the exported graph: its only mean is the
+    instance normalisation's; its actions are the policy's (torch, with the centring) within
+    float32 rounding, and so are those of the band-pass without it in torch."""
+    import onnx
+
+    p = _policy(VARIANTS["dense, band-pass"])
+    graph = onnx.load(str(export_onnx(p, tmp_path / "p.onnx"))).graph
+    ops = Counter(node.op_type for node in graph.node)
+    assert "ReduceMean" not in ops and ops["InstanceNormalization"] == 1
+    x = _images(4, 32).to(torch.float32)
+    assert p.standardize is not None and p.standardize.centre
+    uncentred = ImageStandardize("log_local", 3.0, eps=1.0, centre=False)
+    torch.testing.assert_close(uncentred(x), p.standardize(x), atol=2e-5, rtol=0)
+
+
 def test_pooled_and_keypoint_encoders_shrink_the_first_layer() -> None:
     dense = VisuomotorPolicy(PolicyConfig(encoder="dense"))
     pooled = VisuomotorPolicy(PolicyConfig(encoder="pooled"))

@@ -1,8 +1,10 @@
 """Policy cost: batch-1 latency of the inference options and of the expert (the paper's Table
 III), and training throughput at batch 32, measured in one process.
 
-- ``inference``: :func:`tubeaug.bench.inference.measure` of the trained default visuomotor
-  policy (~0.18 M parameters, 64x64 images): every candidate runner's latency (median, p99, ...)
+- ``inference``: :func:`tubeaug.bench.inference.measure` of the main job's network
+  (:func:`main_job_network`: the ``run.policy`` of ``learn_quick.yaml``, ~0.18 M parameters,
+  64x64 images, its band-pass input in the graph), trained briefly on synthetic samples: every
+  candidate runner's latency (median, p99, ...)
   and max action error against torch, timed interleaved with the expert replaying a recorded
   flight; the flight's rendered observations are the timed inputs, and with synthetic samples
   the inputs of the error check;
@@ -98,7 +100,7 @@ def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples:
             data = write_dataset(root / "train.h5", samples=[
                 regression_samples(train_samples, seed, image_size=64)])
             torch.manual_seed(seed)
-            policy = VisuomotorPolicy()
+            policy = VisuomotorPolicy(main_job_network())
             cfg = TrainConfig(epochs=2, batch_size=32, val_fraction=0.0, threads=threads,
                               progress=False, seed=seed)
             result = train(policy, data, cfg, root / "run")
@@ -147,6 +149,15 @@ def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples:
     out["threads"] = float(threads)
     out["load_avg_1min"] = float(load)
     return out
+
+
+def main_job_network() -> PolicyConfig:
+    """The network the main job trains and ships (``run.policy`` of ``learn_quick.yaml``): the
+    one whose speed against the expert the benchmark reports."""
+    from tubeaug.configs import load_preset
+    from tubeaug.experiments.learn import LearnConfig
+
+    return load_preset(LearnConfig, "learn", "quick").run.policy
 
 
 #: The reference network of the comparison: each image standardised by its own statistics, conv

@@ -203,8 +203,12 @@ class FoldedPolicy(nn.Module):
                     conv.weight.copy_(_as_f32(w / std))
                     conv.bias.copy_(_as_f32(b - (mean / std) * w.sum(axis=(1, 2, 3))))
             else:
-                # each image by its own statistics: the standardisation stays in the graph
-                self.standardize = copy.deepcopy(policy.standardize)
+                # each image by its own statistics: the standardisation stays in the graph,
+                # the log image's centring left out (the same numbers up to rounding, two
+                # nodes fewer: ImageStandardize)
+                standardize = copy.deepcopy(policy.standardize)
+                standardize.centre = False
+                self.standardize = standardize
                 conv = copy.deepcopy(first)
             layers: list[nn.Module] = [conv, nn.ReLU()]
             for c in convs[1:]:

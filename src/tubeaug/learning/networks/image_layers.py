@@ -113,18 +113,27 @@ class ImageStandardize(nn.Module):
     y = log(x + LOG_OFFSET) less its Gaussian local mean (sigma ``sigma_px``, edges
     replicated), then y by its own mean and std over the image (``eps`` in log units / 255).
     ``eps`` [grey levels] keeps a flat image (or a flat window) finite: it maps to zeros.
+
+    ``centre`` (``log_local``): subtract the log image's own mean before its local mean, as
+    training does (fewer digits cancel in float32). The local mean of a constant is that
+    constant, so the output is the same without it up to float32 rounding; the deployed graph
+    (:class:`tubeaug.learning.deployment.inference.FoldedPolicy`) leaves it out: two of its
+    ~25 ONNX nodes, about a fifth of the band-pass policy's time per action
+    (``docs/learning.md``).
     """
 
-    def __init__(self, mode: str, sigma_px: float, eps: float) -> None:
+    def __init__(self, mode: str, sigma_px: float, eps: float, centre: bool = True) -> None:
         super().__init__()
         self.mode = mode
         self.eps2 = float(eps) ** 2
+        self.centre = centre
         self._local_mean = GaussianSmoothing(float(sigma_px) if mode != "per_image" else 0.0)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if self.mode == "log_local":
             y = torch.log(x + LOG_OFFSET)
-            y = y - y.mean(dim=(-2, -1), keepdim=True)  # centred: see below
+            if self.centre:
+                y = y - y.mean(dim=(-2, -1), keepdim=True)
             return F.instance_norm(y - self._local_mean(y), eps=self.eps2 / 255.0 ** 2)
         if self.mode != "local":
             # the same formula as one fused kernel, exported as ONNX InstanceNormalization (one

@@ -234,7 +234,6 @@ class CameraDraws:
 
 
 @functools.lru_cache(maxsize=16)
-@functools.lru_cache(maxsize=8)
 def blur_matrix(sigma_px: float, n: int) -> torch.Tensor:
     """(n, n) float32 matrix B of the 1-D Gaussian blur of sigma ``sigma_px`` (kernel radius
     ceil(3 sigma), normalised) along an axis of ``n`` pixels, edges replicated: row i holds
