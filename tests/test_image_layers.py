@@ -43,6 +43,9 @@ VARIANTS = {
     "dense, low-pass": PolicyConfig(**BASE, input_blur_px=3.0),
     "dense, band-pass": PolicyConfig(**BASE, input_blur_px=2.0, image_norm="log_local",
                                      local_norm_px=3.0),
+    "dense, band-pass, deployed blur": PolicyConfig(**BASE, input_blur_px=2.0,
+                                                    deploy_blur_px=1.5, image_norm="log_local",
+                                                    local_norm_px=3.0),
 }
 
 
@@ -234,3 +237,28 @@ def test_blank_training_images_are_refused() -> None:
     blank = dataclasses.replace(_stats(), image_mean=255.0, image_std=0.0)
     with pytest.raises(ConfigError, match="stats.image_std"):
         VisuomotorPolicy(PolicyConfig(**BASE)).fit_normalization(blank)
+
+
+def test_the_deployed_policy_low_passes_at_the_combined_sigma() -> None:
+    """With ``deploy_blur_px`` the policy trains on the image low-passed at ``input_blur_px``
+    and flies (eval mode) on it low-passed at sqrt(input^2 + deploy^2): the same numbers as the
+    same weights in a policy whose training low-pass is that sigma, and as the training
+    low-pass in training mode."""
+    cfg = VARIANTS["dense, band-pass, deployed blur"]
+    assert cfg.deployed_blur_px() == pytest.approx(2.5)
+    p = _policy(cfg)
+    wide = VisuomotorPolicy(PolicyConfig(**{**BASE, "input_blur_px": 2.5,
+                                            "image_norm": "log_local", "local_norm_px": 3.0}))
+    narrow = VisuomotorPolicy(PolicyConfig(**{**BASE, "input_blur_px": 2.0,
+                                              "image_norm": "log_local", "local_norm_px": 3.0}))
+    for other in (wide, narrow):
+        other.load_state_dict(p.state_dict())
+    img = _images(3, 32)
+    with torch.no_grad():
+        deployed = p.eval().normalized_image(img)
+        trained = p.train().normalized_image(img)
+        assert torch.equal(deployed, wide.eval().normalized_image(img))
+        assert torch.equal(trained, narrow.train().normalized_image(img))
+        assert float((deployed - trained).abs().max()) > 0.1
+    with pytest.raises(ConfigError, match="deploy_blur_px"):
+        PolicyConfig(deploy_blur_px=-1.0)

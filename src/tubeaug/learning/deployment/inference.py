@@ -214,7 +214,7 @@ class FoldedPolicy(nn.Module):
             for c in convs[1:]:
                 layers += [copy.deepcopy(c), nn.ReLU()]
             self.conv = nn.Sequential(*layers, *tail)
-            self.blur = copy.deepcopy(policy.blur)
+            self.blur = copy.deepcopy(policy.deploy_blur)  # the deployed low-pass
             n_conv = (first_linear.in_features - _f64(n.other.mean).size
                       - window * _f64(n.reference.mean).size)
             segments = [(n_conv, None, 1), (_f64(n.other.mean).size, n.other, 1)]

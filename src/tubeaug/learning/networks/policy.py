@@ -24,6 +24,7 @@ U pulls the output into U anyway.
 from __future__ import annotations
 
 import dataclasses
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -80,6 +81,14 @@ class PolicyConfig:
             [px] (0: none). It removes the fine texture in which renders of a reconstructed
             mesh (a blend of views, blurrier) differ from the camera's own images, so that a
             policy trained on the former sees the same input from the latter.
+        deploy_blur_px: an extra low-pass of the *deployed* policy, sigma [px] (0: none): in
+            eval mode (closed-loop flights, the exported graph, every runner) the image is
+            low-passed at :meth:`deployed_blur_px` = sqrt(input_blur_px^2 + deploy_blur_px^2),
+            in training at ``input_blur_px``. When the training world's texture is blurrier
+            than the room's (a reconstruction, a blend of views), the room's frames then reach
+            the network blurrier than its training images rather than sharper, which no
+            training camera shows (``docs/results/camera/README.md``, "The blurred texture").
+            Validation losses are computed in eval mode, so they are the deployed policy's.
         image_norm: how the image is normalised before the first conv layer:
             ``"dataset"`` (one mean/std of the training images, the paper's), ``"per_image"``
             (each image by its own mean and std: exactly invariant to a camera's gain and
@@ -112,6 +121,7 @@ class PolicyConfig:
     min_std: float = 1e-2
     image_min_std: float = 1.0
     input_blur_px: float = 0.0
+    deploy_blur_px: float = 0.0
     image_norm: str = "per_image"
     local_norm_px: float = 8.0
     encoder: str = "dense"
@@ -142,6 +152,8 @@ class PolicyConfig:
         require(self.image_min_std > 0, "policy.image_min_std", "must be positive")
         require(0 <= self.input_blur_px <= 8, "policy.input_blur_px",
                 f"must lie in [0, 8] px, got {self.input_blur_px}")
+        require(0 <= self.deploy_blur_px <= 8, "policy.deploy_blur_px",
+                f"must lie in [0, 8] px, got {self.deploy_blur_px}")
         require(self.image_norm in IMAGE_NORMS, "policy.image_norm",
                 f"must be one of {IMAGE_NORMS}, got {self.image_norm!r}")
         require(0 < self.local_norm_px <= self.image_size, "policy.local_norm_px",
@@ -153,6 +165,11 @@ class PolicyConfig:
                 f"the conv layers leave no pixel of a {self.image_size} px image")
         require(self.pool_side >= 1 and side % self.pooled_side() == 0, "policy.pool_side",
                 f"must divide the last feature map's side {side}, got {self.pool_side}")
+
+    def deployed_blur_px(self) -> float:
+        """Sigma of the deployed policy's input low-pass [px]: the training low-pass and the
+        extra one of deployment, sqrt(input_blur_px^2 + deploy_blur_px^2)."""
+        return math.hypot(self.input_blur_px, self.deploy_blur_px)
 
     def encoder_width(self) -> int:
         """Number of image features the encoder hands to the fully connected layers."""
@@ -290,13 +307,18 @@ class VisuomotorPolicy(PolicyNet):
             tail = [nn.Flatten()]
         self.conv = nn.Sequential(*convs, *tail)
         self.blur = GaussianBlur(config.input_blur_px)
+        # the deployed policy's low-pass (eval mode): the same module without an extra one
+        self.deploy_blur = (GaussianBlur(config.deployed_blur_px()) if config.deploy_blur_px > 0
+                            else self.blur)
         self.standardize = (ImageStandardize(config.image_norm, config.local_norm_px,
                                              config.image_min_std)
                             if config.image_norm != "dataset" else None)
 
     def normalized_image(self, image: torch.Tensor) -> torch.Tensor:
-        """The conv layers' input (B, 1, H, W) float from the raw uint8 image."""
-        x = self.blur(image.to(torch.float32))
+        """The conv layers' input (B, 1, H, W) float from the raw uint8 image (low-passed as
+        in training, or in eval mode as deployed: ``PolicyConfig.deploy_blur_px``)."""
+        blur = self.blur if self.training else self.deploy_blur
+        x = blur(image.to(torch.float32))
         if self.standardize is not None:
             return self.standardize(x)
         return self.normalizer.image.normalize(x)
