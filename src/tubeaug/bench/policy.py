@@ -54,6 +54,7 @@ from tubeaug.agent import Observation
 from tubeaug.bench import inference, training
 from tubeaug.dynamics.state import OTHER_INDEX
 from tubeaug.envs.task import Task, TaskConfig, build_task
+from tubeaug.experiments.learn import main_job_config
 from tubeaug.learning.data.records import Demonstration
 from tubeaug.learning.data.store import write_dataset
 from tubeaug.learning.data.synthetic import regression_samples
@@ -154,10 +155,7 @@ def run(threads: int = 1, repeats: int = 3000, warmup: int = 300, train_samples:
 def main_job_network() -> PolicyConfig:
     """The network the main job trains and ships (``run.policy`` of ``learn_quick.yaml``): the
     one whose speed against the expert the benchmark reports."""
-    from tubeaug.configs import load_preset
-    from tubeaug.experiments.learn import LearnConfig
-
-    return load_preset(LearnConfig, "learn", "quick").run.policy
+    return main_job_config().run.policy
 
 
 #: The reference network of the comparison: each image standardised by its own statistics, conv

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from tubeaug.configs import load_preset
 from tubeaug.envs.task import TaskConfig, build_task
 from tubeaug.errors import ConfigError, require
 from tubeaug.eval.evaluate import ExpertBaseline, records_block_text, seed_block_text
@@ -198,6 +199,11 @@ class LearnResult:
 
 COLUMNS = (("success %", "success_rate", 100.0), ("expert gap %", "expert_gap", 1.0),
            ("pos MSE m^2", "pos_mse", 1.0), ("vel MSE m^2/s^2", "vel_mse", 1.0))
+
+
+def main_job_config() -> LearnConfig:
+    """The main job's configuration (``learn_quick.yaml``, what ``make run`` runs)."""
+    return load_preset(LearnConfig, "learn", "quick")
 
 
 def _fmt(v: float | int | None) -> str:
