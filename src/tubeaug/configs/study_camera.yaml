@@ -222,6 +222,60 @@ conditions:
                  run.policy.input_blur_px: 3.0, run.policy.image_norm: log_local,
                  run.policy.local_norm_px: 12.0, run.train.photometric.gain: [0.7, 2.0],
                  run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]}}}
+  # why the chosen design fails there (30 / 35 %) where the low-pass design held (90 / 95 %):
+  # each of its two changes alone on the blurred texture, the band-pass input without the
+  # sensor variety, and the sensor variety behind the low-pass input without the band-pass
+  - {name: "pinhole + camera look + tube x2 + 48 epochs + input low-pass 3 px + retinex 12 px, texture blur 8 cm",
+     family: "texture blur [m]", level: 0.08, series: remedy,
+     tube_images: {kind: degraded, degrade: {blur_m: 0.08}, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0, run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 12.0}}
+  - {name: "pinhole + camera look + tube x2 + 48 epochs + input low-pass 3 px + exposure and fall-off variety, texture blur 8 cm",
+     family: "texture blur [m]", level: 0.08, series: remedy,
+     tube_images: {kind: degraded, degrade: {blur_m: 0.08}, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0, run.train.photometric.gain: [0.7, 2.0],
+                 run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]}}}
+  # the band-pass is what the blur breaks (without the sensor variety: 40 / 40 %): at 3 px the
+  # blur's 1.4 px changes the low-pass's sigma by 10 % (3.0 -> 3.3 px), the texture left at
+  # 3-12 px by as much, and the retinex weighs that band alone. The same band an octave half
+  # lower (4.5-18 px: the blur then changes the sigma by 4.5 %), on the reconstruction and on
+  # the blurred texture
+  - {name: pinhole + camera look + tube x2 + 48 epochs + band-pass 4.5-18 px + exposure and fall-off variety,
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 4.5, run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 18.0, run.train.photometric.gain: [0.7, 2.0],
+                 run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]}}}
+  - {name: "pinhole + camera look + tube x2 + 48 epochs + band-pass 4.5-18 px + exposure and fall-off variety, texture blur 8 cm",
+     family: "texture blur [m]", level: 0.08, series: remedy,
+     tube_images: {kind: degraded, degrade: {blur_m: 0.08}, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 4.5, run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 18.0, run.train.photometric.gain: [0.7, 2.0],
+                 run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]}}}
+  # what the wider band pays for with (its validation envelope: a shadow over a quarter of the
+  # room 30 / 12.5 %, gusts at 0.25 m g 60 / 67.5 %) suggests the other remedy: keep the
+  # chosen design's training and low-pass the DEPLOYED policy's input more (deploy_blur_px:
+  # 3 px in training, sqrt(3^2 + 2.5^2) = 3.9 px in flight), so that the room's frames reach
+  # the network blurrier than its training images, never sharper; the same training, seed for
+  # seed, on the blurred texture and on the reconstruction
+  - {name: "pinhole + camera look + tube x2 + 48 epochs + band-pass + exposure and fall-off variety + deployed blur 2.5 px, texture blur 8 cm",
+     family: "texture blur [m]", level: 0.08, series: remedy,
+     tube_images: {kind: degraded, degrade: {blur_m: 0.08}, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0, run.policy.deploy_blur_px: 2.5,
+                 run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 12.0, run.train.photometric.gain: [0.7, 2.0],
+                 run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]}}}
+  - {name: pinhole + camera look + tube x2 + 48 epochs + band-pass + exposure and fall-off variety + deployed blur 2.5 px,
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0, run.policy.deploy_blur_px: 2.5,
+                 run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 12.0, run.train.photometric.gain: [0.7, 2.0],
+                 run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]}}}
   # the light variety on fewer images (photometric p 0.4 instead of 0.8: more images as the
   # calibrated look leaves them), and on twice the tube samples (VSA-200: 60,000, 24 epochs: the same
   # steps as 48 epochs of 30,000): is what the light variety costs under gusts a matter of how
