@@ -20,7 +20,8 @@
 # which the reconstruction reproduces and the room's light does not change), trained with
 # random cameras around the calibrated one (train.photometric: exposure up to 2x, so clipped
 # highlights, and the lens's fall-off varied) and a cosine learning rate: the camera study's
-# design chosen on the validation block (docs/results/camera/README.md, last section).
+# design chosen on the validation block (docs/results/camera/README.md, "The band-pass with
+# sensor randomisation").
 # Reduced relative to the paper's VSA protocol: 48 epochs instead of 50, one round instead of
 # 2, BC instead of DAgger; batch 32 as in the paper. Training uses two threads (the jobs run
 # one after the other). Plain BC sees at
