@@ -118,7 +118,7 @@ class ImageStandardize(nn.Module):
     training does (fewer digits cancel in float32). The local mean of a constant is that
     constant, so the output is the same without it up to float32 rounding; the deployed graph
     (:class:`tubeaug.learning.deployment.inference.FoldedPolicy`) leaves it out: two of its
-    ~25 ONNX nodes, about a fifth of the band-pass policy's time per action
+    ~25 ONNX nodes, 6 % of the band-pass policy's time per call through ``OnnxPolicy``
     (``docs/learning.md``).
     """
 
