@@ -153,6 +153,34 @@ def test_sharpen_is_an_unsharp_mask_on_the_images_not_blurred_drawn_last() -> No
         dataclasses.replace(plain, blur_px=0.0, sharpen=1.0)
 
 
+def test_the_unsharp_mask_at_its_own_scale_lifts_that_band_and_changes_no_draw() -> None:
+    # sharpen_px sets the mask's sigma apart from the blur's: x + a (x - G_s x) with G_s the
+    # replicate-edged Gaussian of sharpen_px, on the images not blurred; the draws are those of
+    # the mask at blur_px, and sharpen_px 0 is blur_px itself, bit for bit
+    plain = PhotometricJitter(p=1.0, gain=(1.0, 1.0), gamma=(1.0, 1.0), offset=(0.0, 0.0),
+                              blur_px=1.0, noise=0.0, sharpen=1.0)
+    wide = dataclasses.replace(plain, sharpen_px=3.0)
+    images = torch.randint(40, 200, (12, 1, 32, 32), dtype=torch.uint8)
+    d_plain = plain.sample(12, torch.Generator().manual_seed(3))
+    d_wide = wide.sample(12, torch.Generator().manual_seed(3))
+    for a, b in zip(dataclasses.astuple(d_plain), dataclasses.astuple(d_wide), strict=True):
+        assert (a is None and b is None) or torch.equal(a, b)
+    same = dataclasses.replace(plain, sharpen_px=1.0)
+    assert torch.equal(plain.apply(images, torch.Generator().manual_seed(3)),
+                       same.apply(images, torch.Generator().manual_seed(3)))
+    out = wide.apply(images, torch.Generator().manual_seed(3))
+    x = images.to(torch.float32)
+    g3 = blur_matrix(3.0, 32)
+    g1 = blur_matrix(1.0, 32)
+    assert d_wide.blurred is not None and d_wide.sharpen is not None
+    a = d_wide.sharpen
+    want = d_wide.blurred * (g1 @ x @ g1.T) + (1 - d_wide.blurred) * x + a * (x - g3 @ x @ g3.T)
+    assert torch.equal(out, want.round().clamp(0, 255).to(torch.uint8))
+    assert not torch.equal(out, plain.apply(images, torch.Generator().manual_seed(3)))
+    with pytest.raises(ConfigError, match="jitter.sharpen_px"):
+        dataclasses.replace(plain, sharpen_px=-1.0)
+
+
 @pytest.mark.parametrize("sigma", [0.5, 1.0, 2.3])
 def test_the_blur_is_the_replicate_padded_gaussian_convolution(sigma: float) -> None:
     # the separable blur as two matrix products equals the 2-D kernel convolved over the

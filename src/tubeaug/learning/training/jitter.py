@@ -149,6 +149,10 @@ class PhotometricJitter:
             [0, sharpen] (0: none): a deployment camera sharper than every training image (a
             reconstruction's texture is a blend of views) is then inside the training
             cameras, which a blur alone never makes. Drawn after ``regions``.
+        sharpen_px: sigma of the unsharp mask's blur [px] (0: ``blur_px``): the band it lifts.
+            A policy whose input is low-passed (``PolicyConfig.input_blur_px``, e.g. 3 px)
+            never sees the 1 px band that ``blur_px`` lifts; a mask at its own scale lifts the
+            band the policy keeps. Changes no draw.
         patches: shadows, pools of light and another fall-off across each jittered image on
             top of its camera (:class:`LightPatches`; None: none). Drawn last.
     """
@@ -161,6 +165,7 @@ class PhotometricJitter:
     noise: float = 6.0
     regions: RegionGain | None = None
     sharpen: float = 0.0
+    sharpen_px: float = 0.0
     patches: LightPatches | None = None
 
     def __post_init__(self) -> None:
@@ -174,6 +179,8 @@ class PhotometricJitter:
                 "blur and noise must be >= 0")
         require(self.sharpen >= 0 and (self.sharpen == 0 or self.blur_px > 0), "jitter.sharpen",
                 f"must be >= 0, and needs blur_px > 0 (its mask's blur), got {self.sharpen}")
+        require(math.isfinite(self.sharpen_px) and 0 <= self.sharpen_px <= 12,
+                "jitter.sharpen_px", f"must lie in [0, 12] px, got {self.sharpen_px}")
 
     def sample(self, b: int, generator: torch.Generator,
                size: tuple[int, int] | None = None) -> CameraDraws:
@@ -208,7 +215,8 @@ class PhotometricJitter:
         """``images`` (B, 1, H, W) uint8 through random cameras (a new uint8 tensor)."""
         draws = self.sample(images.shape[0], generator, (images.shape[-2], images.shape[-1]))
         return through_camera(images, draws.gain, draws.gamma, draws.offset,
-                              _TorchOps(self.blur_px, draws, generator))
+                              _TorchOps(self.blur_px, draws, generator,
+                                        self.sharpen_px or self.blur_px))
 
 
 @dataclass(frozen=True)
@@ -259,6 +267,7 @@ class _TorchOps:
     blur_px: float
     draws: CameraDraws
     generator: torch.Generator
+    sharpen_px: float = 0.0  # the unsharp mask's sigma (0: blur_px)
 
     def to_float(self, images: torch.Tensor) -> torch.Tensor:
         return images.to(torch.float32)
@@ -272,6 +281,10 @@ class _TorchOps:
         which = self.draws.blurred
         out = which * blurred + (1 - which) * x
         if self.draws.sharpen is not None:  # an unsharp mask on the others
+            if self.sharpen_px and self.sharpen_px != self.blur_px:
+                rows = blur_matrix(self.sharpen_px, x.shape[-2])
+                cols = blur_matrix(self.sharpen_px, x.shape[-1])
+                blurred = torch.matmul(rows, torch.matmul(x, cols.T))
             out = out + self.draws.sharpen * (x - blurred)
         return out
 
