@@ -243,6 +243,11 @@ class PolicyNet(nn.Module, ABC):
              ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(total, u MSE, state MSE), both MSEs in normalised units, total = u + w * state."""
         u_n, x_n = self.forward_normalized(batch)
+        return self.bc_loss(u_n, x_n, batch, aux_weight)
+
+    def bc_loss(self, u_n: torch.Tensor, x_n: torch.Tensor, batch: Batch, aux_weight: float
+                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """:meth:`loss` of the outputs ``u_n``, ``x_n`` (normalised) for ``batch``'s labels."""
         lu = torch.mean((u_n - self.normalizer.u.normalize(batch["u"])) ** 2)
         lx = torch.mean((x_n - self.normalizer.state.normalize(batch["state"])) ** 2)
         return lu + aux_weight * lx, lu, lx

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import torch
 
 from tubeaug.errors import require
+from tubeaug.learning.training.consistency import Consistency
 from tubeaug.learning.training.jitter import PhotometricJitter
 
 LR_SCHEDULES = ("constant", "cosine")
@@ -53,6 +54,8 @@ class TrainConfig:
         photometric: photometric augmentation of each batch's images (a remedy for deployment
             cameras that differ from the renders; :mod:`tubeaug.learning.training.jitter`); None:
             off.
+        consistency: a paired invariance loss to light steps on a copy of part of each batch
+            (:mod:`tubeaug.learning.training.consistency`); None: none.
         tensorboard: write each epoch's losses, learning rate and samples/s as TensorBoard
             events into ``out_dir/tensorboard`` (``tensorboard --logdir`` on a parent folder).
     """
@@ -76,6 +79,7 @@ class TrainConfig:
     in_memory: bool | None = None
     tune_runtime: bool = True
     photometric: PhotometricJitter | None = None
+    consistency: Consistency | None = None
     tensorboard: bool = True
 
     def __post_init__(self) -> None:

@@ -155,11 +155,24 @@ class StepEngine:
         idx = idx.to(first.device, non_blocking=True)
         return self.to_device({k: t.index_select(0, idx) for k, t in self.tensors.items()})
 
-    def forward(self, batch: dict[str, torch.Tensor]
+    def forward(self, batch: dict[str, torch.Tensor], copies: torch.Tensor | None = None
                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """(total, u, aux) training losses of ``batch`` (float32)."""
+        """(total, u, aux) training losses of ``batch`` (float32); with ``copies`` (k, 1, H, W),
+        changed images of the batch's first k samples, the total adds ``train.consistency``'s
+        penalty on them (one forward pass over the batch and the copies)."""
+        aux = self.cfg.aux_weight
         with self.autocast():
-            return self.policy.loss(batch, self.cfg.aux_weight)
+            if copies is None:
+                return self.policy.loss(batch, aux)
+            assert self.cfg.consistency is not None
+            k = copies.shape[0]
+            both = {key: torch.cat([v, copies if key == "image" else v[:k]])
+                    for key, v in batch.items()}
+            both["image"] = both["image"].contiguous(memory_format=self.memory_format)
+            u_n, x_n = self.policy.forward_normalized(both)
+            b = batch["u"].shape[0]
+            total, lu, lx = self.policy.bc_loss(u_n[:b], x_n[:b], batch, aux)
+            return total + self.cfg.consistency.penalty(u_n, x_n, k, aux), lu, lx
 
     def backward(self, total: torch.Tensor) -> None:
         """Fresh gradients of ``total``."""

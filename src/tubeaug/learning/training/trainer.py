@@ -59,7 +59,7 @@ POLICY_NAME = "policy.pt"
 HISTORY_NAME = "history.json"
 # Fields that change the result: a resumed run must use the same values.
 _RESULT_FIELDS = ("lr", "lr_schedule", "batch_size", "val_fraction", "aux_weight", "seed",
-                  "weight_decay", "shuffle_window", "photometric")
+                  "weight_decay", "shuffle_window", "photometric", "consistency")
 
 
 @dataclass(frozen=True)
@@ -376,7 +376,10 @@ def _run_epoch(engine: StepEngine, train_rows: np.ndarray, val_rows: np.ndarray,
             gen = torch.Generator().manual_seed(int(seed))
             batch["image"] = cfg.photometric.apply(batch["image"].cpu(), gen).to(
                 batch["image"].device)
-        total, lu, lx = engine.forward(batch)
+        copies = None
+        if cfg.consistency is not None and "image" in batch:
+            copies = cfg.consistency.copies(batch["image"], cfg.seed, epoch, i)
+        total, lu, lx = engine.forward(batch, copies)
         engine.backward(total)
         engine.step()
         sums += torch.stack([total, lu, lx]).detach().double() * len(batch["u"])
