@@ -82,7 +82,6 @@ def test_the_consistency_loss_makes_the_policy_less_sensitive_to_a_light_step(
     assert all(np.isfinite(r.train_loss) for r in b.history)
     s_plain = _step_sensitivity(a.policy, held_batch)
     s_paired = _step_sensitivity(b.policy, held_batch)
-    print("step sensitivity", s_plain, s_paired)
     assert s_paired < 0.6 * s_plain, (s_plain, s_paired)
     # and it still learns the task: the held-out u loss within 2x of the plain policy's
     for p in (a.policy, b.policy):
