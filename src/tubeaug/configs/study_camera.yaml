@@ -276,6 +276,41 @@ conditions:
                  run.policy.image_norm: log_local,
                  run.policy.local_norm_px: 12.0, run.train.photometric.gain: [0.7, 2.0],
                  run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]}}}
+  # neither remedy chosen, because each moves the band the gusts need: instead, training
+  # images SHARPER in that band. An unsharp mask x + a (x - G_2px x), a drawn in [0, 1] on the
+  # jittered images not blurred (the earlier sharpening lifted the 1 px band, which the 3 px
+  # low-pass discards): at the band-pass's fine end the blurred texture keeps about 0.6 of
+  # the room's contrast, the mask lifts it by up to 1.8x. On the blurred texture (35 / 40 %:
+  # no better, so not run on the reconstruction)
+  - {name: "pinhole + camera look + tube x2 + 48 epochs + band-pass + exposure and fall-off variety + sharpening 2 px, texture blur 8 cm",
+     family: "texture blur [m]", level: 0.08, series: remedy,
+     tube_images: {kind: degraded, degrade: {blur_m: 0.08}, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0, run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 12.0, run.train.photometric.gain: [0.7, 2.0],
+                 run.train.photometric.sharpen: 1.0, run.train.photometric.sharpen_px: 2.0,
+                 run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]}}}
+  # a shadow over a quarter of the room (level 1) stays the failing cell: measured open loop
+  # (docs/results/shadow-sensitivity/), half of a demonstration frame 3x darker behind a hard
+  # edge moves the chosen design's thrust by 0.9-1.4 m/s^2 on average, the whole frame 3x
+  # darker by 0.12; in flight its state head reads 1.3-1.9 m too high behind the canopy's edge
+  # and it descends into the floor. Shadow edges as augmentation (p_shadow 0.5) left that at
+  # 1.1 / 1.5 m/s^2. The paired form: a consistency loss (train.consistency) between half of
+  # each batch and a copy under a light step, at two weights
+  - {name: pinhole + camera look + tube x2 + 48 epochs + band-pass + exposure and fall-off variety + step consistency 1,
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0, run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 12.0, run.train.photometric.gain: [0.7, 2.0],
+                 run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]},
+                 run.train.consistency: {weight: 1.0}}}
+  - {name: pinhole + camera look + tube x2 + 48 epochs + band-pass + exposure and fall-off variety + step consistency 4,
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0, run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 12.0, run.train.photometric.gain: [0.7, 2.0],
+                 run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]},
+                 run.train.consistency: {weight: 4.0}}}
   # the light variety on fewer images (photometric p 0.4 instead of 0.8: more images as the
   # calibrated look leaves them), and on twice the tube samples (VSA-200: 60,000, 24 epochs: the same
   # steps as 48 epochs of 30,000): is what the light variety costs under gusts a matter of how
