@@ -39,13 +39,16 @@ CHOSEN = Path("runs/study-camera/pinhole-camera-look-tube-x2-48-epochs-band-pass
               "fall-off-variety")
 #: the policies measured open loop: the chosen design, the same trained with the light
 #: patches' hard shadow edges on half of the jittered images (p_shadow 0.5), and with the
-#: consistency loss to light steps at weights 1 and 4 (train.consistency)
+#: consistency loss to light steps at weights 1 and 4 (train.consistency), and at weight 1 over
+#: 96 epochs
 POLICIES = {"chosen design": CHOSEN,
             "chosen design + shadow edges": CHOSEN.with_name(CHOSEN.name + "-shadow-edges"),
             "chosen design + step consistency 1": CHOSEN.with_name(
                 CHOSEN.name + "-step-consistency-1"),
             "chosen design + step consistency 4": CHOSEN.with_name(
-                CHOSEN.name + "-step-consistency-4")}
+                CHOSEN.name + "-step-consistency-4"),
+            "chosen design + step consistency 1, 96 epochs": CHOSEN.with_name(
+                CHOSEN.name.replace("48-epochs", "96-epochs") + "-step-consistency-1")}
 HERE = Path(__file__).parent
 torch.set_num_threads(1)
 
