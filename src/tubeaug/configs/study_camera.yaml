@@ -328,6 +328,23 @@ conditions:
                  run.policy.input_blur_px: 3.0, run.policy.image_norm: log_local,
                  run.policy.local_norm_px: 12.0, run.train.photometric.gain: [0.7, 2.0],
                  run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]}}}
+  # the loss over 96 epochs holds the shadow and costs the gusts at W's bound (75 / 70 %),
+  # the same training without it holds the gusts (97.5 / 92.5 %) and not the shadow: the
+  # loss at half and a quarter of its weight, to see whether one weight holds both
+  - {name: pinhole + camera look + tube x2 + 96 epochs + band-pass + exposure and fall-off variety + step consistency 0.5,
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 96,
+                 run.policy.input_blur_px: 3.0, run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 12.0, run.train.photometric.gain: [0.7, 2.0],
+                 run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]},
+                 run.train.consistency: {weight: 0.5}}}
+  - {name: pinhole + camera look + tube x2 + 96 epochs + band-pass + exposure and fall-off variety + step consistency 0.25,
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 96,
+                 run.policy.input_blur_px: 3.0, run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 12.0, run.train.photometric.gain: [0.7, 2.0],
+                 run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]},
+                 run.train.consistency: {weight: 0.25}}}
   # the light variety on fewer images (photometric p 0.4 instead of 0.8: more images as the
   # calibrated look leaves them), and on twice the tube samples (VSA-200: 60,000, 24 epochs: the same
   # steps as 48 epochs of 30,000): is what the light variety costs under gusts a matter of how
