@@ -45,6 +45,9 @@ def test_the_penalty_is_the_weighted_squared_difference_of_both_heads() -> None:
     assert got.item() == pytest.approx(2.0 * (1.0 / 3 + 0.5 * 16.0 / 8))
     same = c.penalty(torch.cat([u[:2], u[:1]]), torch.cat([x[:2], x[:1]]), 1, 0.5)
     assert same.item() == 0.0
+    # u alone: the state's difference no longer counts
+    u_only = Consistency(weight=2.0, state=False)
+    assert u_only.penalty(u, x, k=1, aux_weight=0.5).item() == pytest.approx(2.0 / 3)
 
 
 def test_bad_weights_and_fractions_are_refused_naming_the_field() -> None:

@@ -13,7 +13,8 @@ edge of random direction, position and penumbra) and
     loss = BC loss of the batch + weight * mean((y(changed) - stop_gradient(y(original)))^2)
 
 with y both heads' normalised outputs (u and the state, the state weighted by
-``train.aux_weight`` as in the BC loss). The copies carry no label of their own: what they
+``train.aux_weight`` as in the BC loss), or u alone (``state: false``: only what flies is held
+invariant, the auxiliary state head left free). The copies carry no label of their own: what they
 teach is that the step changes nothing. The changes are drawn from their own stream, so the
 batch's other draws are those of a run without it.
 """
@@ -49,11 +50,13 @@ class Consistency:
         fraction: the share of each batch copied under a change (0 < fraction <= 1).
         patches: the change (default: a shadow edge on every copy, factor 0.25-0.8 behind it,
             a penumbra of 0.5-4 px, no pools or fall-off).
+        state: whether the state head's difference is penalised too (True) or u's alone.
     """
 
     weight: float = 1.0
     fraction: float = 0.5
     patches: LightPatches = field(default_factory=_steps_only)
+    state: bool = True
 
     def __post_init__(self) -> None:
         require(math.isfinite(self.weight) and self.weight > 0, "train.consistency.weight",
@@ -80,9 +83,11 @@ class Consistency:
     def penalty(self, u_n: torch.Tensor, x_n: torch.Tensor, k: int, aux_weight: float
                 ) -> torch.Tensor:
         """weight * the mean squared difference of the last k outputs (the copies) from the
-        first k (the originals, no gradient), u and aux_weight * state; ``u_n`` (B + k, 3),
-        ``x_n`` (B + k, 8) normalised."""
+        first k (the originals, no gradient), u and aux_weight * state (u alone without
+        ``state``); ``u_n`` (B + k, 3), ``x_n`` (B + k, 8) normalised."""
         b = u_n.shape[0] - k
         du = torch.mean((u_n[b:] - u_n[:k].detach()) ** 2)
+        if not self.state:
+            return self.weight * du
         dx = torch.mean((x_n[b:] - x_n[:k].detach()) ** 2)
         return self.weight * (du + aux_weight * dx)
