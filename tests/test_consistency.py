@@ -48,6 +48,9 @@ def test_the_penalty_is_the_weighted_squared_difference_of_both_heads() -> None:
     # u alone: the state's difference no longer counts
     u_only = Consistency(weight=2.0, state=False)
     assert u_only.penalty(u, x, k=1, aux_weight=0.5).item() == pytest.approx(2.0 / 3)
+    # the state alone: u's difference no longer counts
+    state_only = Consistency(weight=2.0, u=False)
+    assert state_only.penalty(u, x, k=1, aux_weight=0.5).item() == pytest.approx(2.0 * 0.5 * 2)
 
 
 def test_bad_weights_and_fractions_are_refused_naming_the_field() -> None:
@@ -55,6 +58,8 @@ def test_bad_weights_and_fractions_are_refused_naming_the_field() -> None:
         Consistency(weight=0.0)
     with pytest.raises(ConfigError, match="train.consistency.fraction"):
         Consistency(fraction=1.5)
+    with pytest.raises(ConfigError, match="train.consistency.state"):
+        Consistency(u=False, state=False)
 
 
 def _step_sensitivity(policy: VisuomotorPolicy, data: dict[str, torch.Tensor]) -> float:

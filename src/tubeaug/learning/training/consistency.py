@@ -13,10 +13,10 @@ edge of random direction, position and penumbra) and
     loss = BC loss of the batch + weight * mean((y(changed) - stop_gradient(y(original)))^2)
 
 with y both heads' normalised outputs (u and the state, the state weighted by
-``train.aux_weight`` as in the BC loss), or u alone (``state: false``: only what flies is held
-invariant, the auxiliary state head left free). The copies carry no label of their own: what they
-teach is that the step changes nothing. The changes are drawn from their own stream, so the
-batch's other draws are those of a run without it.
+``train.aux_weight`` as in the BC loss), or one head alone (``state: false``: u, only what
+flies held invariant; ``u: false``: the auxiliary state head, u left free). The copies
+carry no label of their own: what they teach is that the step changes nothing. The changes are
+drawn from their own stream, so the batch's other draws are those of a run without it.
 """
 
 from __future__ import annotations
@@ -50,12 +50,15 @@ class Consistency:
         fraction: the share of each batch copied under a change (0 < fraction <= 1).
         patches: the change (default: a shadow edge on every copy, factor 0.25-0.8 behind it,
             a penumbra of 0.5-4 px, no pools or fall-off).
-        state: whether the state head's difference is penalised too (True) or u's alone.
+        u: whether u's difference is penalised.
+        state: whether the state head's difference is penalised (weighted by aux_weight); at
+            least one of the two.
     """
 
     weight: float = 1.0
     fraction: float = 0.5
     patches: LightPatches = field(default_factory=_steps_only)
+    u: bool = True
     state: bool = True
 
     def __post_init__(self) -> None:
@@ -63,6 +66,8 @@ class Consistency:
                 f"must be a positive number, got {self.weight}")
         require(0 < self.fraction <= 1, "train.consistency.fraction",
                 f"must lie in (0, 1], got {self.fraction}")
+        require(self.u or self.state, "train.consistency.state",
+                "u and state are both false: the loss would hold no output invariant")
 
     def copies(self, images: torch.Tensor, seed: int, epoch: int, step: int) -> torch.Tensor:
         """The changed copies (k, 1, H, W) uint8 of the first k = ceil(fraction B) images of a
@@ -83,11 +88,12 @@ class Consistency:
     def penalty(self, u_n: torch.Tensor, x_n: torch.Tensor, k: int, aux_weight: float
                 ) -> torch.Tensor:
         """weight * the mean squared difference of the last k outputs (the copies) from the
-        first k (the originals, no gradient), u and aux_weight * state (u alone without
-        ``state``); ``u_n`` (B + k, 3), ``x_n`` (B + k, 8) normalised."""
+        first k (the originals, no gradient), u and aux_weight * state (each only where
+        ``u`` / ``state``); ``u_n`` (B + k, 3), ``x_n`` (B + k, 8) normalised."""
         b = u_n.shape[0] - k
-        du = torch.mean((u_n[b:] - u_n[:k].detach()) ** 2)
-        if not self.state:
-            return self.weight * du
-        dx = torch.mean((x_n[b:] - x_n[:k].detach()) ** 2)
-        return self.weight * (du + aux_weight * dx)
+        total = u_n.new_zeros(())
+        if self.u:
+            total = total + torch.mean((u_n[b:] - u_n[:k].detach()) ** 2)
+        if self.state:
+            total = total + aux_weight * torch.mean((x_n[b:] - x_n[:k].detach()) ** 2)
+        return self.weight * total
