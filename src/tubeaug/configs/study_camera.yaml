@@ -372,6 +372,22 @@ conditions:
                  run.policy.local_norm_px: 12.0, run.train.photometric.gain: [0.7, 2.0],
                  run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]},
                  run.train.consistency: {weight: 1.0, u: false}}}
+  # the loss on the state head alone over the main job's 48 epochs, at weights 1 and 2: does it
+  # hold the shadow without the 96 epochs' training time?
+  - {name: pinhole + camera look + tube x2 + 48 epochs + band-pass + exposure and fall-off variety + step consistency 1 on the state,
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0, run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 12.0, run.train.photometric.gain: [0.7, 2.0],
+                 run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]},
+                 run.train.consistency: {weight: 1.0, u: false}}}
+  - {name: pinhole + camera look + tube x2 + 48 epochs + band-pass + exposure and fall-off variety + step consistency 2 on the state,
+     family: camera, series: candidate, tube_images: {kind: reconstruction, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 48,
+                 run.policy.input_blur_px: 3.0, run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 12.0, run.train.photometric.gain: [0.7, 2.0],
+                 run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]},
+                 run.train.consistency: {weight: 2.0, u: false}}}
   # the light variety on fewer images (photometric p 0.4 instead of 0.8: more images as the
   # calibrated look leaves them), and on twice the tube samples (VSA-200: 60,000, 24 epochs: the same
   # steps as 48 epochs of 30,000): is what the light variety costs under gusts a matter of how
