@@ -81,6 +81,18 @@ def test_the_true_room_preset_is_the_quick_one_without_the_reconstruction() -> N
                                tube_images=quick.tube_images) == quick
 
 
+def test_the_consistency_preset_is_the_quick_one_with_the_light_step_loss() -> None:
+    """Only the training length and the loss on the state head differ from the main job."""
+    quick = load_config(LearnConfig, "learn", "quick")
+    cons = load_config(LearnConfig, "learn", "consistency")
+    loss = cons.run.train.consistency
+    assert loss is not None and (loss.weight, loss.u, loss.state) == (1.0, False, True)
+    assert quick.run.train.consistency is None and cons.run.train.epochs == 96
+    train = dataclasses.replace(cons.run.train, epochs=quick.run.train.epochs, consistency=None)
+    assert dataclasses.replace(cons, preset="quick", out=quick.out,
+                               run=dataclasses.replace(cons.run, train=train)) == quick
+
+
 def test_an_override_of_a_nested_field_keeps_the_rest_of_its_section(tmp_path: Path) -> None:
     write(tmp_path / "base.yaml", "methods: [bc, dagger]\nseed: 3\n"
           "run: {rounds: 2, train: {epochs: 3, batch_size: 8, lr: 0.01}}\n")
