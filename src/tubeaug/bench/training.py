@@ -24,7 +24,8 @@ neighbour's load shifts every configuration alike. Results:
   HDF5 reads instead of in-memory tensors, ``fast_bf16``: bf16 forced, ``fast_fp32`` and
   ``fast_fp32_b32``: fp32 forced (at batch 32: the main job's), ``fast_fp32_b<B>``: fp32 at
   batch B; ``main_job``: the main job's training settings (fp32, batch 32, the photometric
-  jitter of ``learn_quick.yaml``; its cosine rate costs nothing); ``no_tune``,
+  jitter of ``learn_quick.yaml``; its cosine rate costs nothing); ``consistency_job``: that
+  with the paired light-step loss of ``learn_consistency.yaml``; ``no_tune``,
   ``no_channels_last``, ``no_fused``: the fast path without that part);
 - ``*_cpu_share``: CPU seconds per wall second of a block (< 1: the core was shared);
 - ``profile_*``: where a fast-path step's time goes (data gather, forward, backward, optimiser
@@ -58,6 +59,7 @@ from tubeaug.learning.data.records import AugmentedSamples
 from tubeaug.learning.data.store import write_dataset
 from tubeaug.learning.data.synthetic import fake_demonstration, regression_samples, spot_images
 from tubeaug.learning.networks.policy import PolicyConfig, VisuomotorPolicy
+from tubeaug.learning.training.consistency import Consistency
 from tubeaug.learning.training.jitter import PhotometricJitter
 from tubeaug.learning.training.trainer import (
     StepEngine,
@@ -84,6 +86,7 @@ class Overrides(TypedDict, total=False):
     in_memory: bool | None
     tune_runtime: bool
     photometric: PhotometricJitter | None
+    consistency: Consistency | None
 
 
 BASELINE: Overrides = {"precision": "fp32", "batch_size": 32, "channels_last": False,
@@ -104,6 +107,11 @@ EXTRA: dict[str, Overrides] = {
     "fast_fp32_b256": {"precision": "fp32", "batch_size": 256},
     # the main job's training: fp32, batch 32, random cameras (learn_quick.yaml's train)
     "main_job": {"precision": "fp32", "batch_size": 32, "photometric": PhotometricJitter(p=0.8)},
+    # that with the consistency preset's paired loss (learn_consistency.yaml: the state head,
+    # half of each batch copied under a light step): its cost per sample beside main_job's
+    "consistency_job": {"precision": "fp32", "batch_size": 32,
+                        "photometric": PhotometricJitter(p=0.8),
+                        "consistency": Consistency(weight=1.0, u=False)},
     # the fast path without one of its parts (an ablation)
     "no_tune": {"tune_runtime": False},
     "no_channels_last": {"channels_last": False},
