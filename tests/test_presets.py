@@ -168,7 +168,7 @@ def test_a_missing_base_is_refused_naming_the_file(tmp_path: Path,
     assert f"{child}: base 'nope.yaml': no such file" in err
     named = write(tmp_path / "named.yaml", "base: nope\n")
     with pytest.raises(ConfigError, match="base 'nope': unknown learn preset; available: "
-                                          "concrete, ideal, paper, pitch, quick"):
+                                          "concrete, consistency, ideal, paper, pitch, quick"):
         learn(named)
 
 

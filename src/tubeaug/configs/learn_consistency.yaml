@@ -7,8 +7,9 @@
 # action head u left free). On the validation block it holds a shadow over a quarter of the
 # room (95 / 97.5 % of the noise+wind episodes on two seeds, the quick job's design 47.5 / 65)
 # and 25 of the 26 lighting, camera and gust cells at >= 90 % (the quick job's design 23); it
-# trains about twice as long as the quick job (docs/results.md, "The light-step consistency
-# job": its own run, time and test block).
+# trains about 2.5-2.9x as long as the quick job. On the test block: this job 100 / 100 % on
+# 100 episodes per domain, and the study's two policies of this design all 26 cells at >= 90 %
+# on both seeds (docs/results.md, "The light-step consistency job").
 base: quick
 preset: consistency
 out: runs/learn-consistency
