@@ -89,6 +89,9 @@ class Overrides(TypedDict, total=False):
     consistency: Consistency | None
 
 
+#: the main job's training: fp32, batch 32, random cameras (learn_quick.yaml's train)
+MAIN_JOB: Overrides = {"precision": "fp32", "batch_size": 32,
+                       "photometric": PhotometricJitter(p=0.8)}
 BASELINE: Overrides = {"precision": "fp32", "batch_size": 32, "channels_last": False,
                        "fused_optimizer": False, "tune_runtime": False}
 EXTRA: dict[str, Overrides] = {
@@ -105,13 +108,10 @@ EXTRA: dict[str, Overrides] = {
     "fast_fp32_b64": {"precision": "fp32", "batch_size": 64},
     "fast_fp32_b128": {"precision": "fp32", "batch_size": 128},
     "fast_fp32_b256": {"precision": "fp32", "batch_size": 256},
-    # the main job's training: fp32, batch 32, random cameras (learn_quick.yaml's train)
-    "main_job": {"precision": "fp32", "batch_size": 32, "photometric": PhotometricJitter(p=0.8)},
+    "main_job": MAIN_JOB,
     # that with the consistency preset's paired loss (learn_consistency.yaml: the state head,
     # half of each batch copied under a light step): its cost per sample beside main_job's
-    "consistency_job": {"precision": "fp32", "batch_size": 32,
-                        "photometric": PhotometricJitter(p=0.8),
-                        "consistency": Consistency(weight=1.0, u=False)},
+    "consistency_job": {**MAIN_JOB, "consistency": Consistency(weight=1.0, u=False)},
     # the fast path without one of its parts (an ablation)
     "no_tune": {"tune_runtime": False},
     "no_channels_last": {"channels_last": False},
