@@ -7,6 +7,7 @@ import pytest
 
 from tubeaug.bench import training
 from tubeaug.errors import ConfigError
+from tubeaug.learning.training.config import TrainConfig
 
 
 @pytest.mark.slow  # worker processes import torch: ~20-50 s
@@ -51,8 +52,26 @@ def test_every_extra_configuration_is_a_valid_train_config() -> None:
     # the main job's batch in fp32, beside the default (bf16 where the CPU has it)
     assert configs["fast_fp32_b32"] == {"batch_size": 32, "threads": 2, "precision": "fp32"}
     assert configs["fast_fp32"]["precision"] == "fp32" and configs["fast_fp32"]["batch_size"] == 128
-    main = configs["main_job"]  # the main job's training: fp32, batch 32, random cameras
+    main = configs["main_job"]  # the former main job's training: fp32, batch 32, random cameras
     assert (main["precision"], main["batch_size"]) == ("fp32", 32) and main["photometric"]
-    # the main job's training: fp32, batch 32, random cameras
-    main = configs["main_job"]
-    assert (main["precision"], main["batch_size"]) == ("fp32", 32) and main["photometric"]
+
+
+def test_the_preset_jobs_train_what_their_presets_train() -> None:
+    """learn_quick is the main job's run.train and network exactly; _serial differs in the
+    prefetch and threads alone; learn_fast is --preset fast's."""
+    from tubeaug.configs import load_preset
+    from tubeaug.experiments.learn import LearnConfig
+
+    configs = training._configs(128, 1, 1, ("learn_quick", "learn_quick_serial", "learn_fast"))
+    for name, preset in (("learn_quick", "quick"), ("learn_fast", "fast")):
+        run = load_preset(LearnConfig, "learn", preset).run
+        cfg = TrainConfig(**configs[name])
+        fields = ("precision", "batch_size", "threads", "photometric", "consistency",
+                  "prefetch")
+        assert all(getattr(cfg, f) == getattr(run.train, f) for f in fields), name
+        assert training.preset_training(preset, {})[1] == run.policy
+    quick, serial = configs["learn_quick"], configs["learn_quick_serial"]
+    assert quick["prefetch"] and quick["threads"] == 1 and quick["consistency"] is not None
+    assert {k: v for k, v in serial.items() if k not in ("prefetch", "threads")} == {
+        k: v for k, v in quick.items() if k not in ("prefetch", "threads")}
+    assert (serial["prefetch"], serial["threads"]) == (False, 2)

@@ -73,7 +73,7 @@ def test_fast_path_gradients_and_adam_step_equal_the_plain_paths(tmp_path: Path)
         policy.fit_normalization(dataset.statistics())
         engine = StepEngine(policy, dataset, cfg, "fp32")
         with train_step.runtime(cfg):
-            losses = engine.forward(engine.gather(rows))
+            losses = engine.forward(engine.prepare(engine.gather(rows), 0, 0))
             engine.backward(losses[0])
             grads = [p.grad.contiguous().clone() for p in policy.parameters()]
             engine.step()

@@ -196,3 +196,21 @@ def test_the_blur_is_the_replicate_padded_gaussian_convolution(sigma: float) -> 
     got = torch.matmul(rows, torch.matmul(x.float(), cols.T))
     assert torch.allclose(got.double(), expected, atol=2e-4, rtol=0)
     assert torch.allclose(rows.sum(dim=1), torch.ones(24))  # a flat image stays flat
+
+
+def test_only_the_images_drawn_blurred_are_blurred_and_each_as_on_its_own() -> None:
+    """The blur of the images drawn blurred (computed on those alone) equals the blend of the
+    whole batch's blur with weights 0 and 1 it replaced; the others are left as they are."""
+    from tubeaug.learning.training.jitter import CameraDraws, _TorchOps
+
+    x = IMAGES[:32].to(torch.float32)
+    which = (torch.arange(32) % 3 == 0).to(torch.float32).reshape(32, 1, 1, 1)
+    one = torch.ones(32, 1, 1, 1)
+    draws = CameraDraws(one, one, 0 * one, which, None)
+    out = _TorchOps(1.0, draws, torch.Generator()).blur(x)
+    rows, cols = blur_matrix(1.0, 64), blur_matrix(1.0, 64)
+    blended = which * torch.matmul(rows, torch.matmul(x, cols.T)) + (1 - which) * x
+    torch.testing.assert_close(out, blended, rtol=1e-6, atol=1e-4)
+    kept = which.flatten() == 0
+    assert torch.equal(out[kept], x[kept])
+    assert not torch.equal(out[~kept], x[~kept])

@@ -73,24 +73,39 @@ def learn(path: Path) -> LearnConfig:
     return load_config(LearnConfig, "learn", config=path)
 
 
-def test_the_true_room_preset_is_the_quick_one_without_the_reconstruction() -> None:
-    quick = load_config(LearnConfig, "learn", "quick")
+def test_the_true_room_preset_is_the_fast_one_without_the_reconstruction() -> None:
+    fast = load_config(LearnConfig, "learn", "fast")
     true_room = load_config(LearnConfig, "learn", "true_room")
-    assert (PRESET_DIR / "learn_true_room.yaml").read_text().count("\nbase: quick\n") == 1
-    assert dataclasses.replace(true_room, preset="quick", out=quick.out,
-                               tube_images=quick.tube_images) == quick
+    assert (PRESET_DIR / "learn_true_room.yaml").read_text().count("\nbase: fast\n") == 1
+    assert dataclasses.replace(true_room, preset="fast", out=fast.out,
+                               tube_images=fast.tube_images) == fast
 
 
-def test_the_consistency_preset_is_the_quick_one_with_the_light_step_loss() -> None:
-    """Only the training length and the loss on the state head differ from the main job."""
+def test_the_main_job_is_the_fast_one_with_the_light_step_loss_over_96_epochs() -> None:
+    """Only the training length, the loss on the state head and how the steps use the two
+    cores (one thread and the next batch prepared beside it) differ from --preset fast."""
     quick = load_config(LearnConfig, "learn", "quick")
-    cons = load_config(LearnConfig, "learn", "consistency")
-    loss = cons.run.train.consistency
+    fast = load_config(LearnConfig, "learn", "fast")
+    assert (PRESET_DIR / "learn_quick.yaml").read_text().count("\nbase: fast\n") == 1
+    loss = quick.run.train.consistency
     assert loss is not None and (loss.weight, loss.u, loss.state) == (1.0, False, True)
-    assert quick.run.train.consistency is None and cons.run.train.epochs == 96
-    train = dataclasses.replace(cons.run.train, epochs=quick.run.train.epochs, consistency=None)
-    assert dataclasses.replace(cons, preset="quick", out=quick.out,
-                               run=dataclasses.replace(cons.run, train=train)) == quick
+    assert fast.run.train.consistency is None
+    assert (quick.run.train.epochs, fast.run.train.epochs) == (96, 48)
+    assert (quick.run.train.threads, quick.run.train.prefetch) == (1, True)
+    assert (fast.run.train.threads, fast.run.train.prefetch) == (2, False)
+    train = dataclasses.replace(quick.run.train, epochs=48, consistency=None, threads=2,
+                                prefetch=False)
+    assert dataclasses.replace(quick, preset="fast", out=fast.out,
+                               run=dataclasses.replace(quick.run, train=train)) == fast
+
+
+def test_the_presets_in_other_worlds_keep_the_design_of_their_records() -> None:
+    """The chain in other worlds (concrete, pitch, the true room, ideal cameras, the
+    reconstruction comparison) derives from --preset fast, whose design made their records."""
+    for name in ("concrete", "ideal", "pitch", "reconstruction", "true_room"):
+        text = (PRESET_DIR / f"learn_{name}.yaml").read_text()
+        assert text.count("\nbase: fast\n") == 1, name
+        assert load_config(LearnConfig, "learn", name).run.train.consistency is None, name
 
 
 def test_an_override_of_a_nested_field_keeps_the_rest_of_its_section(tmp_path: Path) -> None:
@@ -168,7 +183,7 @@ def test_a_missing_base_is_refused_naming_the_file(tmp_path: Path,
     assert f"{child}: base 'nope.yaml': no such file" in err
     named = write(tmp_path / "named.yaml", "base: nope\n")
     with pytest.raises(ConfigError, match="base 'nope': unknown learn preset; available: "
-                                          "concrete, consistency, ideal, paper, pitch, quick"):
+                                          "concrete, fast, ideal, paper, pitch, quick"):
         learn(named)
 
 
@@ -196,9 +211,9 @@ def test_a_malformed_yaml_file_is_one_line_with_its_position(
 
 
 @pytest.mark.parametrize("style", ["pitch", "concrete"])
-def test_the_texture_poor_presets_are_the_quick_job_in_another_room(style: str) -> None:
-    quick = load_config(LearnConfig, "learn", "quick")
+def test_the_texture_poor_presets_are_the_fast_job_in_another_room(style: str) -> None:
+    fast = load_config(LearnConfig, "learn", "fast")
     cfg = load_config(LearnConfig, "learn", style)
-    assert cfg.world.style == style and cfg.world.lighting == quick.world.lighting
-    assert dataclasses.replace(cfg, preset=quick.preset, out=quick.out,
-                               world=quick.world) == quick
+    assert cfg.world.style == style and cfg.world.lighting == fast.world.lighting
+    assert dataclasses.replace(cfg, preset=fast.preset, out=fast.out,
+                               world=fast.world) == fast

@@ -23,13 +23,18 @@ neighbour's load shifts every configuration alike. Results:
   (``fast_b<B>``: the fast path at batch B, ``fast_2threads``, ``fast_lazy``: chunk-cached
   HDF5 reads instead of in-memory tensors, ``fast_bf16``: bf16 forced, ``fast_fp32`` and
   ``fast_fp32_b32``: fp32 forced (at batch 32: the main job's), ``fast_fp32_b<B>``: fp32 at
-  batch B; ``main_job``: the main job's training settings (fp32, batch 32, the photometric
-  jitter of ``learn_quick.yaml``; its cosine rate costs nothing); ``consistency_job``: that
-  with the paired light-step loss of ``learn_consistency.yaml``; ``no_tune``,
-  ``no_channels_last``, ``no_fused``: the fast path without that part);
+  batch B; ``main_job``: the training settings of the main job before stop 40, on the
+  default network (fp32, batch 32, ``PhotometricJitter(p=0.8)``; a cosine rate costs
+  nothing); ``consistency_job``: that with the paired light-step loss on the state head;
+  ``learn_quick``, ``learn_quick_serial``, ``learn_fast``: a learn preset's own training on
+  its own network exactly (:data:`PRESET_JOBS`: the main job, it without the prefetch on 2
+  threads, ``--preset fast``); ``no_tune``, ``no_channels_last``, ``no_fused``: the fast path
+  without that part);
 - ``*_cpu_share``: CPU seconds per wall second of a block (< 1: the core was shared);
-- ``profile_*``: where a fast-path step's time goes (data gather, forward, backward, optimiser
-  step; fractions of wall time, measured on the same engine ``train()`` uses) and the top
+- ``profile_*``: where a fast-path step's time goes (data: the gather and
+  :meth:`StepEngine.prepare`, with the policy's fixed input layers; forward, backward,
+  optimiser step; fractions of wall time, measured on the same engine ``train()`` uses) and
+  the top
   operators by self CPU time;
 - context: ``precision`` (resolved), ``threads``, ``batch_size``, the machine (``cpu_model``,
   ``cpus``, ``cpu_flags``, ``cpu_native_bf16``), ``load_avg_1min_start`` / ``_end``,
@@ -87,9 +92,10 @@ class Overrides(TypedDict, total=False):
     tune_runtime: bool
     photometric: PhotometricJitter | None
     consistency: Consistency | None
+    prefetch: bool
 
 
-#: the main job's training: fp32, batch 32, random cameras (learn_quick.yaml's train)
+#: the main job's training before stop 40 on the default network: fp32, batch 32, random cameras
 MAIN_JOB: Overrides = {"precision": "fp32", "batch_size": 32,
                        "photometric": PhotometricJitter(p=0.8)}
 BASELINE: Overrides = {"precision": "fp32", "batch_size": 32, "channels_last": False,
@@ -109,9 +115,13 @@ EXTRA: dict[str, Overrides] = {
     "fast_fp32_b128": {"precision": "fp32", "batch_size": 128},
     "fast_fp32_b256": {"precision": "fp32", "batch_size": 256},
     "main_job": MAIN_JOB,
-    # that with the consistency preset's paired loss (learn_consistency.yaml: the state head,
-    # half of each batch copied under a light step): its cost per sample beside main_job's
+    # that with the paired light-step loss of the main job (the state head, half of each batch
+    # copied under a light step): its cost per sample beside main_job's
     "consistency_job": {**MAIN_JOB, "consistency": Consistency(weight=1.0, u=False)},
+    # a learn preset's training exactly (PRESET_JOBS: its run.train on its run.policy network)
+    "learn_quick": {},
+    "learn_quick_serial": {"prefetch": False, "threads": 2},
+    "learn_fast": {},
     # the fast path without one of its parts (an ablation)
     "no_tune": {"tune_runtime": False},
     "no_channels_last": {"channels_last": False},
@@ -119,7 +129,30 @@ EXTRA: dict[str, Overrides] = {
 }
 
 
-def _worker(conn: Connection, path: str, overrides: Overrides, seed: int) -> None:
+#: the configurations that train a learn preset's own network (its ``run.policy``) with its own
+#: ``run.train`` (precision, batch, threads, random cameras, consistency, prefetch) under
+#: their :data:`EXTRA` overrides: the main job (``learn_quick.yaml``), it without the
+#: prefetch on 2 threads, and ``--preset fast`` (the main job's design before the consistency
+#: loss); the other configurations train the default network
+PRESET_JOBS = {"learn_quick": "quick", "learn_quick_serial": "quick", "learn_fast": "fast"}
+
+
+def preset_training(preset: str, overrides: Overrides) -> tuple[Overrides, PolicyConfig]:
+    """The training of the learn preset ``preset`` as overrides, updated by ``overrides``, and
+    its network."""
+    from tubeaug.configs import load_preset
+    from tubeaug.experiments.learn import LearnConfig
+
+    run = load_preset(LearnConfig, "learn", preset).run
+    t = run.train
+    own: Overrides = {"precision": t.precision, "batch_size": t.batch_size,
+                      "threads": t.threads, "photometric": t.photometric,
+                      "consistency": t.consistency, "prefetch": t.prefetch}
+    return {**own, **overrides}, run.policy
+
+
+def _worker(conn: Connection, path: str, overrides: Overrides, seed: int,
+            network: PolicyConfig | None) -> None:
     """Serve "block" (one timed epoch through train()) and "profile" requests until "stop"."""
     import torch
 
@@ -135,7 +168,7 @@ def _worker(conn: Connection, path: str, overrides: Overrides, seed: int) -> Non
                 conn.send(_profile(path, cfg, seed, steps=cmd[1]))
                 continue
             torch.manual_seed(seed)
-            policy = VisuomotorPolicy()
+            policy = VisuomotorPolicy(network)
             n += 1
             c0, w0 = time.process_time(), time.perf_counter()
             result = train(policy, path, cfg, Path(tmp) / f"run{n}")
@@ -162,7 +195,7 @@ def _profile(path: str, cfg: Any, seed: int, steps: int) -> dict[str, Any]:
     with runtime(cfg):
         for i, b in enumerate(batches[:steps + 5]):
             t = [time.perf_counter()]
-            batch = engine.gather(b)
+            batch = engine.prepare(engine.gather(b), 0, i)
             t.append(time.perf_counter())
             total, _, _ = engine.forward(batch)
             t.append(time.perf_counter())
@@ -173,8 +206,8 @@ def _profile(path: str, cfg: Any, seed: int, steps: int) -> dict[str, Any]:
             if i >= 5:  # warm-up steps excluded
                 times += np.diff(t)
         with profile(activities=[ProfilerActivity.CPU]) as prof:
-            for b in batches[steps + 5:]:
-                total, _, _ = engine.forward(engine.gather(b))
+            for i, b in enumerate(batches[steps + 5:]):
+                total, _, _ = engine.forward(engine.prepare(engine.gather(b), 0, i))
                 engine.backward(total)
                 engine.step()
     frac = times / times.sum()
@@ -323,7 +356,9 @@ def _configs(batch_size: int, threads: int, base_threads: int, extra: tuple[str,
     fast: Overrides = {"batch_size": batch_size, "threads": threads}
     configs: dict[str, Overrides] = {"fast": fast,
                                      "fp32_b32": {**BASELINE, "threads": base_threads}}
-    configs.update({name: {**fast, **EXTRA[name]} for name in extra})
+    configs.update({name: (preset_training(PRESET_JOBS[name], EXTRA[name])[0]
+                           if name in PRESET_JOBS else {**fast, **EXTRA[name]})
+                    for name in extra})
     for overrides in configs.values():
         TrainConfig(**overrides)
     return configs
@@ -341,7 +376,10 @@ def _measure(configs: dict[str, Overrides], path: Path, seed: int, repeats: int,
     try:
         for name, overrides in configs.items():
             parent, child = ctx.Pipe()
-            proc = ctx.Process(target=_worker, args=(child, str(path), overrides, seed),
+            network = (preset_training(PRESET_JOBS[name], {})[1] if name in PRESET_JOBS
+                       else None)
+            proc = ctx.Process(target=_worker,
+                               args=(child, str(path), overrides, seed, network),
                                daemon=True)
             proc.start()
             workers[name] = (proc, parent)

@@ -3,8 +3,8 @@
 # (world.style: pitch, src/tubeaug/vision/textures/plain.py). Structure from motion cannot
 # register its images; the reconstruction falls back to the estimated poses (path.json:
 # triangulation or a floor plane and walls textured from the frames; docs/reconstruction.md).
-# Otherwise the quick preset's settings. Results: docs/results/texture-poor/.
-base: quick
+# Otherwise the fast preset's settings (the main job's before its consistency loss). Results: docs/results/texture-poor/.
+base: fast
 preset: pitch
 out: runs/learn-pitch
 world: {style: pitch, lighting: lamps_and_window}

@@ -55,6 +55,9 @@ _LEGACY_CONFIG = {1: {"image_norm": "dataset", "encoder": "dense"}}
 IMAGE_NORMS = ("dataset", "per_image", "local", "log_local")
 ENCODERS = ("dense", "pooled", "keypoints")
 Batch = Mapping[str, torch.Tensor]
+#: the key of a batch's images through the visuomotor policy's fixed input layers (low-pass
+#: and normalisation, :meth:`VisuomotorPolicy.fixed_inputs`), computed ahead of its step
+PREPARED_IMAGE = "image_prepared"
 
 
 @dataclass(frozen=True)
@@ -226,6 +229,13 @@ class PolicyNet(nn.Module, ABC):
     def trunk(self, batch: Batch) -> torch.Tensor:
         """Features (B, trunk_width) of normalised inputs built from the raw ``batch``."""
 
+    def fixed_inputs(self, batch: Batch) -> dict[str, torch.Tensor]:
+        """``batch`` with what its inputs give before the first trained layer computed ahead
+        (a training step's preparation, :meth:`StepEngine.prepare
+        <tubeaug.learning.training.step.StepEngine.prepare>`); :meth:`trunk` takes it from
+        the batch instead of computing it. None here: the batch itself."""
+        return dict(batch)
+
     def forward_normalized(self, batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:
         """Unclipped outputs in normalised units: u (B, 3) and state (B, 8)."""
         h = self.mlp(self.trunk(batch))
@@ -319,20 +329,33 @@ class VisuomotorPolicy(PolicyNet):
                                              config.image_min_std)
                             if config.image_norm != "dataset" else None)
 
-    def normalized_image(self, image: torch.Tensor) -> torch.Tensor:
+    def normalized_image(self, image: torch.Tensor, deployed: bool | None = None
+                         ) -> torch.Tensor:
         """The conv layers' input (B, 1, H, W) float from the raw uint8 image (low-passed as
-        in training, or in eval mode as deployed: ``PolicyConfig.deploy_blur_px``)."""
-        blur = self.blur if self.training else self.deploy_blur
+        in training, or as deployed: ``PolicyConfig.deploy_blur_px``; ``deployed`` None: as
+        the module's mode says, eval mode deployed)."""
+        deployed = not self.training if deployed is None else deployed
+        blur = self.deploy_blur if deployed else self.blur
         x = blur(image.to(torch.float32))
         if self.standardize is not None:
             return self.standardize(x)
         return self.normalizer.image.normalize(x)
 
+    def fixed_inputs(self, batch: Batch) -> dict[str, torch.Tensor]:
+        """``batch`` with :data:`PREPARED_IMAGE`: its images through the fixed (untrained)
+        layers before the convolutions, as training computes them (:meth:`normalized_image`
+        with the training low-pass, no gradient: nothing in them is trained)."""
+        with torch.no_grad():
+            return {**batch, PREPARED_IMAGE: self.normalized_image(batch["image"],
+                                                                   deployed=False)}
+
     def trunk(self, batch: Batch) -> torch.Tensor:
         n = self.normalizer
         ref = n.reference.normalize(batch["reference"]).flatten(1)
-        return torch.cat([self.conv(self.normalized_image(batch["image"])),
-                          n.other.normalize(batch["other"]), ref], dim=1)
+        x = batch.get(PREPARED_IMAGE)
+        if x is None:
+            x = self.normalized_image(batch["image"])
+        return torch.cat([self.conv(x), n.other.normalize(batch["other"]), ref], dim=1)
 
 
 class StatePolicy(PolicyNet):

@@ -56,6 +56,11 @@ class TrainConfig:
             off.
         consistency: a paired invariance loss to light steps on a copy of part of each batch
             (:mod:`tubeaug.learning.training.consistency`); None: none.
+        prefetch: prepare the next step's batch (gather, random cameras, consistency copies,
+            the policy's fixed input layers) in a background thread on one torch thread while
+            the current step trains (:mod:`tubeaug.learning.training.prefetch`): for a run
+            that leaves a core free (the main job: ``threads: 1`` and this on 2 cores). The
+            same weights bit for bit as without it at ``threads: 1``.
         tensorboard: write each epoch's losses, learning rate and samples/s as TensorBoard
             events into ``out_dir/tensorboard`` (``tensorboard --logdir`` on a parent folder).
     """
@@ -80,6 +85,7 @@ class TrainConfig:
     tune_runtime: bool = True
     photometric: PhotometricJitter | None = None
     consistency: Consistency | None = None
+    prefetch: bool = False
     tensorboard: bool = True
 
     def __post_init__(self) -> None:
@@ -106,7 +112,7 @@ class TrainConfig:
         require(self.precision != "bf16" or self.device != "cuda"
                 or torch.cuda.is_bf16_supported(), "train.precision",
                 "this CUDA device does not support bf16: use 'fp16' or 'auto'")
-        for name in ("channels_last", "fused_optimizer", "tune_runtime", "progress"):
+        for name in ("channels_last", "fused_optimizer", "tune_runtime", "progress", "prefetch"):
             require(isinstance(getattr(self, name), bool), f"train.{name}",
                     f"must be true or false, got {getattr(self, name)!r}")
         require(self.in_memory is None or isinstance(self.in_memory, bool), "train.in_memory",

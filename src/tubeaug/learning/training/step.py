@@ -19,6 +19,7 @@ import ctypes
 import gc
 import platform
 from collections.abc import Iterator
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -90,6 +91,16 @@ def runtime(cfg: TrainConfig) -> Iterator[None]:
         torch.set_num_threads(old_threads)
 
 
+@dataclass(frozen=True)
+class Prepared:
+    """A training step's batch as :meth:`StepEngine.prepare` makes it: the inputs and labels
+    (the images jittered, the fixed input layers computed), the consistency copies' rows
+    (``copies``) after the batch's own in every input."""
+
+    batch: dict[str, torch.Tensor]
+    copies: int = 0
+
+
 class StepEngine:
     """The pieces of one training step, used by :func:`tubeaug.learning.training.trainer.train`
     and by the training benchmark's profile: :meth:`gather` (a batch of rows on the device),
@@ -155,23 +166,46 @@ class StepEngine:
         idx = idx.to(first.device, non_blocking=True)
         return self.to_device({k: t.index_select(0, idx) for k, t in self.tensors.items()})
 
-    def forward(self, batch: dict[str, torch.Tensor], copies: torch.Tensor | None = None
-                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """(total, u, aux) training losses of ``batch`` (float32); with ``copies`` (k, 1, H, W),
-        changed images of the batch's first k samples, the total adds ``train.consistency``'s
-        penalty on them (one forward pass over the batch and the copies)."""
-        aux = self.cfg.aux_weight
+    def prepare(self, batch: dict[str, torch.Tensor], epoch: int, step: int) -> Prepared:
+        """Step ``step`` of ``epoch``'s gathered ``batch`` made ready for :meth:`forward`: its
+        images through the run's random cameras (``train.photometric``, drawn from the stream
+        of (seed, epoch, step)), the consistency copies of its first samples appended
+        (``train.consistency``: every other input of those samples repeated with them), and
+        the policy's fixed input layers computed (:meth:`PolicyNet.fixed_inputs
+        <tubeaug.learning.networks.policy.PolicyNet.fixed_inputs>`, under the run's
+        autocast). Reads nothing that a training step changes, so it may run in another
+        thread while the previous step trains (``train.prefetch``)."""
+        cfg = self.cfg
+        k = 0
+        if "image" in batch:
+            if cfg.photometric is not None:
+                seed = np.random.SeedSequence([cfg.seed, epoch, step]).generate_state(1)[0]
+                gen = torch.Generator().manual_seed(int(seed))
+                batch["image"] = cfg.photometric.apply(batch["image"].cpu(), gen).to(
+                    batch["image"].device)
+            if cfg.consistency is not None:
+                copies = cfg.consistency.copies(batch["image"], cfg.seed, epoch, step)
+                k = copies.shape[0]
+                batch = {key: torch.cat([v, copies if key == "image" else v[:k]])
+                         for key, v in batch.items()}
+                batch["image"] = batch["image"].contiguous(memory_format=self.memory_format)
         with self.autocast():
-            if copies is None:
+            return Prepared(self.policy.fixed_inputs(batch), k)
+
+    def forward(self, prepared: Prepared) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(total, u, aux) training losses of a prepared batch (float32); with consistency
+        copies, the total adds ``train.consistency``'s penalty on them (one forward pass over
+        the batch and the copies; the BC losses over the batch alone)."""
+        aux = self.cfg.aux_weight
+        batch, k = prepared.batch, prepared.copies
+        with self.autocast():
+            if k == 0:
                 return self.policy.loss(batch, aux)
             assert self.cfg.consistency is not None
-            k = copies.shape[0]
-            both = {key: torch.cat([v, copies if key == "image" else v[:k]])
-                    for key, v in batch.items()}
-            both["image"] = both["image"].contiguous(memory_format=self.memory_format)
-            u_n, x_n = self.policy.forward_normalized(both)
-            b = batch["u"].shape[0]
-            total, lu, lx = self.policy.bc_loss(u_n[:b], x_n[:b], batch, aux)
+            u_n, x_n = self.policy.forward_normalized(batch)
+            b = u_n.shape[0] - k
+            labels = {"u": batch["u"][:b], "state": batch["state"][:b]}
+            total, lu, lx = self.policy.bc_loss(u_n[:b], x_n[:b], labels, aux)
             return total + self.cfg.consistency.penalty(u_n, x_n, k, aux), lu, lx
 
     def backward(self, total: torch.Tensor) -> None:

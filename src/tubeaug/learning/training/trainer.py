@@ -16,6 +16,7 @@ and the fast path are in :mod:`tubeaug.learning.training.step` (both re-exported
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -46,7 +47,14 @@ from tubeaug.learning.networks.policy import (
 )
 from tubeaug.learning.training.board import Board
 from tubeaug.learning.training.config import LR_SCHEDULES, PRECISIONS, TrainConfig
-from tubeaug.learning.training.step import StepEngine, evaluate_loss, resolve_precision, runtime
+from tubeaug.learning.training.prefetch import ahead
+from tubeaug.learning.training.step import (
+    Prepared,
+    StepEngine,
+    evaluate_loss,
+    resolve_precision,
+    runtime,
+)
 from tubeaug.machine import available_memory
 
 __all__ = ["CHECKPOINT_NAME", "HISTORY_NAME", "LR_SCHEDULES", "POLICY_NAME", "PRECISIONS",
@@ -251,6 +259,8 @@ def run_fingerprint(policy: PolicyNet, dataset: PolicyDataset, cfg: TrainConfig,
     impl = {"precision": precision, "channels_last": cfg.channels_last,
             "fused_optimizer": cfg.fused_optimizer,
             "order": "uniform" if dataset.in_memory else "block"}
+    if cfg.prefetch:  # (absent when off: the fingerprints of runs before it stay the same)
+        impl["prefetch"] = True
     fingerprint = {"data": dataset.fingerprint(), "architecture": policy.architecture,
                    "policy_config": dataclasses.asdict(policy.config),
                    "train": {k: getattr(cfg, k) for k in _RESULT_FIELDS}, "impl": impl}
@@ -365,27 +375,11 @@ def _run_epoch(engine: StepEngine, train_rows: np.ndarray, val_rows: np.ndarray,
     policy.train()
     batches = epoch_batches(engine.dataset, train_rows, cfg, epoch)
     sums = torch.zeros(3, dtype=torch.float64, device=device)
-    bar = tqdm(_batches(engine, batches), total=len(batches), disable=not cfg.progress,
-               desc=f"epoch {epoch + 1}/{cfg.epochs}", leave=False)
-    for i, batch in enumerate(bar):
-        lr = learning_rate(cfg, epoch, i, len(batches))
-        for group in engine.optimizer.param_groups:
-            group["lr"] = lr
-        if cfg.photometric is not None and "image" in batch:
-            seed = np.random.SeedSequence([cfg.seed, epoch, i]).generate_state(1)[0]
-            gen = torch.Generator().manual_seed(int(seed))
-            batch["image"] = cfg.photometric.apply(batch["image"].cpu(), gen).to(
-                batch["image"].device)
-        copies = None
-        if cfg.consistency is not None and "image" in batch:
-            copies = cfg.consistency.copies(batch["image"], cfg.seed, epoch, i)
-        total, lu, lx = engine.forward(batch, copies)
-        engine.backward(total)
-        engine.step()
-        sums += torch.stack([total, lu, lx]).detach().double() * len(batch["u"])
-        if cfg.progress and i % 50 == 0:
-            bar.set_postfix(loss=f"{total.item():.4f}")  # a device sync only with progress on
-    bar.close()
+    prepared = contextlib.closing(ahead((engine.prepare(batch, epoch, i)
+                                         for i, batch in enumerate(_batches(engine, batches))),
+                                        cfg.prefetch))
+    with prepared as ready_batches:
+        _train_steps(engine, ready_batches, len(batches), epoch, sums)
     train_loss = (sums / len(train_rows)).cpu().numpy()
     t_train = time.perf_counter() - t0
     val = evaluate_loss(policy, engine.dataset, val_rows, cfg.aux_weight, device=str(device))
@@ -397,3 +391,24 @@ def _run_epoch(engine: StepEngine, train_rows: np.ndarray, val_rows: np.ndarray,
                        train_aux_loss=float(train_loss[2]),
                        val_loss=val[0], val_u_loss=val[1], val_aux_loss=val[2],
                        seconds=time.perf_counter() - t0, samples_per_s=len(train_rows) / t_train)
+
+
+def _train_steps(engine: StepEngine, ready_batches: Iterator[Prepared], steps: int, epoch: int,
+                 sums: torch.Tensor) -> None:
+    """Train on an epoch's prepared batches; add each step's (total, u, aux) losses times its
+    samples to ``sums``."""
+    cfg = engine.cfg
+    bar = tqdm(ready_batches, total=steps, disable=not cfg.progress,
+               desc=f"epoch {epoch + 1}/{cfg.epochs}", leave=False)
+    for i, ready in enumerate(bar):
+        lr = learning_rate(cfg, epoch, i, steps)
+        for group in engine.optimizer.param_groups:
+            group["lr"] = lr
+        total, lu, lx = engine.forward(ready)
+        engine.backward(total)
+        engine.step()
+        samples = len(ready.batch["u"]) - ready.copies
+        sums += torch.stack([total, lu, lx]).detach().double() * samples
+        if cfg.progress and i % 50 == 0:
+            bar.set_postfix(loss=f"{total.item():.4f}")  # a device sync only with progress on
+    bar.close()
