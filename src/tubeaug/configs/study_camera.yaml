@@ -372,6 +372,16 @@ conditions:
                  run.policy.local_norm_px: 12.0, run.train.photometric.gain: [0.7, 2.0],
                  run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]},
                  run.train.consistency: {weight: 1.0, u: false}}}
+  # the main job's design since stop 40 (the loss on the state head over 96 epochs) on the
+  # texture blurred by 8 cm (the design before: 30 / 35 %; the loss on both heads: 25 / 30 %)
+  - {name: "pinhole + camera look + tube x2 + 96 epochs + band-pass + exposure and fall-off variety + step consistency 1 on the state, texture blur 8 cm",
+     family: "texture blur [m]", level: 0.08, series: remedy,
+     tube_images: {kind: degraded, degrade: {blur_m: 0.08}, camera: pinhole},
+     overrides: {run.camera_look: {}, run.tube_scale: 2.0, run.train.epochs: 96,
+                 run.policy.input_blur_px: 3.0, run.policy.image_norm: log_local,
+                 run.policy.local_norm_px: 12.0, run.train.photometric.gain: [0.7, 2.0],
+                 run.train.photometric.patches: {p_shadow: 0.0, pools: 0, falloff: [0.3, 1.1]},
+                 run.train.consistency: {weight: 1.0, u: false}}}
   # the loss on the state head alone over the main job's 48 epochs, at weights 1 and 2: does it
   # hold the shadow without the 96 epochs' training time?
   - {name: pinhole + camera look + tube x2 + 48 epochs + band-pass + exposure and fall-off variety + step consistency 1 on the state,
