@@ -1,7 +1,7 @@
 """One training step's machinery: the precision a run computes in, the CPU runtime tuning of a run
-(:func:`runtime`), and :class:`StepEngine`, the pieces of one step (gather, forward, backward,
-optimiser step) used by :func:`tubeaug.learning.training.trainer.train` and by the training
-benchmark.
+(:func:`runtime`), and :class:`StepEngine`, the pieces of one step (gather, prepare, forward,
+backward, optimiser step) used by :func:`tubeaug.learning.training.trainer.train` and by the
+training benchmark.
 
 Fast path (measured by ``tubeaug.bench.training``, described in ``docs/learning.md``): the
 training set is kept in memory as uint8/float32 tensors when it fits and a batch is gathered with
@@ -104,8 +104,9 @@ class Prepared:
 class StepEngine:
     """The pieces of one training step, used by :func:`tubeaug.learning.training.trainer.train`
     and by the training benchmark's profile: :meth:`gather` (a batch of rows on the device),
-    :meth:`forward` (the losses, under autocast), :meth:`backward` and :meth:`step` (Adam, through
-    the gradient scaler for fp16).
+    :meth:`prepare` (its random cameras, consistency copies and fixed input layers: what may run
+    ahead in another thread), :meth:`forward` (the losses, under autocast), :meth:`backward` and
+    :meth:`step` (Adam, through the gradient scaler for fp16).
 
     Construction moves ``policy`` to the device (channels-last where configured) and, for an
     in-memory dataset, shares its arrays as tensors (on a CUDA device when they fit in a quarter
