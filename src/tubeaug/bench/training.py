@@ -60,6 +60,7 @@ from typing import Any, TypedDict
 import numpy as np
 
 from tubeaug.errors import require
+from tubeaug.experiments.learn import learn_preset
 from tubeaug.learning.data.records import AugmentedSamples
 from tubeaug.learning.data.store import write_dataset
 from tubeaug.learning.data.synthetic import fake_demonstration, regression_samples, spot_images
@@ -140,10 +141,7 @@ PRESET_JOBS = {"learn_quick": "quick", "learn_quick_serial": "quick", "learn_fas
 def preset_training(preset: str, overrides: Overrides) -> tuple[Overrides, PolicyConfig]:
     """The training of the learn preset ``preset`` as overrides, updated by ``overrides``, and
     its network."""
-    from tubeaug.configs import load_preset
-    from tubeaug.experiments.learn import LearnConfig
-
-    run = load_preset(LearnConfig, "learn", preset).run
+    run = learn_preset(preset).run
     t = run.train
     own: Overrides = {"precision": t.precision, "batch_size": t.batch_size,
                       "threads": t.threads, "photometric": t.photometric,

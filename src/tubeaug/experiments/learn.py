@@ -201,9 +201,14 @@ COLUMNS = (("success %", "success_rate", 100.0), ("expert gap %", "expert_gap", 
            ("pos MSE m^2", "pos_mse", 1.0), ("vel MSE m^2/s^2", "vel_mse", 1.0))
 
 
+def learn_preset(name: str) -> LearnConfig:
+    """The configuration of the learn preset ``name`` (``configs/learn_<name>.yaml``)."""
+    return load_preset(LearnConfig, "learn", name)
+
+
 def main_job_config() -> LearnConfig:
     """The main job's configuration (``learn_quick.yaml``, what ``make run`` runs)."""
-    return load_preset(LearnConfig, "learn", "quick")
+    return learn_preset("quick")
 
 
 def _fmt(v: float | int | None) -> str:
