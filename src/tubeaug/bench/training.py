@@ -374,8 +374,7 @@ def _measure(configs: dict[str, Overrides], path: Path, seed: int, repeats: int,
     try:
         for name, overrides in configs.items():
             parent, child = ctx.Pipe()
-            network = (preset_training(PRESET_JOBS[name], {})[1] if name in PRESET_JOBS
-                       else None)
+            network = learn_preset(PRESET_JOBS[name]).run.policy if name in PRESET_JOBS else None
             proc = ctx.Process(target=_worker,
                                args=(child, str(path), overrides, seed, network),
                                daemon=True)

@@ -233,7 +233,7 @@ class PolicyNet(nn.Module, ABC):
         """``batch`` with what its inputs give before the first trained layer computed ahead
         (a training step's preparation, :meth:`StepEngine.prepare
         <tubeaug.learning.training.step.StepEngine.prepare>`); :meth:`trunk` takes it from
-        the batch instead of computing it. None here: the batch itself."""
+        the batch instead of computing it. Here nothing: a copy of the batch."""
         return dict(batch)
 
     def forward_normalized(self, batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:

@@ -285,15 +285,14 @@ class _TorchOps:
             out = x.clone()
             out[picked] = torch.matmul(rows, torch.matmul(x[picked], cols.T))
             return out
+        # the unsharp mask on the others needs every image's blur
         blurred = torch.matmul(rows, torch.matmul(x, cols.T))
         out = which * blurred + (1 - which) * x
-        if self.draws.sharpen is not None:  # an unsharp mask on the others
-            if self.sharpen_px and self.sharpen_px != self.blur_px:
-                rows = blur_matrix(self.sharpen_px, x.shape[-2])
-                cols = blur_matrix(self.sharpen_px, x.shape[-1])
-                blurred = torch.matmul(rows, torch.matmul(x, cols.T))
-            out = out + self.draws.sharpen * (x - blurred)
-        return out
+        if self.sharpen_px and self.sharpen_px != self.blur_px:
+            rows = blur_matrix(self.sharpen_px, x.shape[-2])
+            cols = blur_matrix(self.sharpen_px, x.shape[-1])
+            blurred = torch.matmul(rows, torch.matmul(x, cols.T))
+        return out + self.draws.sharpen * (x - blurred)
 
     def add_noise(self, x: torch.Tensor) -> torch.Tensor:
         if self.draws.noise is None:

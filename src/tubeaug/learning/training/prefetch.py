@@ -1,7 +1,7 @@
 """The next training step's batch made while the current one trains (``train.prefetch``).
 
 A step of the main job's network at batch 32 is mostly fixed costs: on two torch threads it is
-only ~1.07x faster than on one (``docs/learning.md``, "Prefetching the next batch"), so the
+only 1.05-1.07x faster than on one (``docs/learning.md``, "Prefetching the next batch"), so the
 second core idles. Half of a step's time is not the network's trained layers but its batch's
 preparation (:meth:`~tubeaug.learning.training.step.StepEngine.prepare`: the gather, the
 random cameras, the consistency copies and the fixed band-pass of the input), which no
