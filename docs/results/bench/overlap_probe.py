@@ -5,7 +5,7 @@ its network, random cameras, consistency copies, batch 32, fp32, one torch threa
 `regression_samples` images, 200 steps per block, blocks interleaved, medians of the blocks
 after the first. Measures the step's two halves alone (the preparation: gather, random cameras,
 copies, the fixed band-pass; the trained layers: forward, backward, Adam), the serial step,
-the preparation in one background thread (what `train.prefetch` does) and in one forked
+the preparation in one background thread (`train.prefetch`'s own `ahead`) and in one forked
 process (its batches sent back as numpy arrays). Run from the repository root:
 
     python docs/results/bench/overlap_probe.py > docs/results/bench/overlap-probe-amd-1.json
@@ -18,7 +18,6 @@ import multiprocessing as mp
 import os
 import tempfile
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +27,7 @@ from tubeaug.bench.training import preset_training
 from tubeaug.learning.data.store import write_dataset
 from tubeaug.learning.data.synthetic import regression_samples
 from tubeaug.learning.networks.policy import VisuomotorPolicy
+from tubeaug.learning.training.prefetch import ahead
 from tubeaug.learning.training.step import Prepared
 from tubeaug.learning.training.trainer import (
     StepEngine,
@@ -84,14 +84,9 @@ def serial() -> None:
         train_step(prepare(i))
 
 
-def thread() -> None:
-    with ThreadPoolExecutor(1, initializer=lambda: torch.set_num_threads(1)) as pool:
-        pending = pool.submit(prepare, 0)
-        for i in range(STEPS):
-            p = pending.result()
-            if i + 1 < STEPS:
-                pending = pool.submit(prepare, i + 1)
-            train_step(p)
+def thread() -> None:  # the trainer's own prefetch
+    for p in ahead(prepare(i) for i in range(STEPS)):
+        train_step(p)
 
 
 def _worker(queue: mp.Queue) -> None:
